@@ -1,0 +1,61 @@
+"""The ``sgpredict`` command line. Commands live one group per module; they hold no logic,
+only argument parsing, progress display and printing of what the library returns."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import typer
+
+from ..errors import SgpredictError
+from .common import err_console
+
+app = typer.Typer(
+    name="sgpredict",
+    help="Predict the unseen part of a 3D scene graph (building, rooms, objects).\n\n"
+    "Example: sgpredict complete examples/apartment_partial.json -o out.json",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode="rich",
+)
+
+# Each module defines ``register(app)``. A module that is not there yet is skipped, so the
+# command groups can be developed independently.
+COMMAND_MODULES = (
+    "validate_cmd",
+    "render_cmd",
+    "schema_cmd",
+    "data_cmd",
+    "import_cmd",
+    "export_cmd",
+    "postprocess_cmd",
+    "evaluate_cmd",
+    "train_cmd",
+    "complete_cmd",
+)
+
+for _name in COMMAND_MODULES:
+    try:
+        _module = importlib.import_module(f"{__name__}.{_name}")
+    except ModuleNotFoundError as _exc:  # pragma: no cover - only while a group is missing
+        if _exc.name != f"{__name__}.{_name}":
+            raise
+        continue
+    _module.register(app)
+
+
+def main() -> None:
+    """Console entry point: user errors become one line on stderr and exit code 2."""
+    try:
+        app()
+    except SgpredictError as exc:
+        for line in getattr(exc, "problems", None) or [str(exc)]:
+            err_console.print(f"error: {line}", markup=False, highlight=False, soft_wrap=True)
+        sys.exit(exc.exit_code)
+    except BrokenPipeError:  # pragma: no cover - e.g. piped into head
+        sys.exit(1)
+    except KeyboardInterrupt:  # pragma: no cover
+        err_console.print("interrupted")
+        sys.exit(130)
