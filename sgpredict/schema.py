@@ -81,6 +81,11 @@ class Room(_Strict):
     floor_height: FiniteFloat | None = None
     ceiling_height: FiniteFloat | None = None
     status: RoomStatus = "observed"
+    observed_polygon: list[Point2] | None = Field(
+        default=None,
+        description="for a room completed from a partial observation: the part that was seen "
+        "(its polygon is then the completed outline and its status 'predicted')",
+    )
 
     @field_validator("label")
     @classmethod
@@ -89,10 +94,14 @@ class Room(_Strict):
             raise ValueError(_unknown_label_message(value, ROOM_LABELS))
         return value
 
-    @field_validator("polygon")
+    @field_validator("polygon", "observed_polygon")
     @classmethod
-    def _open_ccw(cls, value: list[Point2]) -> list[Point2]:
+    def _open_ccw(cls, value: list[Point2] | None) -> list[Point2] | None:
         # Accept a closed ring (last == first) by dropping the repeat; make the order CCW.
+        if value is None:
+            return None
+        if len(value) < 3:
+            raise ValueError(f"a polygon needs at least 3 vertices, has {len(value)}")
         if len(value) > 3 and value[0] == value[-1]:
             value = value[:-1]
         if signed_area(value) < 0:

@@ -32,8 +32,12 @@ COMMAND_MODULES = (
     "export_cmd",
     "postprocess_cmd",
     "evaluate_cmd",
-    "train_cmd",
+    "train_cmd",  # defines the `train` sub-app; the two below add commands to it
+    "train_rooms_cmd",
+    "train_objects_cmd",
     "complete_cmd",
+    "generate_cmd",
+    "query_cmd",
 )
 
 for _name in COMMAND_MODULES:

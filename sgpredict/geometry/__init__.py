@@ -1,0 +1,1 @@
+"""Geometry: polygons, boundary sampling and the post-processing of decoded boundaries."""
