@@ -1,0 +1,206 @@
+"""Model checkpoints: safe to load, verified by SHA-256, written atomically.
+
+A checkpoint file is a ``torch.save`` of a plain dictionary::
+
+    {"format": "sgpredict.checkpoint", "version": 1,
+     "state_dict": {name: Tensor}, "config": {...}, "meta": {...}}
+
+holding only tensors and JSON-like values (str, int, float, bool, None, lists, dicts), so that
+``torch.load(weights_only=True)`` reads it without executing any pickled code. ``config`` is
+what is needed to rebuild the network; ``meta`` records how it was made (data, steps, time,
+metrics).
+
+A folder of bundled checkpoints has a ``manifest.json``::
+
+    {"files": {"shape_ae.pt": {"sha256": "...", "bytes": 12345}}}
+
+and :func:`load_checkpoint` checks every file that is listed there.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from .errors import InputError
+from .io.files import atomic_write_bytes, atomic_write_text
+
+FORMAT = "sgpredict.checkpoint"
+VERSION = 1
+MANIFEST = "manifest.json"
+ENV_CHECKPOINTS = "SGPREDICT_CHECKPOINTS"
+
+
+@dataclass
+class Checkpoint:
+    """A loaded checkpoint: network weights, the config to rebuild it, provenance, hash."""
+
+    state_dict: dict[str, Tensor]
+    config: dict[str, Any]
+    meta: dict[str, Any] = field(default_factory=dict)
+    sha256: str = ""
+    path: Path | None = None
+
+
+def sha256_file(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for chunk in iter(lambda: handle.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _check_plain(value: Any, where: str) -> None:
+    """Raise ValueError unless ``value`` is JSON-like (what weights_only loading accepts)."""
+    if value is None or isinstance(value, (str, bool, int)):
+        return
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise ValueError(f"{where}: non-finite float {value!r}")
+        return
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_plain(v, f"{where}[{i}]")
+        return
+    if isinstance(value, dict):
+        for k, v in value.items():
+            if not isinstance(k, str):
+                raise ValueError(f"{where}: key {k!r} is not a string")
+            _check_plain(v, f"{where}.{k}")
+        return
+    raise ValueError(f"{where}: {type(value).__name__} is not a JSON-like value")
+
+
+def save_checkpoint(
+    path: str | Path,
+    state_dict: dict[str, Tensor],
+    config: dict[str, Any],
+    meta: dict[str, Any] | None = None,
+) -> str:
+    """Write a checkpoint atomically and return its SHA-256 (hex).
+
+    Tensors are detached, moved to the CPU and made contiguous; ``config`` and ``meta`` must be
+    JSON-like (checked: a ValueError names the offending key).
+    """
+    _check_plain(config, "config")
+    _check_plain(meta or {}, "meta")
+    tensors = {}
+    for name, value in state_dict.items():
+        if not isinstance(value, Tensor):
+            raise ValueError(f"state_dict[{name!r}] is {type(value).__name__}, not a Tensor")
+        tensors[name] = value.detach().to("cpu").contiguous().clone()
+    payload = {
+        "format": FORMAT,
+        "version": VERSION,
+        "state_dict": tensors,
+        "config": json.loads(json.dumps(config)),  # tuples -> lists, a private copy
+        "meta": json.loads(json.dumps(meta or {})),
+    }
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    data = buffer.getvalue()
+    atomic_write_bytes(path, data)
+    return hashlib.sha256(data).hexdigest()
+
+
+def _manifest_entry(path: Path) -> dict[str, Any] | None:
+    manifest = path.parent / MANIFEST
+    if not manifest.is_file():
+        return None
+    try:
+        files = json.loads(manifest.read_text(encoding="utf-8")).get("files", {})
+    except (OSError, ValueError, AttributeError) as exc:
+        raise InputError(f"{manifest}: unreadable checkpoint manifest ({exc})") from exc
+    entry = files.get(path.name) if isinstance(files, dict) else None
+    return entry if isinstance(entry, dict) else None
+
+
+def load_checkpoint(path: str | Path, expected_sha256: str | None = None) -> Checkpoint:
+    """Load and verify a checkpoint written by :func:`save_checkpoint` (on the CPU).
+
+    The file's SHA-256 must equal ``expected_sha256`` when given, else the value recorded for
+    it in a ``manifest.json`` next to it (if the file is listed there). Any problem (missing
+    file, hash mismatch, not a checkpoint, corrupt data) raises :class:`InputError` with one
+    line naming the file.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: checkpoint not found")
+    digest = sha256_file(p)
+    expected = expected_sha256
+    source = "expected"
+    if expected is None:
+        entry = _manifest_entry(p)
+        if entry is not None and "sha256" in entry:
+            expected, source = str(entry["sha256"]), f"{MANIFEST}"
+    if expected is not None and digest.lower() != expected.lower():
+        raise InputError(
+            f"{p}: SHA-256 mismatch (file {digest[:12]}..., {source} {expected[:12]}...): "
+            "the checkpoint is corrupt or was replaced"
+        )
+    try:
+        payload = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as exc:  # corrupt zip, foreign pickle, truncated file ...
+        raise InputError(f"{p}: not a loadable checkpoint ({type(exc).__name__})") from exc
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise InputError(f"{p}: not an sgpredict checkpoint")
+    if int(payload.get("version", -1)) > VERSION:
+        raise InputError(
+            f"{p}: checkpoint version {payload.get('version')} is newer than supported ({VERSION})"
+        )
+    state = payload.get("state_dict")
+    if not isinstance(state, dict):
+        raise InputError(f"{p}: checkpoint has no state_dict")
+    return Checkpoint(
+        state_dict=state,
+        config=dict(payload.get("config") or {}),
+        meta=dict(payload.get("meta") or {}),
+        sha256=digest,
+        path=p,
+    )
+
+
+def write_manifest(folder: str | Path, pattern: str = "*.pt") -> dict[str, Any]:
+    """(Re)write ``folder/manifest.json`` with the SHA-256 and size of every ``pattern`` file.
+
+    Returns the manifest written. Files are listed in name order.
+    """
+    root = Path(folder)
+    if not root.is_dir():
+        raise InputError(f"{root}: no such folder")
+    files = {
+        f.name: {"sha256": sha256_file(f), "bytes": f.stat().st_size}
+        for f in sorted(root.glob(pattern))
+        if f.is_file()
+    }
+    manifest = {"files": files}
+    atomic_write_text(root / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+    return manifest
+
+
+def bundled_checkpoint_dir() -> Path:
+    """The folder of bundled checkpoints: ``$SGPREDICT_CHECKPOINTS`` or the repo's checkpoints/."""
+    env = os.environ.get(ENV_CHECKPOINTS)
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parent.parent / "checkpoints"
+
+
+def bundled_checkpoint(name: str) -> Path:
+    """Path of a bundled checkpoint by file name (e.g. ``"shape_ae.pt"``); InputError if absent."""
+    p = bundled_checkpoint_dir() / name
+    if not p.is_file():
+        raise InputError(
+            f"{p}: bundled checkpoint missing (set {ENV_CHECKPOINTS} or pass a checkpoint path)"
+        )
+    return p
