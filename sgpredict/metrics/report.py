@@ -1,0 +1,409 @@
+"""``sgpredict evaluate``: the paper's room-layer metrics (and the object layer) as a report.
+
+The report is a JSON-able dict with stable keys:
+
+* ``protocol``: everything needed to reproduce the numbers (set sizes, render settings,
+  feature extractor and its weights' SHA-256, pre-processing, kernels, KL convention, seed);
+* ``metrics``: one entry per metric, in the paper's column order, each with ``value`` (raw),
+  ``table_value`` (in the paper's table units), ``table_unit``, ``available`` and ``reason``
+  (why a metric could not be computed), and for single-set metrics ``reference_value``;
+* ``partial`` (with ``--partial``): completion-consistency figures;
+* ``timings_s``: seconds spent per metric group.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..io.json import dumps_scene, load_scenes
+from ..schema import SceneGraph
+from . import fid as fidlib
+from . import geometry, graph, labels
+
+REPORT_VERSION = "1"
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("sgpredict")
+    except Exception:  # not installed (run from a source tree)
+        return "unknown"
+
+
+#: (key, paper column, table scale, table unit): table_value = value / scale (IoU: * 100).
+ROOM_METRICS: tuple[tuple[str, str, float, str], ...] = (
+    ("fid", "FID", 1.0, ""),
+    ("kid", "KID", 1e-3, "x 0.001"),
+    ("degree_mmd", "Degree MMD^2", 1e-2, "x 0.01"),
+    ("clustering_mmd", "Clustering MMD^2", 1e-2, "x 0.01"),
+    ("iou", "Room IoU", 1e-2, "%"),
+    ("dist_connected", "Dist. connected", 1.0, "m"),
+    ("label_kl", "Node (label) KL", 1e-2, "x 0.01"),
+    ("edge_l1", "Edge diff L1", 1.0, ""),
+    ("edge_l2", "Edge diff L2", 1.0, ""),
+    ("room_count_kl", "Num nodes KL", 1e-2, "x 0.01"),
+)
+
+
+@dataclass
+class EvaluateOptions:
+    """Settings of one evaluation (every one of them is written into the protocol)."""
+
+    fid: bool = True  # compute FID/KID (needs Inception weights)
+    inception: str | Path | None = None  # local TorchScript weights, else the packaged ones
+    cache_dir: Path | None = field(default_factory=fidlib.default_cache_dir)  # None = no cache
+    seed: int = 0
+    threads: int | None = None  # torch threads for Inception (None = all available cores)
+    batch_size: int = 32
+    render_size: int = 256
+    render_extent: float = 12.0
+    kid_subsets: int = fidlib.KID_SUBSETS
+    max_rooms: int = 2000  # object layer: rooms per set rendered for object FID/KID (sampled)
+
+
+ProgressFn = Callable[[str, int, int], None]  # (task, advance, total)
+
+
+def load_scene_set(path: str | Path, what: str) -> list[tuple[str, SceneGraph]]:
+    """All (name, scene) of a folder of scene files or a JSONL file; InputError when empty."""
+    scenes = list(load_scenes(path))
+    if not scenes:
+        raise InputError(f"{path}: no scene graphs found ({what})")
+    return scenes
+
+
+def scene_hash(scene: SceneGraph) -> str:
+    """SHA-256 of the scene's canonical JSON (the cache key of its render)."""
+    return hashlib.sha256(dumps_scene(scene, indent=None).encode()).hexdigest()
+
+
+def _finite(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def metric_entry(
+    key: str,
+    value: float | None,
+    *,
+    reference_value: float | None = None,
+    reason: str | None = None,
+    **extra: Any,
+) -> dict[str, Any]:
+    """One metric of the report, raw and in the paper's table units."""
+    spec = {k: (name, scale, unit) for k, name, scale, unit in ROOM_METRICS}
+    name, scale, unit = spec.get(key, (key, 1.0, ""))
+    v = _finite(value)
+    entry: dict[str, Any] = {
+        "name": name,
+        "value": v,
+        "table_value": None if v is None else v / scale,
+        "table_unit": unit,
+        "available": v is not None,
+        "reason": reason if v is None else None,
+    }
+    if v is None and entry["reason"] is None:
+        entry["reason"] = "undefined for these sets"
+    if reference_value is not None or key in ("iou", "dist_connected"):
+        r = _finite(reference_value)
+        entry["reference_value"] = r
+        entry["reference_table_value"] = None if r is None else r / scale
+    entry.update(extra)
+    return entry
+
+
+def set_summary(path: str | Path | None, scenes: Sequence[SceneGraph]) -> dict[str, Any]:
+    return {
+        "path": None if path is None else str(path),
+        "scenes": len(scenes),
+        "rooms": sum(len(s.rooms) for s in scenes),
+        "connections": sum(len(s.connections) for s in scenes),
+        "objects": sum(len(s.objects) for s in scenes),
+    }
+
+
+def layout_protocol(options: EvaluateOptions) -> str:
+    """The render/feature protocol string that keys the layout feature cache."""
+    return (
+        f"layout|size={options.render_size}|extent={options.render_extent}|"
+        f"centre=bbox|{fidlib.RESIZE_TEXT}"
+    )
+
+
+def features_protocol(weights: fidlib.WeightsInfo | None, options: EvaluateOptions) -> dict:
+    """The ``protocol.features`` block: extractor, weights hash, pre-processing, KID settings."""
+    if not options.fid:
+        return {"available": False, "reason": "disabled (--no-fid)"}
+    assert weights is not None
+    return {
+        "available": weights.available,
+        "reason": weights.reason,
+        "extractor": "FID Inception-v3, 2048-d pool features (TorchScript, torch.jit.load)",
+        "weights_source": weights.source,
+        "weights_path": None if weights.path is None else str(weights.path),
+        "weights_sha256": weights.sha256,
+        "weights_are_standard": weights.is_standard,
+        "standard_sha256": fidlib.STANDARD_SHA256,
+        "preprocessing": fidlib.RESIZE_TEXT,
+        "fid": "||mu_r - mu_g||^2 + Tr(S_r + S_g - 2 (S_r S_g)^(1/2)), covariances with N - 1",
+        "kid_kernel": fidlib.KID_KERNEL_TEXT,
+        "kid_subsets": options.kid_subsets,
+        "kid_max_subset_size": fidlib.KID_MAX_SUBSET,
+        "cache_dir": None if options.cache_dir is None else str(options.cache_dir),
+    }
+
+
+def fid_kid(
+    ref_items: tuple[list[str], Callable[[int], Any]],
+    gen_items: tuple[list[str], Callable[[int], Any]],
+    protocol: str,
+    weights: fidlib.WeightsInfo,
+    options: EvaluateOptions,
+    progress: ProgressFn | None = None,
+    label: str = "Inception features",
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """(fid entry, kid entry, info) for two item sets given as (content hashes, render(i))."""
+    if not weights.available:
+        reason = weights.reason or "no Inception weights"
+        return (
+            metric_entry("fid", None, reason=reason),
+            metric_entry("kid", None, reason=reason, std=None, subset_size=None),
+            {},
+        )
+    extractor = fidlib.InceptionExtractor(weights, options.batch_size, options.threads)
+    total = len(ref_items[0]) + len(gen_items[0])
+
+    def advance(n: int) -> None:
+        if progress is not None:
+            progress(label, n, total)
+
+    t0 = time.perf_counter()
+    f_ref, ref_cached = fidlib.cached_features(
+        extractor, protocol, ref_items[0], ref_items[1], options.cache_dir, advance
+    )
+    f_gen, gen_cached = fidlib.cached_features(
+        extractor, protocol, gen_items[0], gen_items[1], options.cache_dir, advance
+    )
+    t1 = time.perf_counter()
+    fid_value = fidlib.frechet_distance(f_ref, f_gen)
+    t2 = time.perf_counter()
+    rng = np.random.default_rng(options.seed)
+    kid_mean, kid_std, m = fidlib.kernel_inception_distance(
+        f_ref, f_gen, rng, subsets=options.kid_subsets
+    )
+    t3 = time.perf_counter()
+    info = {
+        "reference_features_cached": ref_cached,
+        "generated_features_cached": gen_cached,
+        "features_s": t1 - t0,
+        "fid_s": t2 - t1,
+        "kid_s": t3 - t2,
+    }
+    kid_std_table = None if not math.isfinite(kid_std) else kid_std / 1e-3
+    return (
+        metric_entry("fid", fid_value, reason="fewer than 2 images in a set"),
+        metric_entry(
+            "kid",
+            kid_mean,
+            reason="fewer than 2 images in a set",
+            std=_finite(kid_std),
+            table_std=kid_std_table,
+            subset_size=m,
+        ),
+        info,
+    )
+
+
+def evaluate_rooms(
+    ref: Sequence[SceneGraph],
+    gen: Sequence[SceneGraph],
+    options: EvaluateOptions | None = None,
+    progress: ProgressFn | None = None,
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, float]]:
+    """(protocol additions, metrics, timings) of the room layer: the paper's ten metrics."""
+    from ..render.layout import render_layout
+
+    options = options or EvaluateOptions()
+    timings: dict[str, float] = {}
+    metrics: dict[str, Any] = {}
+
+    t = time.perf_counter()
+    weights = fidlib.locate_weights(options.inception) if options.fid else None
+    if options.fid and weights is not None:
+
+        def items(scenes: Sequence[SceneGraph]):
+            def render(i: int):
+                return render_layout(
+                    scenes[i], size=options.render_size, extent=options.render_extent
+                )
+
+            return [scene_hash(s) for s in scenes], render
+
+        fid_e, kid_e, info = fid_kid(
+            items(ref),
+            items(gen),
+            layout_protocol(options),
+            weights,
+            options,
+            progress,
+            "Inception features (layouts)",
+        )
+        timings.update({f"fid_kid.{k}": v for k, v in info.items() if k.endswith("_s")})
+        cache_info = {k: v for k, v in info.items() if k.endswith("_cached")}
+    else:
+        fid_e = metric_entry("fid", None, reason="disabled (--no-fid)")
+        kid_e = metric_entry("kid", None, reason="disabled (--no-fid)", std=None)
+        cache_info = {}
+    metrics["fid"], metrics["kid"] = fid_e, kid_e
+    timings["fid_kid"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    adj_ref = [graph.adjacency(s) for s in ref]
+    adj_gen = [graph.adjacency(s) for s in gen]
+    metrics["degree_mmd"] = metric_entry(
+        "degree_mmd", graph.degree_mmd(adj_ref, adj_gen), reason="a set has no non-empty graph"
+    )
+    timings["degree_mmd"] = time.perf_counter() - t
+    t = time.perf_counter()
+    metrics["clustering_mmd"] = metric_entry(
+        "clustering_mmd",
+        graph.clustering_mmd(adj_ref, adj_gen),
+        reason="a set has no non-empty graph",
+    )
+    timings["clustering_mmd"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    g_ref, g_gen = geometry.geometry_stats(ref), geometry.geometry_stats(gen)
+    metrics["iou"] = metric_entry(
+        "iou",
+        g_gen.iou,
+        reference_value=g_ref.iou,
+        reason="no scene with two or more rooms",
+        scenes=g_gen.scenes_with_pairs,
+    )
+    metrics["dist_connected"] = metric_entry(
+        "dist_connected",
+        g_gen.dist_connected,
+        reference_value=g_ref.dist_connected,
+        reason="no scene with a connection",
+        scenes=g_gen.scenes_with_connections,
+        centroid_value=_finite(g_gen.dist_connected_centroid),
+        reference_centroid_value=_finite(g_ref.dist_connected_centroid),
+    )
+    timings["geometry"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    lc_ref, lc_gen = labels.label_counts(ref), labels.label_counts(gen)
+    no_labels = lc_ref.sum() == 0 or lc_gen.sum() == 0
+    metrics["label_kl"] = metric_entry(
+        "label_kl",
+        float("nan") if no_labels else labels.kl_divergence(lc_ref, lc_gen),
+        reason="a set has no labelled room",
+    )
+    e_ref, e_gen = labels.edge_matrix(ref), labels.edge_matrix(gen)
+    l1, l2 = labels.edge_differences(e_ref, e_gen)
+    metrics["edge_l1"] = metric_entry("edge_l1", l1)
+    metrics["edge_l2"] = metric_entry("edge_l2", l2)
+    nc_ref, nc_gen = labels.room_count_histograms(ref, gen)
+    metrics["room_count_kl"] = metric_entry("room_count_kl", labels.kl_divergence(nc_ref, nc_gen))
+    timings["labels_edges"] = time.perf_counter() - t
+
+    protocol = {
+        "render": {
+            "style": "layout",
+            "size_px": options.render_size,
+            "extent_m": options.render_extent,
+            "centre": "centre of the bounding box of all room polygons",
+            "background": "white",
+            "rooms": "filled with sgpredict.vocab.ROOM_COLOURS, file order, no anti-aliasing",
+        },
+        "features": {**features_protocol(weights, options), **cache_info},
+        "graph": {
+            "kernel": graph.KERNEL_NAME,
+            "kernel_text": graph.KERNEL_TEXT,
+            "estimator": "biased V-statistic MMD^2 (diagonal terms included)",
+            "degree_sigma": graph.DEGREE_SIGMA,
+            "clustering_sigma": graph.CLUSTERING_SIGMA,
+            "clustering_bins": graph.CLUSTERING_BINS,
+            "reference_graphs": sum(1 for a in adj_ref if len(a)),
+            "generated_graphs": sum(1 for a in adj_gen if len(a)),
+        },
+        "geometry": {
+            "iou": "per scene: mean IoU over all room pairs; then mean over scenes with >= 2 "
+            "rooms; raw = fraction, table = %",
+            "dist_connected": "per scene: mean polygon-to-polygon gap (m, 0 when touching) "
+            "over connections; then mean over scenes with >= 1 connection",
+        },
+        "labels": {
+            "kl": "KL(P_ref || P_gen), natural log, both smoothed p = (f + eps) / sum(f + eps)",
+            "eps": labels.KL_EPS,
+            "edge_matrix": "E[a,b] = connected room pairs / room pairs of categories {a,b} in "
+            "the same scene (all scenes pooled); L1, L2 over the 153 unordered pairs",
+            "unlabelled_rooms": {
+                "reference": sum(1 for s in ref for r in s.rooms if r.label is None),
+                "generated": sum(1 for s in gen for r in s.rooms if r.label is None),
+            },
+        },
+    }
+    return protocol, metrics, timings
+
+
+def evaluate(
+    ref_path: str | Path,
+    gen_path: str | Path,
+    options: EvaluateOptions | None = None,
+    layer: str = "rooms",
+    partial_path: str | Path | None = None,
+    progress: ProgressFn | None = None,
+) -> dict[str, Any]:
+    """Load both sets (and the partial inputs) and return the full evaluation report."""
+    options = options or EvaluateOptions()
+    if layer not in ("rooms", "objects"):
+        raise InputError(f"unknown layer {layer!r}; choose rooms or objects")
+    t = time.perf_counter()
+    ref_named = load_scene_set(ref_path, "reference set")
+    gen_named = load_scene_set(gen_path, "generated set")
+    ref = [s for _, s in ref_named]
+    gen = [s for _, s in gen_named]
+    timings = {"load": time.perf_counter() - t}
+
+    report: dict[str, Any] = {
+        "report_version": REPORT_VERSION,
+        "sgpredict_version": _version(),
+        "layer": layer,
+        "protocol": {
+            "reference": set_summary(ref_path, ref),
+            "generated": set_summary(gen_path, gen),
+            "seed": options.seed,
+        },
+    }
+    if layer == "rooms":
+        protocol, metrics, t_metrics = evaluate_rooms(ref, gen, options, progress)
+    else:
+        from .objects import evaluate_objects
+
+        protocol, metrics, t_metrics = evaluate_objects(ref, gen, options, progress)
+    report["protocol"].update(protocol)
+    report["metrics"] = metrics
+    timings.update(t_metrics)
+
+    if partial_path is not None:
+        from .partial import evaluate_partial
+
+        t = time.perf_counter()
+        partial_named = load_scene_set(partial_path, "partial inputs")
+        report["partial"] = evaluate_partial(partial_named, gen_named)
+        timings["partial"] = time.perf_counter() - t
+    timings["total"] = sum(v for k, v in timings.items() if "." not in k)
+    report["timings_s"] = {k: round(v, 4) for k, v in timings.items()}
+    return report
