@@ -22,8 +22,14 @@ def twenty_room_scene() -> SceneGraph:
             Room(
                 id=f"R{i}",
                 label=ROOM_LABELS[i % len(ROOM_LABELS)],
-                polygon=[(x, y), (x + 2.4, y), (x + 2.4, y + 1.5), (x + 1.2, y + 1.5),
-                         (x + 1.2, y + 3.0), (x, y + 3.0)],
+                polygon=[
+                    (x, y),
+                    (x + 2.4, y),
+                    (x + 2.4, y + 1.5),
+                    (x + 1.2, y + 1.5),
+                    (x + 1.2, y + 3.0),
+                    (x, y + 3.0),
+                ],
             )
         )
     return SceneGraph(rooms=rooms)
@@ -31,9 +37,11 @@ def twenty_room_scene() -> SceneGraph:
 
 def main() -> None:
     scene = twenty_room_scene()
-    for name, fn in (("layout image", lambda: render_layout(scene)),
-                     ("layout PNG bytes", lambda: render_png(scene, "layout")),
-                     ("overlay PNG bytes", lambda: render_png(scene, "overlay"))):
+    for name, fn in (
+        ("layout image", lambda: render_layout(scene)),
+        ("layout PNG bytes", lambda: render_png(scene, "layout")),
+        ("overlay PNG bytes", lambda: render_png(scene, "overlay")),
+    ):
         fn()
         times = []
         for _ in range(200):
@@ -41,8 +49,10 @@ def main() -> None:
             fn()
             times.append((time.perf_counter() - t0) * 1000)
         times.sort()
-        print(f"{name:18s} 20 rooms: median {statistics.median(times):.2f} ms, "
-              f"p95 {times[int(0.95 * len(times))]:.2f} ms, max {times[-1]:.2f} ms")
+        print(
+            f"{name:18s} 20 rooms: median {statistics.median(times):.2f} ms, "
+            f"p95 {times[int(0.95 * len(times))]:.2f} ms, max {times[-1]:.2f} ms"
+        )
 
 
 if __name__ == "__main__":

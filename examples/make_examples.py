@@ -33,9 +33,14 @@ def obj(oid, room, label, x, y, sx, sy, sz, yaw_deg=0.0, status="observed", z=No
 
 def apartment() -> SceneGraph:
     rooms = [
-        Room(id="R0", label="living_dining_room", status="observed",
-             polygon=[(0, 0), (7, 0), (7, 3), (4, 3), (4, 4.5), (0, 4.5)],
-             floor_height=0.0, ceiling_height=2.8),
+        Room(
+            id="R0",
+            label="living_dining_room",
+            status="observed",
+            polygon=[(0, 0), (7, 0), (7, 3), (4, 3), (4, 4.5), (0, 4.5)],
+            floor_height=0.0,
+            ceiling_height=2.8,
+        ),
         Room(id="R1", label="kitchen", polygon=rect(7, 0, 10, 3)),
         Room(id="R2", label="hallway", polygon=rect(4, 3, 10, 4.5)),
         Room(id="R3", label="bedroom", polygon=rect(0, 4.5, 3.5, 8.5)),
@@ -44,8 +49,16 @@ def apartment() -> SceneGraph:
         Room(id="R6", label="master_bedroom", polygon=rect(6, 4.5, 10, 8.5)),
         Room(id="R7", label="balcony", polygon=rect(-1.5, 0, 0, 3)),
     ]
-    pairs = [("R0", "R1"), ("R0", "R2"), ("R0", "R7"), ("R0", "R3"), ("R2", "R4"),
-             ("R2", "R6"), ("R6", "R5"), ("R2", "R1")]
+    pairs = [
+        ("R0", "R1"),
+        ("R0", "R2"),
+        ("R0", "R7"),
+        ("R0", "R3"),
+        ("R2", "R4"),
+        ("R2", "R6"),
+        ("R6", "R5"),
+        ("R2", "R1"),
+    ]
     objects = [
         obj("O0", "R0", "sofa", 2.0, 0.6, 2.2, 0.9, 0.8, 0),
         obj("O1", "R0", "coffee_table", 2.0, 1.8, 1.1, 0.6, 0.45, 0),
@@ -88,8 +101,14 @@ def apartment_partial() -> SceneGraph:
     rooms = [
         Room(id="R7", label="balcony", polygon=rect(-1.5, 0, 0, 3), status="observed"),
         Room(id="R3", label="bedroom", polygon=rect(0, 4.5, 3.5, 8.5), status="observed"),
-        Room(id="R0", label="living_dining_room", polygon=rect(0, 0, 4, 4.5), status="partial",
-             floor_height=0.0, ceiling_height=2.8),
+        Room(
+            id="R0",
+            label="living_dining_room",
+            polygon=rect(0, 0, 4, 4.5),
+            status="partial",
+            floor_height=0.0,
+            ceiling_height=2.8,
+        ),
         # A room seen only through its doorway: its category is unknown, to be predicted.
         Room(id="R4", label=None, polygon=rect(3.5, 4.5, 4, 7), status="partial"),
     ]
@@ -109,8 +128,11 @@ def office() -> SceneGraph:
         Room(id="R2", label="study", polygon=rect(6, 0, 10, 4)),
         Room(id="R3", label="other_room", polygon=rect(10, 0, 14, 4)),
         Room(id="R4", label="kitchen", polygon=rect(0, 5.5, 3.5, 9)),
-        Room(id="R5", label="lounge", polygon=[(3.5, 5.5), (9, 5.5), (9, 9), (6, 9), (6, 7.5),
-                                             (3.5, 7.5)]),
+        Room(
+            id="R5",
+            label="lounge",
+            polygon=[(3.5, 5.5), (9, 5.5), (9, 9), (6, 9), (6, 7.5), (3.5, 7.5)],
+        ),
         Room(id="R6", label="toilet", polygon=rect(9, 5.5, 11, 7.5)),
         Room(id="R7", label="toilet", polygon=rect(11, 5.5, 13, 7.5)),
         Room(id="R8", label="storage", polygon=rect(13, 5.5, 14, 7.5)),
@@ -118,15 +140,20 @@ def office() -> SceneGraph:
         Room(id="R10", label="storage", polygon=rect(3.5, 7.5, 6, 9)),
     ]
     pairs = [("R0", r) for r in ("R1", "R2", "R3", "R4", "R5", "R6", "R7", "R8")] + [
-        ("R5", "R10"), ("R5", "R9"), ("R4", "R5")]
+        ("R5", "R10"),
+        ("R5", "R9"),
+        ("R4", "R5"),
+    ]
     objects = []
     k = 0
     for room, x0 in (("R1", 0.0), ("R2", 6.0)):
         width = 6.0 if room == "R1" else 4.0
         for i in range(int(width // 2)):
             cx = x0 + 1.0 + 2.0 * i
-            objects.append(obj(f"O{k}", room, "desk", cx, 1.0, 1.4, 0.7, 0.75, 0)); k += 1
-            objects.append(obj(f"O{k}", room, "chair", cx, 1.7, 0.55, 0.55, 1.0, 180)); k += 1
+            objects.append(obj(f"O{k}", room, "desk", cx, 1.0, 1.4, 0.7, 0.75, 0))
+            k += 1
+            objects.append(obj(f"O{k}", room, "chair", cx, 1.7, 0.55, 0.55, 1.0, 180))
+            k += 1
     objects += [
         obj(f"O{k}", "R3", "dining_table", 12.0, 2.0, 2.4, 1.1, 0.75, 0),
         obj(f"O{k + 1}", "R3", "chair", 11.2, 1.2, 0.5, 0.5, 0.9, 0),

@@ -229,7 +229,8 @@ def check_scene(scene: SceneGraph) -> list[Problem]:
             problems.append(
                 Problem(
                     where=f"rooms[{i}].id",
-                    message=f"duplicate room id {room.id!r} (first used by rooms[{room_ids[room.id]}])",
+                    message=f"duplicate room id {room.id!r} "
+                    f"(first used by rooms[{room_ids[room.id]}])",
                 )
             )
         else:
@@ -263,9 +264,7 @@ def check_scene(scene: SceneGraph) -> list[Problem]:
                 )
         if edge.source == edge.target:
             problems.append(
-                Problem(
-                    where=f"connections[{i}]", message=f"self-loop on room {edge.source!r}"
-                )
+                Problem(where=f"connections[{i}]", message=f"self-loop on room {edge.source!r}")
             )
             continue
         key = frozenset((edge.source, edge.target))
@@ -286,7 +285,8 @@ def check_scene(scene: SceneGraph) -> list[Problem]:
             problems.append(
                 Problem(
                     where=f"objects[{i}].id",
-                    message=f"duplicate object id {obj.id!r} (first used by objects[{object_ids[obj.id]}])",
+                    message=f"duplicate object id {obj.id!r} "
+                    f"(first used by objects[{object_ids[obj.id]}])",
                 )
             )
         else:
@@ -296,7 +296,9 @@ def check_scene(scene: SceneGraph) -> list[Problem]:
                 Problem(where=f"objects[{i}].id", message=f"id {obj.id!r} is also a room id")
             )
         if obj.room not in room_ids:
-            problems.append(Problem(where=f"objects[{i}].room", message=f"unknown room {obj.room!r}"))
+            problems.append(
+                Problem(where=f"objects[{i}].room", message=f"unknown room {obj.room!r}")
+            )
         if not math.isfinite(obj.yaw):
             problems.append(Problem(where=f"objects[{i}].yaw", message="not a finite number"))
     return problems

@@ -98,8 +98,14 @@ def test_cli_bad_input_keeps_existing_output(tmp_path, tiny_scene_dict):
 
 
 def test_cli_unknown_style_is_an_error(tmp_path):
-    result = run_cli("render", str(EXAMPLES / "office_floor.json"), "-o", str(tmp_path / "a.png"),
-                     "--style", "fancy")
+    result = run_cli(
+        "render",
+        str(EXAMPLES / "office_floor.json"),
+        "-o",
+        str(tmp_path / "a.png"),
+        "--style",
+        "fancy",
+    )
     assert result.returncode == 2
     assert "unknown style 'fancy'" in result.stderr.decode()
 
@@ -108,8 +114,11 @@ def test_every_command_help_has_an_example():
     result = run_cli("--help")
     assert result.returncode == 0
     text = result.stdout.decode()
-    commands = [line.split()[1] for line in text.splitlines() if line.startswith("│ ") and
-                len(line.split()) > 2 and line.split()[1].isidentifier()]
+    commands = [
+        line.split()[1]
+        for line in text.splitlines()
+        if line.startswith("│ ") and len(line.split()) > 2 and line.split()[1].isidentifier()
+    ]
     assert "render" in commands and "validate" in commands
     for command in ("render", "validate", "schema"):
         help_text = run_cli(command, "--help").stdout.decode()

@@ -96,14 +96,18 @@ def test_unknown_labels_list_close_ones(tiny_scene_dict):
     tiny_scene_dict["rooms"][0]["label"] = "livingroom"
     tiny_scene_dict["objects"][0]["label"] = "sofaa"
     problems = problems_of(tiny_scene_dict)
-    assert problems[0].startswith("in.json: rooms[0].label: unknown label 'livingroom'; did you mean")
+    assert problems[0].startswith(
+        "in.json: rooms[0].label: unknown label 'livingroom'; did you mean"
+    )
     assert "'living_room'" in problems[0]
     assert "'sofa'" in problems[1]
 
 
 def test_unknown_field_and_wrong_format(tiny_scene_dict):
     tiny_scene_dict["rooms"][0]["colour"] = "red"
-    assert problems_of(tiny_scene_dict) == ["in.json: rooms[0].colour: Extra inputs are not permitted"]
+    assert problems_of(tiny_scene_dict) == [
+        "in.json: rooms[0].colour: Extra inputs are not permitted"
+    ]
     assert "not an sgpredict scene graph" in problems_of({"format": "other"})[0]
 
 

@@ -60,7 +60,9 @@ def register(app: typer.Typer) -> None:
                         for line in exc.problems:
                             err_console.print(f"error: {line}", markup=False, highlight=False)
                     bar.advance(task)
-            err_console.print(f"rendered {len(files) - failed} of {len(files)} files into {out_dir}")
+            err_console.print(
+                f"rendered {len(files) - failed} of {len(files)} files into {out_dir}"
+            )
             if failed:
                 raise typer.Exit(2)
             return

@@ -56,7 +56,9 @@ def parse_scene(data: bytes | str, name: str = "<input>", check: bool = True) ->
     except json.JSONDecodeError as exc:
         raise InputError(f"{name}:{exc.lineno}:{exc.colno}: {exc.msg}") from exc
     if not isinstance(raw, dict):
-        raise InputError(f"{name}: expected a JSON object at the top level, got {type(raw).__name__}")
+        raise InputError(
+            f"{name}: expected a JSON object at the top level, got {type(raw).__name__}"
+        )
     try:
         scene = SceneGraph.model_validate(raw)
     except ValidationError as exc:

@@ -14,7 +14,9 @@ from .layout import png_bytes, render_layout, render_overlay
 STYLES = ("layout", "overlay", "graph", "layered")
 
 
-def render_png(scene: SceneGraph, style: str = "layout", size: int | None = None, **kwargs) -> bytes:
+def render_png(
+    scene: SceneGraph, style: str = "layout", size: int | None = None, **kwargs
+) -> bytes:
     """PNG bytes of ``scene`` drawn in ``style`` (one of ``STYLES``)."""
     if style == "layout":
         return png_bytes(render_layout(scene, size=size or 256, **kwargs))

@@ -164,7 +164,9 @@ def render_layered_png(scene: SceneGraph, size: int = 900) -> bytes:
         alpha = 0.45 if room.status == "predicted" else 0.8
         colours.append((*_rgb(room_colour(room.label)), alpha))
     if polys:
-        ax.add_collection3d(Poly3DCollection(polys, facecolors=colours, edgecolors="black", linewidths=0.5))
+        ax.add_collection3d(
+            Poly3DCollection(polys, facecolors=colours, edgecolors="black", linewidths=0.5)
+        )
     for obj in scene.objects:
         colour = OBSERVED_OBJECT if obj.status == "observed" else PREDICTED_OBJECT
         x, y = obj.position[0], obj.position[1]
@@ -178,15 +180,28 @@ def render_layered_png(scene: SceneGraph, size: int = 900) -> bytes:
         by = float(np.mean([c[1] for c in centres.values()]))
     for room in scene.rooms:
         rx, ry = centres[room.id]
-        ax.scatter([rx], [ry], [z_rooms], color=_rgb(room_colour(room.label)), s=60,
-                   edgecolors="black", depthshade=False)
+        ax.scatter(
+            [rx],
+            [ry],
+            [z_rooms],
+            color=_rgb(room_colour(room.label)),
+            s=60,
+            edgecolors="black",
+            depthshade=False,
+        )
         ax.plot([rx, rx], [ry, ry], [0.0, z_rooms], color="lightgrey", linewidth=0.4, linestyle=":")
         ax.plot([rx, bx], [ry, by], [z_rooms, z_building], color="black", linewidth=0.6)
     for edge in scene.connections:
         if edge.source in centres and edge.target in centres:
             (x0, y0), (x1, y1) = centres[edge.source], centres[edge.target]
-            ax.plot([x0, x1], [y0, y1], [z_rooms, z_rooms], color="black", linewidth=1.2,
-                    linestyle="-" if edge.status == "observed" else "--")
+            ax.plot(
+                [x0, x1],
+                [y0, y1],
+                [z_rooms, z_rooms],
+                color="black",
+                linewidth=1.2,
+                linestyle="-" if edge.status == "observed" else "--",
+            )
     ax.scatter([bx], [by], [z_building], color="black", s=90, marker="s", depthshade=False)
     ax.text(bx, by, z_building * 1.05, scene.building.name or scene.building.id, fontsize=8)
     if scene.rooms:

@@ -108,7 +108,9 @@ def render_overlay(
     image = Image.new("RGB", (size, size), WHITE)
     draw = ImageDraw.Draw(image)
     for room in scene.rooms:
-        draw.polygon(frame.to_pixels(room.polygon), fill=_blend(room_colour(room.label), OVERLAY_ALPHA))
+        draw.polygon(
+            frame.to_pixels(room.polygon), fill=_blend(room_colour(room.label), OVERLAY_ALPHA)
+        )
     width = line_width or max(1, round(size / 128))
     for outline in observed_outlines(observed if observed is not None else scene):
         pts = frame.to_pixels(outline)

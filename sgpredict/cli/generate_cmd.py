@@ -1,0 +1,45 @@
+"""``sgpredict generate``: unconditioned generation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from ..errors import InputError
+from ..io.files import atomic_write_text
+from ..io.json import dumps_scene
+from .common import err_console
+
+
+def register(app: typer.Typer) -> None:
+    @app.command(
+        "generate",
+        help="Generate buildings from scratch (no observation), one JSON file per scene.\n\n"
+        "Example: sgpredict generate -n 1024 -o generated/ --seed 0",
+    )
+    def generate(
+        output: Path = typer.Option(..., "-o", "--output", help="output folder (or a .jsonl file)"),
+        count: int = typer.Option(16, "-n", "--num", help="number of scenes"),
+        seed: int = typer.Option(0, "--seed", help="random seed"),
+        steps: int = typer.Option(None, "--steps", help="reverse diffusion steps"),
+        batch_size: int = typer.Option(64, "--batch-size", help="scenes per batch"),
+        device: str = typer.Option("cpu", "--device"),
+        checkpoints: Path = typer.Option(None, "--checkpoints", help="folder of checkpoints"),
+        no_objects: bool = typer.Option(False, "--no-objects", help="room layer only"),
+    ) -> None:
+        from ..pipeline import Completer
+
+        if count < 1:
+            raise InputError(f"-n must be at least 1, got {count}")
+        completer = Completer(
+            checkpoints=checkpoints, device=device, with_objects=not no_objects, steps=steps
+        )
+        with err_console.status(f"generating {count} scene(s)"):
+            scenes = completer.generate(count, seed=seed, batch_size=batch_size)
+        if output.suffix == ".jsonl":
+            atomic_write_text(output, "".join(dumps_scene(s, indent=None) for s in scenes))
+        else:
+            for i, scene in enumerate(scenes):
+                atomic_write_text(output / f"generated_{i:05d}.json", dumps_scene(scene))
+        err_console.print(f"wrote {len(scenes)} scene(s) to {output}", markup=False)

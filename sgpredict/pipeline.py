@@ -1,0 +1,160 @@
+"""End-to-end completion: the room layer first, then the objects of every room.
+
+``Completer`` holds the loaded predictors; ``complete`` turns one partial scene graph into
+``num_samples`` completed hypotheses:
+
+1. room layer: diffusion (:class:`sgpredict.rooms.predictor.RoomPredictor`, the paper's
+   method) or retrieval (:class:`sgpredict.baselines.retrieval.RetrievalCompleter`);
+   observed rooms come back unchanged, partial rooms are completed around their seen part,
+   new rooms and connections are marked ``predicted``;
+2. object layer (:class:`sgpredict.objects.predictor.ObjectPredictor`): every room with a
+   known category is furnished around its observed objects, which are kept unchanged;
+3. hierarchy: the building node is kept (one building over all rooms); every object has its
+   room as parent; each hypothesis is validated with :func:`sgpredict.schema.check_scene`
+   before it is returned.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+from .errors import InputError, SgpredictError
+from .schema import SceneGraph, check_scene
+
+Method = Literal["diffusion", "retrieval"]
+METHODS: tuple[str, ...] = ("diffusion", "retrieval")
+
+
+@dataclass
+class Completer:
+    """Loads the predictors once and completes scenes with them.
+
+    ``checkpoints`` is a folder holding ``rooms.pt``, ``shape_ae.pt``, ``objects.pt`` and
+    ``retrieval_index.jsonl.gz`` (default: the bundled ``checkpoints/`` folder).
+    """
+
+    method: str = "diffusion"
+    checkpoints: Path | None = None
+    device: str = "cpu"
+    with_objects: bool = True
+    steps: int | None = None
+    _rooms: object | None = field(default=None, repr=False)
+    _objects: object | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise InputError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+
+    def _folder(self) -> Path:
+        from .checkpoints import bundled_checkpoint_dir
+
+        folder = Path(self.checkpoints) if self.checkpoints else bundled_checkpoint_dir()
+        if not folder.is_dir():
+            raise InputError(f"{folder}: checkpoint folder not found")
+        return folder
+
+    @property
+    def rooms(self):
+        """The room-layer predictor (loaded on first use)."""
+        if self._rooms is None:
+            folder = self._folder()
+            if self.method == "diffusion":
+                from .rooms.predictor import RoomPredictor
+
+                self._rooms = RoomPredictor.from_checkpoint(
+                    folder / "rooms.pt", shape_ae=folder / "shape_ae.pt", device=self.device
+                )
+            else:
+                from .baselines.retrieval import RetrievalCompleter, RetrievalIndex
+
+                self._rooms = RetrievalCompleter(
+                    RetrievalIndex.load(folder / "retrieval_index.jsonl.gz")
+                )
+        return self._rooms
+
+    @property
+    def objects(self):
+        """The object-layer predictor (loaded on first use)."""
+        if self._objects is None:
+            from .objects.predictor import ObjectPredictor
+
+            self._objects = ObjectPredictor.from_checkpoint(
+                self._folder() / "objects.pt", device=self.device
+            )
+        return self._objects
+
+    @property
+    def max_rooms(self) -> int | None:
+        return getattr(self.rooms, "max_rooms", None)
+
+    def complete(self, scene: SceneGraph, num_samples: int = 1, seed: int = 0) -> list[SceneGraph]:
+        """``num_samples`` completed hypotheses of ``scene`` (each a valid scene graph)."""
+        if num_samples < 1:
+            raise InputError(f"--samples must be at least 1, got {num_samples}")
+        limit = self.max_rooms
+        if limit is not None and len(scene.rooms) > limit:
+            raise InputError(
+                f"the scene has {len(scene.rooms)} rooms; the room model supports at most {limit}"
+            )
+        if not any(r.status in ("observed", "partial") for r in scene.rooms):
+            if self.method == "retrieval":
+                raise InputError("retrieval completion needs at least one observed or partial room")
+        if self.method == "diffusion":
+            samples = self.rooms.complete(
+                scene, num_samples=num_samples, seed=seed, steps=self.steps
+            )
+        else:
+            samples = self.rooms.complete(scene, num_samples=num_samples, seed=seed)
+        completed = []
+        for i, sample in enumerate(samples):
+            if self.with_objects:
+                sample = self.objects.furnish(sample, seed=seed + 7919 * (i + 1), steps=self.steps)
+            completed.append(self._finish(scene, sample, i, seed))
+        return completed
+
+    def generate(self, num_scenes: int, seed: int = 0, batch_size: int = 64) -> list[SceneGraph]:
+        """Unconditioned generation of ``num_scenes`` buildings (diffusion only)."""
+        if self.method != "diffusion":
+            raise InputError("unconditioned generation needs --method diffusion")
+        scenes = self.rooms.generate(num_scenes, seed=seed, steps=self.steps, batch_size=batch_size)
+        out = []
+        for i, scene in enumerate(scenes):
+            if self.with_objects:
+                scene = self.objects.furnish(scene, seed=seed + 7919 * (i + 1), steps=self.steps)
+            out.append(self._finish(SceneGraph(), scene, i, seed))
+        return out
+
+    def _finish(self, source: SceneGraph, sample: SceneGraph, index: int, seed: int) -> SceneGraph:
+        metadata = dict(sample.metadata)
+        info = dict(metadata.get("completion", {}))
+        info.update(
+            {
+                "method": self.method,
+                "sample": index,
+                "seed": seed,
+                "objects": "diffusion" if self.with_objects else "none",
+            }
+        )
+        metadata["completion"] = info
+        result = sample.model_copy(update={"building": source.building, "metadata": metadata})
+        problems = check_scene(result)
+        if problems:
+            raise SgpredictError(
+                f"internal error: completed sample {index} is not a valid scene graph "
+                f"({problems[0]}); please report this with the input file"
+            )
+        return result
+
+
+def sample_paths(output: str, count: int) -> list[str]:
+    """Where ``count`` hypotheses go for ``-o OUTPUT``: OUT itself for one, else OUT_000.json...
+
+    A ``.jsonl`` output or ``-`` holds all of them in one stream instead (returns ``[output]``).
+    """
+    if count == 1 or output == "-" or output.endswith(".jsonl"):
+        return [output]
+    path = Path(output)
+    suffix = path.suffix or ".json"
+    return [str(path.with_name(f"{path.stem}_{i:03d}{suffix}")) for i in range(count)]
