@@ -92,6 +92,45 @@ def front3d_cmd(
     _print_report(report, as_json)
 
 
+@import_app.command(
+    "mp3d",
+    help="Import Matterport3D .house files: one scene graph per level, written as "
+    "DIR/<house>_level<L>.json.\n\n"
+    "Rooms are regions (floor-surface polygons), connections come from door objects, objects "
+    "from mpcat40 categories. A file that cannot be read is reported and the others are "
+    "imported; the exit code is 2 when any file failed.\n\n"
+    "Example: sgpredict import mp3d ../shared/data/mp3d/17DRP5sb8fy.house -o data/mp3d",
+)
+def mp3d_cmd(
+    files: list[str] = typer.Argument(..., help="Matterport3D .house files"),
+    output: Path = typer.Option(..., "-o", "--output", help="folder for the scene graphs"),
+    as_json: bool = typer.Option(False, "--json", help="machine-readable report on stdout"),
+) -> None:
+    from ..io.mp3d import load_mp3d
+
+    if output.exists() and not output.is_dir():
+        raise InputError(f"{output}: exists and is not a folder")
+    report: dict = {"imported": [], "filtered": [], "failed": []}
+    used: set[str] = set()
+    with progress() as bar:
+        task = bar.add_task("importing Matterport3D", total=len(files))
+        for f in files:
+            stem = "stdin" if f == "-" else Path(f).stem
+            try:
+                scenes = load_mp3d(f)
+            except InputError as exc:
+                report["failed"].append({"name": stem, "error": str(exc)})
+                bar.advance(task)
+                continue
+            for scene in scenes:
+                name = _unique_name(f"{stem}_level{scene.metadata['level']}", used)
+                out = output / f"{name}.json"
+                dump_scene(scene, out)
+                report["imported"].append(_scene_summary(name, out, scene))
+            bar.advance(task)
+    _print_report(report, as_json)
+
+
 def _print_report(report: dict, as_json: bool) -> None:
     if as_json:
         print_json(report)

@@ -149,6 +149,30 @@ def polygon_coords(poly) -> list[tuple[float, float]]:
     return out
 
 
+def outline_coords(outline) -> list[tuple[float, float]] | None:
+    """Vertex list of a cleaned outline that passes the schema's polygon checks, or None.
+
+    Rounding to 0.1 mm can make a pinched outline touch itself; such a ring is repaired by a
+    zero buffer (largest piece) once, and given up on (None) when that does not help.
+    """
+    from shapely.geometry import MultiPolygon, Polygon
+
+    from ..schema import polygon_problem
+
+    coords = polygon_coords(outline)
+    if len(coords) >= 3 and polygon_problem(coords) is None:
+        return coords
+    fixed = Polygon(coords).buffer(0) if len(coords) >= 3 else Polygon()
+    if isinstance(fixed, MultiPolygon):
+        fixed = max(fixed.geoms, key=lambda g: g.area)
+    if fixed.is_empty or fixed.area <= 0:
+        return None
+    coords = polygon_coords(Polygon(fixed.exterior))
+    if len(coords) >= 3 and polygon_problem(coords) is None:
+        return coords
+    return None
+
+
 def _mesh_points(mesh: dict, where: str) -> tuple[np.ndarray, np.ndarray]:
     """(V, 3) vertices and (F, 3) triangle indices of a mesh entry; raises ValueError."""
     xyz = mesh.get("xyz")
@@ -346,8 +370,8 @@ def _parse(raw: Any, name: str) -> SceneGraph:
         if outline is None:
             warnings.append(f"{where} ({rinst}): floor polygon is degenerate, room skipped")
             continue
-        coords = polygon_coords(outline)
-        if len(coords) < 3:
+        coords = outline_coords(outline)
+        if coords is None:
             warnings.append(f"{where} ({rinst}): floor polygon is degenerate, room skipped")
             continue
         if rtype in FRONT3D_ROOM_ALIASES:
