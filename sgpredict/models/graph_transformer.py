@@ -1,0 +1,255 @@
+"""A DiGress-style graph transformer: the room-layer denoiser network.
+
+The network sees a fully connected graph of ``N`` node slots with
+
+* node features ``X`` of shape (B, N, node_in),
+* edge features ``E`` of shape (B, N, N, edge_in) (symmetric; the diagonal is ignored),
+* a diffusion time ``t`` of shape (B,) in [0, 1] (the step index divided by T), turned into a
+  sinusoidal embedding that is the initial global feature ``y`` (B, dy),
+* a node mask (B, N) that marks real slots (padding slots take part in nothing).
+
+Each block (:class:`GraphTransformerLayer`) does what DiGress's "XEy" layer does, written here
+from the description in REFERENCE.md section 3:
+
+1. per-channel attention scores ``Y_ij = Q_i * K_j / sqrt(d_head)`` (element-wise, one score per
+   channel, not a dot product), of shape (B, N, N, dx);
+2. the scores are modulated by the edge features with FiLM, ``Y <- Y * (W1 E + 1) + W2 E``;
+3. the new edge features are the modulated scores, FiLMed by ``y`` and projected back to de;
+4. a softmax over ``j`` (per channel, padding excluded) weighs the values ``V_j``; the
+   attended node features are FiLMed by ``y``;
+5. ``y`` is updated from the masked pooled statistics [mean, min, max, std] of X and E;
+6. post-norm residual connections with a feed-forward network for each of X, E and y.
+
+Padding slots are excluded from every softmax and every pooling, and their outputs are zeroed.
+The edge output is symmetrised and its diagonal zeroed, so the network is permutation
+equivariant in the slots (there is no positional encoding).
+
+The network knows nothing about rooms: :mod:`sgpredict.rooms` decides what the feature
+channels mean and what the output heads predict.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import Tensor, nn
+from torch.nn import functional as F
+
+
+@dataclass
+class GraphTransformerConfig:
+    """Sizes of the denoiser. The paper's size is 8 layers, dx 256, 8 heads, de 8, dy 64."""
+
+    node_in: int
+    edge_in: int
+    node_out: int
+    edge_out: int
+    num_layers: int = 4
+    dx: int = 128  # node width
+    de: int = 8  # edge width
+    dy: int = 64  # global (time) width
+    heads: int = 8
+    ffn_x: int = 256
+    ffn_e: int = 16
+    ffn_y: int = 128
+    dropout: float = 0.1
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def timestep_embedding(t: Tensor, dim: int, max_period: float = 10000.0) -> Tensor:
+    """Sinusoidal embedding of diffusion times ``t`` (B,) in [0, 1] -> (B, dim).
+
+    ``t`` is scaled by 1000 first so that frequencies resolve single steps of a 1,000-step
+    schedule.
+    """
+    half = dim // 2
+    freqs = torch.exp(
+        -math.log(max_period) * torch.arange(half, dtype=torch.float32, device=t.device) / half
+    )  # (half,)
+    args = 1000.0 * t.float()[:, None] * freqs[None, :]  # (B, half)
+    emb = torch.cat([torch.cos(args), torch.sin(args)], dim=-1)  # (B, 2*half)
+    if dim % 2:
+        emb = F.pad(emb, (0, 1))
+    return emb
+
+
+def edge_mask_of(node_mask: Tensor) -> Tensor:
+    """(B, N) node mask -> (B, N, N) mask of edges between two real, distinct slots."""
+    n = node_mask.shape[1]
+    pair = node_mask[:, :, None] & node_mask[:, None, :]  # (B, N, N)
+    eye = torch.eye(n, dtype=torch.bool, device=node_mask.device)[None]  # (1, N, N)
+    return pair & ~eye
+
+
+def masked_stats(values: Tensor, mask: Tensor) -> Tensor:
+    """Pooled [mean, min, max, std] over the masked entries of ``values``.
+
+    ``values`` has shape (B, M, d) and ``mask`` (B, M) (True = counts). Returns (B, 4d). Rows
+    with no masked entry pool to zeros.
+    """
+    m = mask[..., None].to(values.dtype)  # (B, M, 1)
+    count = m.sum(dim=1).clamp_min(1.0)  # (B, 1)
+    mean = (values * m).sum(dim=1) / count  # (B, d)
+    big = torch.finfo(values.dtype).max
+    vmin = values.masked_fill(~mask[..., None], big).amin(dim=1)  # (B, d)
+    vmax = values.masked_fill(~mask[..., None], -big).amax(dim=1)  # (B, d)
+    var = (((values - mean[:, None, :]) ** 2) * m).sum(dim=1) / count  # (B, d)
+    std = torch.sqrt(var + 1e-8)
+    any_mask = mask.any(dim=1, keepdim=True)  # (B, 1)
+    vmin = torch.where(any_mask, vmin, torch.zeros_like(vmin))
+    vmax = torch.where(any_mask, vmax, torch.zeros_like(vmax))
+    std = torch.where(any_mask, std, torch.zeros_like(std))
+    return torch.cat([mean, vmin, vmax, std], dim=-1)  # (B, 4d)
+
+
+class _PoolToGlobal(nn.Module):
+    """Masked [mean, min, max, std] pooling of a set of features, projected to dy."""
+
+    def __init__(self, d_in: int, dy: int) -> None:
+        super().__init__()
+        self.lin = nn.Linear(4 * d_in, dy)
+
+    def forward(self, values: Tensor, mask: Tensor) -> Tensor:
+        return self.lin(masked_stats(values, mask))  # (B, dy)
+
+
+def _ffn(d: int, hidden: int, dropout: float) -> nn.Sequential:
+    """The feed-forward network of a block: d -> hidden -> d with ReLU and dropout."""
+    return nn.Sequential(nn.Linear(d, hidden), nn.ReLU(), nn.Dropout(dropout), nn.Linear(hidden, d))
+
+
+class GraphTransformerLayer(nn.Module):
+    """One post-norm graph transformer block updating X (B,N,dx), E (B,N,N,de) and y (B,dy)."""
+
+    def __init__(self, cfg: GraphTransformerConfig) -> None:
+        super().__init__()
+        dx, de, dy, h = cfg.dx, cfg.de, cfg.dy, cfg.heads
+        if dx % h:
+            raise ValueError(f"dx={dx} must be divisible by heads={h}")
+        self.dx, self.heads = dx, h
+        self.q = nn.Linear(dx, dx)
+        self.k = nn.Linear(dx, dx)
+        self.v = nn.Linear(dx, dx)
+        # Edge FiLM of the scores: Y * (W1 E + 1) + W2 E.
+        self.e_mul = nn.Linear(de, dx)
+        self.e_add = nn.Linear(de, dx)
+        # Global FiLM of the new edges and of the attended nodes.
+        self.y_e_mul = nn.Linear(dy, dx)
+        self.y_e_add = nn.Linear(dy, dx)
+        self.y_x_mul = nn.Linear(dy, dx)
+        self.y_x_add = nn.Linear(dy, dx)
+        self.x_out = nn.Linear(dx, dx)
+        self.e_out = nn.Linear(dx, de)
+        # Global update from the pooled node and edge features.
+        self.y_self = nn.Linear(dy, dy)
+        self.x_to_y = _PoolToGlobal(dx, dy)
+        self.e_to_y = _PoolToGlobal(de, dy)
+        self.y_out = nn.Sequential(nn.Linear(dy, dy), nn.ReLU(), nn.Linear(dy, dy))
+
+        self.norm_x1, self.norm_x2 = nn.LayerNorm(dx), nn.LayerNorm(dx)
+        self.norm_e1, self.norm_e2 = nn.LayerNorm(de), nn.LayerNorm(de)
+        self.norm_y1, self.norm_y2 = nn.LayerNorm(dy), nn.LayerNorm(dy)
+        self.ffn_x = _ffn(dx, cfg.ffn_x, cfg.dropout)
+        self.ffn_e = _ffn(de, cfg.ffn_e, cfg.dropout)
+        self.ffn_y = _ffn(dy, cfg.ffn_y, cfg.dropout)
+        self.drop = nn.Dropout(cfg.dropout)
+
+    def _attention(
+        self, X: Tensor, E: Tensor, y: Tensor, node_mask: Tensor, edge_mask: Tensor
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        B, N, dx = X.shape
+        dh = dx // self.heads
+        xm = node_mask[..., None].to(X.dtype)  # (B, N, 1)
+        em = edge_mask[..., None].to(X.dtype)  # (B, N, N, 1)
+        Q = self.q(X) * xm  # (B, N, dx)
+        K = self.k(X) * xm  # (B, N, dx)
+        V = self.v(X) * xm  # (B, N, dx)
+        # Per-channel scores: (B, N, 1, dx) * (B, 1, N, dx) -> (B, N, N, dx).
+        scores = Q[:, :, None, :] * K[:, None, :, :] / math.sqrt(dh)
+        # Edge FiLM: (B, N, N, de) -> (B, N, N, dx).
+        scores = scores * (self.e_mul(E) + 1.0) + self.e_add(E)
+        # New edge features from the scores, FiLMed by y: (B, N, N, dx) -> (B, N, N, de).
+        new_e = (
+            self.y_e_add(y)[:, None, None, :] + (self.y_e_mul(y)[:, None, None, :] + 1.0) * scores
+        )
+        new_e = self.e_out(new_e) * em  # (B, N, N, de)
+        # Softmax over j per channel, only over real slots j (self included, as in DiGress).
+        key_ok = node_mask[:, None, :, None]  # (B, 1, N, 1)
+        logits = scores.masked_fill(~key_ok, float("-inf"))
+        attn = torch.softmax(logits, dim=2)  # (B, N, N, dx)
+        attn = torch.nan_to_num(attn, nan=0.0)  # rows of an all-padding graph
+        attended = (attn * V[:, None, :, :]).sum(dim=2)  # (B, N, dx)
+        new_x = self.y_x_add(y)[:, None, :] + (self.y_x_mul(y)[:, None, :] + 1.0) * attended
+        new_x = self.x_out(new_x) * xm  # (B, N, dx)
+        # Global update from masked pooled statistics of the (input) X and E.
+        e_flat = E.reshape(B, N * N, -1)  # (B, N*N, de)
+        new_y = (
+            self.y_self(y)
+            + self.x_to_y(X, node_mask)
+            + self.e_to_y(e_flat, edge_mask.reshape(B, N * N))
+        )  # (B, dy)
+        new_y = self.y_out(new_y)  # (B, dy)
+        return new_x, new_e, new_y
+
+    def forward(
+        self, X: Tensor, E: Tensor, y: Tensor, node_mask: Tensor, edge_mask: Tensor
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        xm = node_mask[..., None].to(X.dtype)  # (B, N, 1)
+        em = edge_mask[..., None].to(X.dtype)  # (B, N, N, 1)
+        new_x, new_e, new_y = self._attention(X, E, y, node_mask, edge_mask)
+        X = self.norm_x1(X + self.drop(new_x))
+        E = self.norm_e1(E + self.drop(new_e))
+        y = self.norm_y1(y + self.drop(new_y))
+        X = self.norm_x2(X + self.drop(self.ffn_x(X))) * xm  # (B, N, dx)
+        E = self.norm_e2(E + self.drop(self.ffn_e(E))) * em  # (B, N, N, de)
+        y = self.norm_y2(y + self.drop(self.ffn_y(y)))  # (B, dy)
+        return X, E, y
+
+
+class GraphTransformer(nn.Module):
+    """Input MLPs, a stack of :class:`GraphTransformerLayer` and output MLP heads.
+
+    ``forward(X, E, t, node_mask)`` returns ``(X_out (B,N,node_out), E_out (B,N,N,edge_out))``;
+    ``E_out`` is symmetric with a zero diagonal, both are zero on padding.
+    """
+
+    def __init__(self, cfg: GraphTransformerConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        dx, de, dy = cfg.dx, cfg.de, cfg.dy
+        # Continuous inputs go through 2-layer MLPs (the paper's feature encoder).
+        self.in_x = nn.Sequential(nn.Linear(cfg.node_in, dx), nn.ReLU(), nn.Linear(dx, dx))
+        self.in_e = nn.Sequential(nn.Linear(cfg.edge_in, de), nn.ReLU(), nn.Linear(de, de))
+        self.in_y = nn.Sequential(nn.Linear(dy, dy), nn.ReLU(), nn.Linear(dy, dy))
+        self.layers = nn.ModuleList(GraphTransformerLayer(cfg) for _ in range(cfg.num_layers))
+        self.out_x = nn.Sequential(nn.Linear(dx, dx), nn.ReLU(), nn.Linear(dx, cfg.node_out))
+        self.out_e = nn.Sequential(nn.Linear(de, de), nn.ReLU(), nn.Linear(de, cfg.edge_out))
+
+    def forward(
+        self, X: Tensor, E: Tensor, t: Tensor, node_mask: Tensor | None = None
+    ) -> tuple[Tensor, Tensor]:
+        B, N, _ = X.shape
+        if node_mask is None:
+            node_mask = torch.ones(B, N, dtype=torch.bool, device=X.device)
+        node_mask = node_mask.bool()
+        edge_mask = edge_mask_of(node_mask)  # (B, N, N)
+        xm = node_mask[..., None].to(X.dtype)  # (B, N, 1)
+        em = edge_mask[..., None].to(X.dtype)  # (B, N, N, 1)
+        E = 0.5 * (E + E.transpose(1, 2))  # (B, N, N, edge_in): symmetric input
+        h_x = self.in_x(X) * xm  # (B, N, dx)
+        h_e = self.in_e(E) * em  # (B, N, N, de)
+        h_e = 0.5 * (h_e + h_e.transpose(1, 2))
+        y = self.in_y(timestep_embedding(t, self.cfg.dy))  # (B, dy)
+        for layer in self.layers:
+            h_x, h_e, y = layer(h_x, h_e, y, node_mask, edge_mask)
+        out_x = self.out_x(h_x) * xm  # (B, N, node_out)
+        out_e = self.out_e(h_e)  # (B, N, N, edge_out)
+        out_e = 0.5 * (out_e + out_e.transpose(1, 2)) * em  # symmetric, zero diagonal/padding
+        return out_x, out_e
+
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())

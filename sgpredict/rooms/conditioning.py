@@ -1,0 +1,199 @@
+"""Zero-shot partial conditioning of the room diffusion (paper, "Partial Conditioning").
+
+At every reverse step the state is the mask mix
+
+    G_t = m * G_t^known + m' * rho(G_t^unknown, G_0^partial) + (1 - m - m') * G_t^unknown
+
+where ``G_t^unknown`` is the network's sample, ``G_t^known ~ q(G_t | G_0 = known)`` is the
+known part re-noised to the current level (discrete parts by replacement only, never masked),
+``m`` marks what is known and ``m'`` the partially explored rooms. Concretely:
+
+* observed (fully explored) rooms: label, centre and shape code are known (``m``);
+* partial rooms: during most steps only the centre is conditioned (the centre of the seen part);
+  in the last :attr:`Condition.rho_steps` steps their whole geometry is replaced by ``rho``:
+  decode the sampled boundary, take the union with the observed partial polygon and re-encode
+  (see :class:`UnionOperator`);
+* labels are known for observed and partial rooms whose label is not null; null labels are
+  predicted;
+* edges: every pair of two observed rooms is known (present or absent); an observed connection
+  that involves a partial room is known to be present; every other pair is predicted;
+* all other slots (the unseen rooms or empty padding) are sampled freely.
+
+No retraining is involved: the same network runs; only the state between steps is edited.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from shapely.affinity import translate as shapely_translate
+from torch import Tensor
+
+from ..geometry.polygons import clean_polygon, to_shapely
+from .encoding import CENTRE_SCALE, ShapeCodecLike, upper_triangle
+from .model import GraphState, RoomDiffusion, labels_to_continuous
+
+#: The paper applies rho in the last 10 denoising steps.
+DEFAULT_RHO_STEPS = 10
+
+
+@dataclass
+class Condition:
+    """Masks and clean values of a batch of partial room graphs (slot layout of the predictor).
+
+    Shapes: N slots, P = N(N-1)/2 upper-triangle pairs, G = 2 + D geometry channels.
+    """
+
+    known_rooms: Tensor  # (B, N) bool: observed rooms (geometry known), m on geometry
+    partial_rooms: Tensor  # (B, N) bool: partially seen rooms, m' on geometry
+    known_labels: Tensor  # (B, N) bool: label given (observed or partial, not null)
+    labels0: Tensor  # (B, N) int64 clean labels (anything where not known)
+    geometry0: Tensor  # (B, N, G) clean geometry; for partial rooms the seen part's
+    known_edges: Tensor  # (B, P) bool
+    edges0: Tensor  # (B, P) int64 {0, 1}
+    rho: Callable[[Tensor, Tensor], Tensor] | None = None
+    rho_steps: int = DEFAULT_RHO_STEPS
+
+    def clean_state(self, model: RoomDiffusion) -> GraphState:
+        v = model.variant
+        labels = self.labels0.clamp_min(0)
+        return GraphState(
+            labels=labels if v.discrete_labels else labels_to_continuous(labels),
+            geometry=self.geometry0,
+            edges=self.edges0 if v.discrete_edges else 2.0 * self.edges0.float() - 1.0,
+        )
+
+    def mix(
+        self,
+        model: RoomDiffusion,
+        state: GraphState,
+        level: int,
+        procs: dict,
+        generator: torch.Generator | None,
+        final_steps: bool,
+    ) -> GraphState:
+        """Equation (d): the sampled ``state`` at noise level ``level`` (-1 = clean) with the
+        known parts replaced by their re-noised values and, in the final steps, the partial
+        rooms' geometry replaced by rho."""
+        known = model.noised_like(self.clean_state(model), level, procs, generator)
+        out = state.clone()
+        dev = out.geometry.device
+        # Labels (B, N[, 18]).
+        lab_m = self.known_labels.to(dev)
+        if model.variant.discrete_labels:
+            out.labels = torch.where(lab_m, known.labels, out.labels)
+        else:
+            out.labels = torch.where(lab_m[..., None], known.labels, out.labels)
+        # Geometry (B, N, G): observed rooms completely; partial rooms by their centre only.
+        geo_m = self.known_rooms.to(dev)[..., None].expand_as(out.geometry).clone()
+        geo_m[..., :2] |= self.partial_rooms.to(dev)[..., None]
+        if final_steps and self.rho is not None and bool(self.partial_rooms.any()):
+            geo_m[..., :2] &= ~self.partial_rooms.to(dev)[..., None]
+            out.geometry = torch.where(geo_m, known.geometry, out.geometry)
+            rho_geom = self.rho(out.geometry, self.partial_rooms)  # (B, N, G)
+            pm = self.partial_rooms.to(dev)[..., None]
+            out.geometry = torch.where(pm, rho_geom, out.geometry)
+        else:
+            out.geometry = torch.where(geo_m, known.geometry, out.geometry)
+        # Edges (B, P).
+        out.edges = torch.where(self.known_edges.to(dev), known.edges, out.edges)
+        return out
+
+
+def covering_union(polygon: np.ndarray | None, seen: np.ndarray) -> np.ndarray:
+    """A single polygon that contains ``seen``: the union of ``polygon`` with it.
+
+    When the two are disjoint (the union falls apart) ``polygon`` is first moved so that its
+    centroid sits on the seen part's; when that still fails, or ``polygon`` is None, the seen
+    polygon itself is returned (cleaned). The result is a (V, 2) CCW array.
+    """
+    seen_arr = np.asarray(seen, dtype=np.float64)
+    seen_geom = to_shapely(seen_arr).buffer(0)
+    fallback = clean_polygon(seen_arr)
+    fallback = seen_arr if fallback is None else fallback
+    if polygon is None:
+        return fallback
+    geom = to_shapely(np.asarray(polygon, dtype=np.float64)).buffer(0)
+    candidates = [geom]
+    if not geom.is_empty and geom.area > 0:
+        c, sc = geom.centroid, seen_geom.centroid
+        candidates.append(shapely_translate(geom, sc.x - c.x, sc.y - c.y))
+    for cand in candidates:
+        union = cand.union(seen_geom)
+        if union.geom_type != "Polygon":
+            continue
+        ring = clean_polygon(union)
+        if ring is None:
+            continue
+        covered = to_shapely(ring).buffer(1e-9).intersection(seen_geom).area
+        if covered >= (1.0 - 1e-6) * seen_geom.area:
+            return ring
+    return fallback
+
+
+class UnionOperator:
+    """rho(., . | E, D): decode partial rooms' boundaries, union with the seen polygon, re-encode.
+
+    ``observed[b][i]`` is the seen polygon (V, 2) of partial room slot i of sample b, in the
+    scene's centred metric frame. ``to_polygon(points)`` turns a decoded point cloud (P, 2) into
+    a polygon or None (the post-processing). Rooms whose decoded shape fails keep the seen
+    polygon itself as their shape.
+    """
+
+    def __init__(
+        self,
+        codec: ShapeCodecLike,
+        observed: list[dict[int, np.ndarray]],
+        to_polygon: Callable[[np.ndarray], np.ndarray | None],
+    ) -> None:
+        self.codec = codec
+        self.observed = observed
+        self.to_polygon = to_polygon
+
+    def __call__(self, geometry: Tensor, partial_rooms: Tensor) -> Tensor:
+        out = geometry.clone()  # (B, N, G)
+        items = [(b, i) for b, seen in enumerate(self.observed) for i in seen]
+        if not items:
+            return out
+        codes = torch.stack([geometry[b, i, 2:] for b, i in items])  # (M, D)
+        centres = torch.stack([geometry[b, i, :2] for b, i in items]) * CENTRE_SCALE  # (M, 2)
+        points = self.codec.decode(codes.float()).detach().cpu().numpy()  # (M, P, 2)
+        unions = []
+        for k, (b, i) in enumerate(items):
+            pts = points[k] + centres[k].cpu().numpy()[None, :]  # (P, 2), scene frame
+            poly = self.to_polygon(pts)
+            seen = self.observed[b][i]
+            unions.append(covering_union(poly, seen))
+        new_codes, new_centres = self.codec.encode_polygons(unions)  # (M, D), (M, 2)
+        new_codes = torch.as_tensor(new_codes, dtype=out.dtype, device=out.device)
+        new_centres = torch.as_tensor(new_centres, dtype=out.dtype, device=out.device)
+        for k, (b, i) in enumerate(items):
+            out[b, i, :2] = new_centres[k] / CENTRE_SCALE
+            out[b, i, 2:] = new_codes[k]
+        return out
+
+
+def known_edge_mask(
+    status: list[str], connections: set[frozenset[int]], num_slots: int
+) -> tuple[Tensor, Tensor]:
+    """Known-edge mask and values (each (P,)) for one scene.
+
+    ``status[i]`` is "observed", "partial" or "free" for slot i; ``connections`` holds the
+    observed connections as slot pairs. Pairs of two observed rooms are known (present when
+    connected); observed connections with a partial room are known to be present.
+    """
+    rows, cols = upper_triangle(num_slots)
+    known = torch.zeros(len(rows), dtype=torch.bool)
+    value = torch.zeros(len(rows), dtype=torch.long)
+    for p, (i, j) in enumerate(zip(rows.tolist(), cols.tolist(), strict=True)):
+        connected = frozenset((i, j)) in connections
+        if status[i] == "observed" and status[j] == "observed":
+            known[p] = True
+            value[p] = int(connected)
+        elif connected:
+            known[p] = True
+            value[p] = 1
+    return known, value

@@ -1,0 +1,337 @@
+"""The room-layer mixed-domain graph diffusion: noise processes + denoiser + joint loss.
+
+:class:`RoomDiffusion` holds one :class:`~sgpredict.models.graph_transformer.GraphTransformer`
+and the noise process of each domain (paper, "Graph Diffusion in Mixed Domains"):
+
+* geometry ``x`` (B, N, 2 + D): Gaussian DDPM, epsilon prediction;
+* labels ``z``: mask-and-replace over 18 classes (discrete) or Gaussian on the {-1, +1}
+  one-hot (continuous);
+* edges ``e`` over the N(N-1)/2 upper-triangle pairs: mask-and-replace over {0, 1}
+  (discrete) or Gaussian on {-1, +1} (continuous).
+
+Training draws one time step t per sample, shared by all domains, noises each domain
+independently, runs the network once on the joint noisy graph and sums the domain losses with
+the paper's weights. Sampling runs the reverse chain of every domain from the same network
+output; :class:`~sgpredict.rooms.conditioning.Condition` mixes known parts in at every step.
+
+Network input per slot: the label state (one-hot over 18 classes + MASK, or the 18 noisy
+continuous values), the noisy centre (2) and shape code (D); per pair: the edge state
+(one-hot over {0, 1, MASK}, or the noisy value). Output per slot: 18 label logits (or label
+noise) followed by the geometry noise (2 + D); per pair: 2 edge logits (or edge noise).
+Padding slots are diffused like any other slot (the empty label, zero geometry), so the node
+mask of the network is all ones here: the number of rooms is itself generated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import torch
+from torch import Tensor, nn
+from torch.nn import functional as F
+
+from ..diffusion.discrete import MaskAndReplaceDiffusion
+from ..diffusion.gaussian import GaussianDiffusion, masked_mean
+from ..models.graph_transformer import GraphTransformer, GraphTransformerConfig
+from .encoding import MAX_ROOMS, NUM_LABEL_CLASSES, SlotBatch, symmetric_from_upper, upper_triangle
+from .variants import Variant
+
+#: Number of edge classes of the discrete edge process: absent, present.
+EDGE_CLASSES = 2
+#: Clamp of the predicted clean geometry (normalised centres and codes) in the reverse step.
+GEOMETRY_CLIP = 1.5
+
+
+@dataclass
+class GraphState:
+    """A (noisy) room graph G_t in the variant's own representation.
+
+    ``labels``: (B, N) int64 in 0..18 (18 = MASK) for discrete labels, else (B, N, 18) float;
+    ``geometry``: (B, N, 2 + D) float; ``edges``: (B, P) int64 in 0..2 (2 = MASK) for discrete
+    edges, else (B, P) float, over the P = N(N-1)/2 upper-triangle pairs.
+    """
+
+    labels: Tensor
+    geometry: Tensor
+    edges: Tensor
+
+    def clone(self) -> GraphState:
+        return GraphState(self.labels.clone(), self.geometry.clone(), self.edges.clone())
+
+
+@dataclass
+class SampleOutput:
+    """Clean samples G_0 decoded to class indices, with the last step's label scores.
+
+    ``labels`` (B, N) in 0..17; ``label_scores`` (B, N, 18): the network's final belief about
+    each slot's label (softmax for discrete labels, the predicted clean one-hot for continuous),
+    used to pick a category for a room whose label is unknown but must not be empty;
+    ``geometry`` (B, N, 2 + D); ``edges`` (B, N, N) int64 symmetric.
+    """
+
+    labels: Tensor
+    label_scores: Tensor
+    geometry: Tensor
+    edges: Tensor
+
+
+def labels_to_continuous(labels: Tensor) -> Tensor:
+    """(B, N) class indices -> (B, N, 18) one-hot mapped to {-1, +1}."""
+    return 2.0 * F.one_hot(labels.clamp_min(0), NUM_LABEL_CLASSES).float() - 1.0
+
+
+def edges_to_continuous(edges: Tensor) -> Tensor:
+    """{0, 1} edge entries -> {-1, +1} floats."""
+    return 2.0 * edges.float() - 1.0
+
+
+class RoomDiffusion(nn.Module):
+    """Joint denoiser and noise processes of the room layer for one :class:`Variant`."""
+
+    def __init__(
+        self,
+        variant: Variant,
+        latent_dim: int,
+        max_rooms: int = MAX_ROOMS,
+        num_steps: int = 1000,
+        net: dict | None = None,
+        padding_geometry_weight: float = 1.0,
+    ) -> None:
+        super().__init__()
+        self.variant = variant
+        self.latent_dim = latent_dim
+        self.max_rooms = max_rooms
+        self.num_steps = num_steps
+        self.geometry_dim = 2 + latent_dim
+        # Padding geometry (zeros) is part of the diffused graph as in the paper; this weight
+        # scales its share of the geometry loss (1 = paper, 0 = real rooms only).
+        self.padding_geometry_weight = padding_geometry_weight
+        K = NUM_LABEL_CLASSES
+        label_in = K + 1 if variant.discrete_labels else K
+        edge_in = EDGE_CLASSES + 1 if variant.discrete_edges else 1
+        edge_out = EDGE_CLASSES if variant.discrete_edges else 1
+        cfg = GraphTransformerConfig(
+            node_in=label_in + self.geometry_dim,
+            edge_in=edge_in,
+            node_out=K + self.geometry_dim,
+            edge_out=edge_out,
+            **(net or {}),
+        )
+        self.net = GraphTransformer(cfg)
+        self.gauss = GaussianDiffusion(num_steps)
+        self.label_process = (
+            MaskAndReplaceDiffusion(K, num_steps) if variant.discrete_labels else None
+        )
+        self.edge_process = (
+            MaskAndReplaceDiffusion(EDGE_CLASSES, num_steps) if variant.discrete_edges else None
+        )
+
+    # ------------------------------------------------------------------ representation
+    @property
+    def num_pairs(self) -> int:
+        return self.max_rooms * (self.max_rooms - 1) // 2
+
+    def clean_state(self, batch: SlotBatch) -> GraphState:
+        """G_0 of a batch in this variant's representation."""
+        rows, cols = upper_triangle(self.max_rooms, batch.edges.device)
+        edges = batch.edges[:, rows, cols]  # (B, P) in {0, 1}
+        labels = batch.labels.clamp_min(0)  # (B, N)
+        return GraphState(
+            labels=labels if self.variant.discrete_labels else labels_to_continuous(labels),
+            geometry=batch.geometry,  # (B, N, 2 + D)
+            edges=edges if self.variant.discrete_edges else edges_to_continuous(edges),
+        )
+
+    def _network_inputs(self, state: GraphState) -> tuple[Tensor, Tensor]:
+        K, N = NUM_LABEL_CLASSES, self.max_rooms
+        if self.variant.discrete_labels:
+            lab = F.one_hot(state.labels, K + 1).float()  # (B, N, K+1)
+        else:
+            lab = state.labels  # (B, N, K)
+        X = torch.cat([lab, state.geometry], dim=-1)  # (B, N, label_in + 2 + D)
+        if self.variant.discrete_edges:
+            e = F.one_hot(state.edges, EDGE_CLASSES + 1).float()  # (B, P, 3)
+        else:
+            e = state.edges[..., None]  # (B, P, 1)
+        E = symmetric_from_upper(e, N)  # (B, N, N, edge_in)
+        return X, E
+
+    def denoise(self, state: GraphState, model_t: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """Network outputs for G_t: label (B,N,18), geometry (B,N,2+D), edge (B,P,c) heads.
+
+        ``model_t`` (B,) is the training-process timestep (0..T-1) of each sample.
+        """
+        X, E = self._network_inputs(state)
+        t_in = model_t.to(X.device).float() / self.num_steps  # (B,) in [0, 1)
+        out_x, out_e = self.net(X, E, t_in)  # (B, N, 18 + G), (B, N, N, c)
+        rows, cols = upper_triangle(self.max_rooms, X.device)
+        K = NUM_LABEL_CLASSES
+        return out_x[..., :K], out_x[..., K:], out_e[:, rows, cols]
+
+    # ------------------------------------------------------------------ training
+    def training_loss(
+        self, batch: SlotBatch, generator: torch.Generator | None = None
+    ) -> dict[str, Tensor]:
+        """Joint loss of a batch: ``total`` and the per-domain means ``geometry``, ``labels``,
+        ``edges`` (scalars). One t per sample, shared by all domains."""
+        v = self.variant
+        x0 = self.clean_state(batch)
+        B = batch.labels.shape[0]
+        dev = batch.labels.device
+        t = torch.randint(0, self.num_steps, (B,), generator=generator).to(dev)  # (B,)
+
+        def gauss_noise(like: Tensor) -> Tensor:
+            return torch.randn(like.shape, generator=generator).to(like.device)
+
+        noise_g = gauss_noise(x0.geometry)
+        xt_geom = self.gauss.q_sample(x0.geometry, t, noise_g)
+        if v.discrete_labels:
+            xt_lab = self.label_process.q_sample(x0.labels, t, generator)
+        else:
+            noise_l = gauss_noise(x0.labels)
+            xt_lab = self.gauss.q_sample(x0.labels, t, noise_l)
+        if v.discrete_edges:
+            xt_edge = self.edge_process.q_sample(x0.edges, t, generator)
+        else:
+            noise_e = gauss_noise(x0.edges)
+            xt_edge = self.gauss.q_sample(x0.edges, t, noise_e)
+        out_lab, out_geom, out_edge = self.denoise(GraphState(xt_lab, xt_geom, xt_edge), t)
+
+        # Geometry: eps-MSE per slot, padding slots weighted by padding_geometry_weight.
+        per_slot = (out_geom - noise_g).pow(2).mean(dim=-1)  # (B, N)
+        w = torch.where(batch.occupied, 1.0, self.padding_geometry_weight)  # (B, N)
+        loss_geom = (per_slot * w).sum(dim=1) / w.sum(dim=1).clamp_min(1e-8)  # (B,)
+        if v.discrete_labels:
+            loss_lab = self.label_process.training_loss(out_lab, x0.labels, xt_lab, t)  # (B,)
+        else:
+            loss_lab = masked_mean((out_lab - noise_l).pow(2), None)
+        if v.discrete_edges:
+            loss_edge = self.edge_process.training_loss(out_edge, x0.edges, xt_edge, t)
+        else:
+            loss_edge = masked_mean((out_edge[..., 0] - noise_e).pow(2), None)
+        total = v.lambda_x * loss_geom + v.lambda_z * loss_lab + v.lambda_e * loss_edge  # (B,)
+        return {
+            "total": total.mean(),
+            "geometry": loss_geom.mean().detach(),
+            "labels": loss_lab.mean().detach(),
+            "edges": loss_edge.mean().detach(),
+        }
+
+    def forward(self, batch: SlotBatch, generator: torch.Generator | None = None) -> Tensor:
+        """The scalar joint training loss (what data-parallel training differentiates)."""
+        return self.training_loss(batch, generator)["total"]
+
+    # ------------------------------------------------------------------ sampling
+    def processes(self, steps: int | None) -> dict[str, object]:
+        """The (respaced) processes used for a ``steps``-step reverse chain."""
+        n = self.num_steps if steps is None else int(steps)
+        if n == self.num_steps:
+            return {"gauss": self.gauss, "labels": self.label_process, "edges": self.edge_process}
+        return {
+            "gauss": self.gauss.respaced(n),
+            "labels": None if self.label_process is None else self.label_process.respaced(n),
+            "edges": None if self.edge_process is None else self.edge_process.respaced(n),
+        }
+
+    def prior(self, batch_size: int, generator: torch.Generator | None, device) -> GraphState:
+        """G_T: all-MASK discrete parts and standard-normal continuous parts."""
+        B, N, P, K = batch_size, self.max_rooms, self.num_pairs, NUM_LABEL_CLASSES
+
+        def randn(*shape: int) -> Tensor:
+            return torch.randn(shape, generator=generator).to(device)
+
+        if self.variant.discrete_labels:
+            labels = torch.full((B, N), K, dtype=torch.long, device=device)
+        else:
+            labels = randn(B, N, K)
+        if self.variant.discrete_edges:
+            edges = torch.full((B, P), EDGE_CLASSES, dtype=torch.long, device=device)
+        else:
+            edges = randn(B, P)
+        return GraphState(labels, randn(B, N, self.geometry_dim), edges)
+
+    def noised_like(
+        self, clean: GraphState, level: int, procs: dict, generator: torch.Generator | None
+    ) -> GraphState:
+        """q(G_level | G_0 = clean) for conditioning, with discrete parts noised by replacement
+        only (known entries are never masked, as MiDiffusion does); ``level`` < 0 = clean."""
+        if level < 0:
+            return clean
+        B = clean.geometry.shape[0]
+        t = torch.full((B,), level, dtype=torch.long)
+        g = procs["gauss"]
+
+        def q(x: Tensor) -> Tensor:
+            noise = torch.randn(x.shape, generator=generator).to(x.device)
+            return g.q_sample(x, t.to(x.device), noise)
+
+        labels = (
+            procs["labels"].q_sample_replace_only(clean.labels, t, generator)
+            if self.variant.discrete_labels
+            else q(clean.labels)
+        )
+        edges = (
+            procs["edges"].q_sample_replace_only(clean.edges, t, generator)
+            if self.variant.discrete_edges
+            else q(clean.edges)
+        )
+        return GraphState(labels, q(clean.geometry), edges)
+
+    @torch.no_grad()
+    def sample(
+        self,
+        batch_size: int,
+        steps: int | None = None,
+        generator: torch.Generator | None = None,
+        condition=None,
+        device: torch.device | str = "cpu",
+    ) -> SampleOutput:
+        """Run the reverse chain (``steps`` respaced steps, default all T) for ``batch_size``
+        graphs; with a :class:`~sgpredict.rooms.conditioning.Condition` the known parts are
+        mixed in at every step (paper, Partial Conditioning)."""
+        procs = self.processes(steps)
+        g: GaussianDiffusion = procs["gauss"]  # type: ignore[assignment]
+        n = g.num_steps
+        state = self.prior(batch_size, generator, device)
+        if condition is not None:
+            state = condition.mix(self, state, n - 1, procs, generator, final_steps=False)
+        out_lab = torch.zeros(batch_size, self.max_rooms, NUM_LABEL_CLASSES, device=device)
+        for i in reversed(range(n)):
+            t = torch.full((batch_size,), i, dtype=torch.long)
+            model_t = g.model_timesteps[t]
+            out_lab, out_geom, out_edge = self.denoise(state, model_t)
+            geom = g.p_sample(state.geometry, t, out_geom, generator, clip_x0=GEOMETRY_CLIP)
+            if self.variant.discrete_labels:
+                labels = procs["labels"].p_sample(out_lab, state.labels, t, generator)
+            else:
+                labels = g.p_sample(state.labels, t, out_lab, generator, clip_x0=1.0)
+            if self.variant.discrete_edges:
+                edges = procs["edges"].p_sample(out_edge, state.edges, t, generator)
+            else:
+                edges = g.p_sample(state.edges, t, out_edge[..., 0], generator, clip_x0=1.0)
+            state = GraphState(labels, geom, edges)
+            if condition is not None:
+                state = condition.mix(
+                    self, state, i - 1, procs, generator, final_steps=i < condition.rho_steps
+                )
+        if self.variant.discrete_labels:
+            labels = state.labels.clamp_max(NUM_LABEL_CLASSES - 1)  # MASK never survives t = 0
+            scores = torch.softmax(out_lab, dim=-1)
+        else:
+            labels = state.labels.argmax(dim=-1)
+            scores = state.labels
+        if self.variant.discrete_edges:
+            e = state.edges.clamp_max(1)
+        else:
+            e = (state.edges > 0).long()
+        return SampleOutput(
+            labels=labels,
+            label_scores=scores,
+            geometry=state.geometry,
+            edges=symmetric_from_upper(e, self.max_rooms),
+        )
+
+
+def with_replaced(state: GraphState, **fields: Tensor) -> GraphState:
+    """A copy of ``state`` with some fields replaced."""
+    return replace(state, **fields)

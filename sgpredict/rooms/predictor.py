@@ -1,0 +1,474 @@
+"""RoomPredictor: generate or complete the room layer of a scene graph.
+
+The predictor wraps a trained :class:`~sgpredict.rooms.model.RoomDiffusion` and the shape
+autoencoder. It
+
+* encodes the rooms of an input scene to slots (:mod:`sgpredict.rooms.encoding`),
+* builds the conditioning masks (:mod:`sgpredict.rooms.conditioning`),
+* samples the reverse diffusion, several samples or scenes in one batch,
+* decodes each non-empty slot back to a room: shape code -> boundary points (decoder) ->
+  polygon (post-processing: outlier removal, TSP ordering, RDP, and for Manhattan data the
+  axis-aligned projection) and the sampled edges to connections.
+
+Guarantees of :meth:`RoomPredictor.complete`:
+
+* rooms keep their ids; objects and the building of the input pass through untouched;
+* observed rooms (and input rooms already marked ``predicted``) are copied verbatim from the
+  input (only a null label is filled in with the predicted category);
+* a partial room's final polygon is the union of its decoded completion with its observed
+  polygon (so it covers what was seen); its status becomes ``predicted`` and
+  ``observed_polygon`` keeps the seen polygon;
+* observed connections are kept; new ones get status ``predicted``;
+* unseen rooms get new ids ``pred_<k>`` and status ``predicted``; a slot whose decoded polygon
+  fails the post-processing is dropped and listed in ``metadata.room_predictor.dropped``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from ..checkpoints import bundled_checkpoint, load_checkpoint, save_checkpoint
+from ..errors import InputError
+from ..geometry.polygons import clean_polygon
+from ..schema import Connection, Room, SceneGraph
+from .conditioning import (
+    DEFAULT_RHO_STEPS,
+    Condition,
+    UnionOperator,
+    covering_union,
+    known_edge_mask,
+)
+from .encoding import (
+    CENTRE_SCALE,
+    EMPTY_LABEL,
+    MAX_ROOMS,
+    NUM_LABEL_CLASSES,
+    UNKNOWN_LABEL,
+    ShapeCodecLike,
+    label_index,
+    label_name,
+    scene_origin,
+)
+from .model import RoomDiffusion, SampleOutput
+from .variants import get_variant
+
+CHECKPOINT_KIND = "rooms"
+#: Reverse steps used when ``steps`` is not given (respaced from the 1,000 training steps).
+DEFAULT_SAMPLING_STEPS = 100
+
+ToPolygon = Callable[[np.ndarray], np.ndarray | None]
+
+
+def postprocess_to_polygon(manhattan: bool) -> ToPolygon:
+    """The project's post-processing (``geometry.postprocess.points_to_polygon``) as a function
+    of a decoded point cloud (P, 2) returning a polygon (V, 2) or None when it fails."""
+    from ..geometry.postprocess import points_to_polygon
+
+    def convert(points: np.ndarray) -> np.ndarray | None:
+        try:
+            result = points_to_polygon(np.asarray(points, dtype=np.float64), manhattan=manhattan)
+        except (ValueError, RuntimeError):
+            return None
+        if not getattr(result, "ok", False) or result.polygon is None:
+            return None
+        return clean_polygon(result.polygon)
+
+    return convert
+
+
+def load_shape_codec(shape_ae: Any = None, device: str = "cpu") -> ShapeCodecLike:
+    """A shape codec from an object (returned as is), a checkpoint path, or None (bundled)."""
+    if shape_ae is not None and hasattr(shape_ae, "encode_polygons"):
+        return shape_ae
+    from ..models.shape_ae import ShapeCodec
+
+    path = Path(shape_ae) if shape_ae is not None else bundled_checkpoint("shape_ae.pt")
+    return ShapeCodec.from_checkpoint(path, device=device)
+
+
+class RoomPredictor:
+    """Room-layer generation and zero-shot completion with a trained room diffusion model."""
+
+    def __init__(
+        self,
+        model: RoomDiffusion,
+        codec: ShapeCodecLike,
+        manhattan: bool = True,
+        default_steps: int = DEFAULT_SAMPLING_STEPS,
+        to_polygon: ToPolygon | None = None,
+        rho_steps: int = DEFAULT_RHO_STEPS,
+        device: str | torch.device = "cpu",
+        info: dict | None = None,
+    ) -> None:
+        if int(codec.latent_dim) != model.latent_dim:
+            raise InputError(
+                f"shape autoencoder latent size {codec.latent_dim} does not match the room "
+                f"model's {model.latent_dim}"
+            )
+        self.model = model.eval().to(device)
+        self.codec = codec
+        self.manhattan = manhattan
+        self.default_steps = min(int(default_steps), model.num_steps)
+        self.to_polygon = to_polygon or postprocess_to_polygon(manhattan)
+        self.rho_steps = rho_steps
+        self.device = torch.device(device)
+        self.info = dict(info or {})
+
+    # ------------------------------------------------------------------ loading / saving
+    @classmethod
+    def from_checkpoint(
+        cls, path: str | Path | None = None, shape_ae: Any = None, device: str = "cpu"
+    ) -> RoomPredictor:
+        """Load a room model (default: the bundled ``checkpoints/rooms.pt``) and its shape
+        autoencoder (a path, a codec object, or None for the bundled ``shape_ae.pt``)."""
+        p = Path(path) if path is not None else bundled_checkpoint("rooms.pt")
+        ckpt = load_checkpoint(p)
+        cfg = ckpt.config
+        if cfg.get("kind") != CHECKPOINT_KIND:
+            raise InputError(f"{p}: not a room-layer checkpoint (kind {cfg.get('kind')!r})")
+        model = model_from_config(cfg)
+        try:
+            model.load_state_dict(ckpt.state_dict)
+        except RuntimeError as exc:
+            raise InputError(f"{p}: weights do not fit the recorded configuration") from exc
+        codec = load_shape_codec(shape_ae, device=device)
+        return cls(
+            model,
+            codec,
+            manhattan=bool(cfg.get("manhattan", True)),
+            default_steps=int(cfg.get("default_steps", DEFAULT_SAMPLING_STEPS)),
+            device=device,
+            info={"checkpoint": str(p), "sha256": ckpt.sha256, **ckpt.meta},
+        )
+
+    @property
+    def max_rooms(self) -> int:
+        """N: the most rooms a scene may have."""
+        return self.model.max_rooms
+
+    # ------------------------------------------------------------------ public API
+    def generate(
+        self,
+        num_scenes: int,
+        seed: int = 0,
+        steps: int | None = None,
+        batch_size: int = 64,
+    ) -> list[SceneGraph]:
+        """``num_scenes`` unconditioned room layouts (rooms + connections), centred at 0."""
+        steps = self._steps(steps)
+        gen = torch.Generator().manual_seed(int(seed))
+        scenes: list[SceneGraph] = []
+        for start in range(0, num_scenes, batch_size):
+            b = min(batch_size, num_scenes - start)
+            t0 = time.perf_counter()
+            out = self.model.sample(b, steps=steps, generator=gen, device=self.device)
+            sample_s = time.perf_counter() - t0
+            for k in range(b):
+                rooms, slot_room, dropped = self._decode_free(out, k, np.zeros(2), set())
+                conns = self._edges_between(out, k, slot_room, set())
+                scenes.append(
+                    SceneGraph(
+                        rooms=rooms,
+                        connections=conns,
+                        metadata={
+                            "room_predictor": self._meta(
+                                steps, seed, start + k, dropped, sample_s / b
+                            )
+                        },
+                    )
+                )
+        return scenes
+
+    def complete(
+        self,
+        scene: SceneGraph,
+        num_samples: int = 1,
+        seed: int = 0,
+        steps: int | None = None,
+        batch_size: int = 64,
+    ) -> list[SceneGraph]:
+        """``num_samples`` completions of the room layer of ``scene`` (see module docstring)."""
+        if len(scene.rooms) > self.max_rooms:
+            raise InputError(
+                f"scene has {len(scene.rooms)} rooms; the room model handles at most "
+                f"{self.max_rooms}"
+            )
+        steps = self._steps(steps)
+        gen = torch.Generator().manual_seed(int(seed))
+        prepared = self._prepare_condition(scene)
+        results: list[SceneGraph] = []
+        for start in range(0, num_samples, batch_size):
+            b = min(batch_size, num_samples - start)
+            cond = prepared.condition(b, self)
+            t0 = time.perf_counter()
+            out = self.model.sample(
+                b, steps=steps, generator=gen, condition=cond, device=self.device
+            )
+            sample_s = time.perf_counter() - t0
+            for k in range(b):
+                results.append(self._decode_completion(scene, prepared, out, k, steps, seed,
+                                                       start + k, sample_s / b))  # fmt: skip
+        return results
+
+    # ------------------------------------------------------------------ internals
+    def _steps(self, steps: int | None) -> int:
+        n = self.default_steps if steps is None else int(steps)
+        if not 1 <= n <= self.model.num_steps:
+            raise InputError(f"steps must be in 1..{self.model.num_steps}, got {n}")
+        return n
+
+    def _meta(self, steps: int, seed: int, index: int, dropped: list, seconds: float) -> dict:
+        return {
+            "variant": self.model.variant.name,
+            "steps": steps,
+            "seed": seed,
+            "sample": index,
+            "dropped": dropped,
+            "sampling_seconds_per_scene": round(seconds, 4),
+            "checkpoint_sha256": self.info.get("sha256"),
+        }
+
+    def _decode_points(self, out: SampleOutput, k: int, slots: list[int], origin: np.ndarray):
+        """Decoded boundary points (len(slots), P, 2) of sample k's slots, scene frame (m)."""
+        if not slots:
+            return np.zeros((0, 0, 2))
+        geom = out.geometry[k, slots].float().cpu()  # (M, G)
+        pts = self.codec.decode(geom[:, 2:]).detach().cpu().numpy()  # (M, P, 2)
+        centres = geom[:, :2].numpy() * CENTRE_SCALE + origin[None, :]  # (M, 2)
+        return pts + centres[:, None, :]
+
+    def _decode_free(
+        self,
+        out: SampleOutput,
+        k: int,
+        origin: np.ndarray,
+        taken_ids: set[str],
+        skip_slots: set[int] | None = None,
+    ) -> tuple[list[Room], dict[int, str], list[dict]]:
+        """New rooms from the non-empty free slots of sample ``k``, their slot -> id map and
+        the slots dropped."""
+        skip = skip_slots or set()
+        labels = out.labels[k].tolist()
+        slots = [i for i in range(self.max_rooms) if i not in skip and labels[i] != EMPTY_LABEL]
+        points = self._decode_points(out, k, slots, origin)
+        rooms: list[Room] = []
+        slot_room: dict[int, str] = {}
+        dropped: list[dict] = []
+        counter = 0
+        for j, i in enumerate(slots):
+            poly = self.to_polygon(points[j])
+            label = label_name(labels[i])
+            if poly is None:
+                dropped.append({"slot": i, "label": label, "reason": "post-processing failed"})
+                continue
+            while f"pred_{counter}" in taken_ids:
+                counter += 1
+            rid = f"pred_{counter}"
+            taken_ids.add(rid)
+            rooms.append(
+                Room(
+                    id=rid,
+                    label=label,
+                    polygon=[tuple(map(float, p)) for p in poly],
+                    status="predicted",
+                )  # fmt: skip
+            )
+            slot_room[i] = rid
+        return rooms, slot_room, dropped
+
+    def _edges_between(
+        self, out: SampleOutput, k: int, slot_room: dict[int, str], existing: set[frozenset]
+    ) -> list[Connection]:
+        edges = out.edges[k].cpu().numpy()  # (N, N)
+        conns = []
+        slots = sorted(slot_room)
+        for a in range(len(slots)):
+            for b in range(a + 1, len(slots)):
+                i, j = slots[a], slots[b]
+                key = frozenset((slot_room[i], slot_room[j]))
+                if edges[i, j] and key not in existing:
+                    existing.add(key)
+                    conns.append(
+                        Connection(source=slot_room[i], target=slot_room[j], status="predicted")
+                    )
+        return conns
+
+    def _prepare_condition(self, scene: SceneGraph) -> _Prepared:
+        rooms = list(scene.rooms)
+        seen = [
+            np.asarray(r.polygon, dtype=np.float64) for r in rooms
+        ]  # observed: full outline; partial: the seen part
+        origin = scene_origin(seen)
+        N = self.max_rooms
+        G = self.model.geometry_dim
+        status = ["free"] * N
+        labels0 = torch.full((N,), EMPTY_LABEL, dtype=torch.long)
+        known_labels = torch.zeros(N, dtype=torch.bool)
+        geometry0 = torch.zeros(N, G)
+        local = [p - origin[None, :] for p in seen]
+        if rooms:
+            codes, centres = self.codec.encode_polygons(local)
+            codes = torch.as_tensor(codes, dtype=torch.float32)
+            centres = torch.as_tensor(centres, dtype=torch.float32)
+            geometry0[: len(rooms), :2] = centres / CENTRE_SCALE
+            geometry0[: len(rooms), 2:] = codes
+        for i, r in enumerate(rooms):
+            status[i] = "partial" if r.status == "partial" else "observed"
+            idx = label_index(r.label)
+            if idx != UNKNOWN_LABEL:
+                labels0[i] = idx
+                known_labels[i] = True
+        index = {r.id: i for i, r in enumerate(rooms)}
+        pairs = {
+            frozenset((index[c.source], index[c.target]))
+            for c in scene.connections
+            if c.source in index and c.target in index and c.source != c.target
+        }
+        known_edges, edges0 = known_edge_mask(status, pairs, N)
+        return _Prepared(
+            origin=origin,
+            status=status,
+            labels0=labels0,
+            known_labels=known_labels,
+            geometry0=geometry0,
+            known_edges=known_edges,
+            edges0=edges0,
+            observed_local={i: local[i] for i in range(len(rooms)) if status[i] == "partial"},
+        )
+
+    def _decode_completion(
+        self,
+        scene: SceneGraph,
+        prep: _Prepared,
+        out: SampleOutput,
+        k: int,
+        steps: int,
+        seed: int,
+        index: int,
+        seconds: float,
+    ) -> SceneGraph:
+        n_in = len(scene.rooms)
+        input_slots = set(range(n_in))
+        taken = {r.id for r in scene.rooms} | {o.id for o in scene.objects}
+        rooms: list[Room] = []
+        slot_room: dict[int, str] = {}
+        dropped: list[dict] = []
+        partial_slots = [i for i in range(n_in) if prep.status[i] == "partial"]
+        partial_points = self._decode_points(out, k, partial_slots, prep.origin)
+        partial_pts = {i: partial_points[j] for j, i in enumerate(partial_slots)}
+        for i, r in enumerate(scene.rooms):
+            label = r.label
+            if label is None:
+                scores = out.label_scores[k, i, : NUM_LABEL_CLASSES - 1]  # no "empty"
+                label = label_name(int(scores.argmax()))
+            if prep.status[i] == "observed":
+                room = r.model_copy(deep=True)
+                room.label = label
+            else:
+                seen = np.asarray(r.polygon, dtype=np.float64)
+                poly = self.to_polygon(partial_pts[i])
+                if poly is None:
+                    dropped.append({"slot": i, "room": r.id, "reason": "kept the seen polygon"})
+                merged = covering_union(poly, seen)
+                room = r.model_copy(deep=True)
+                room.label = label
+                room.polygon = [tuple(map(float, p)) for p in merged]
+                room.status = "predicted"
+                room.observed_polygon = [tuple(map(float, p)) for p in r.polygon]
+            rooms.append(room)
+            slot_room[i] = r.id
+        new_rooms, new_slots, new_dropped = self._decode_free(
+            out, k, prep.origin, taken, skip_slots=input_slots
+        )
+        dropped.extend(new_dropped)
+        slot_room.update(new_slots)
+        rooms.extend(new_rooms)
+        existing = {frozenset((c.source, c.target)) for c in scene.connections}
+        conns = [c.model_copy(deep=True) for c in scene.connections]
+        conns.extend(self._edges_between(out, k, slot_room, existing))
+        metadata = dict(scene.metadata)
+        metadata["room_predictor"] = self._meta(steps, seed, index, dropped, seconds)
+        return SceneGraph(
+            format=scene.format,
+            version=scene.version,
+            building=scene.building.model_copy(deep=True),
+            rooms=rooms,
+            connections=conns,
+            objects=[o.model_copy(deep=True) for o in scene.objects],
+            metadata=metadata,
+        )
+
+
+class _Prepared:
+    """The conditioning of one input scene, before it is repeated over a batch."""
+
+    def __init__(self, **fields: Any) -> None:
+        self.__dict__.update(fields)
+
+    def condition(self, batch: int, predictor: RoomPredictor) -> Condition:
+        def rep(x: torch.Tensor) -> torch.Tensor:
+            return x[None].expand(batch, *x.shape).clone()
+
+        status = self.status
+        known_rooms = torch.tensor([s == "observed" for s in status])
+        partial_rooms = torch.tensor([s == "partial" for s in status])
+        rho = None
+        if self.observed_local:
+            rho = UnionOperator(
+                predictor.codec, [dict(self.observed_local) for _ in range(batch)],
+                predictor.to_polygon,
+            )  # fmt: skip
+        return Condition(
+            known_rooms=rep(known_rooms),
+            partial_rooms=rep(partial_rooms),
+            known_labels=rep(self.known_labels),
+            labels0=rep(self.labels0),
+            geometry0=rep(self.geometry0),
+            known_edges=rep(self.known_edges),
+            edges0=rep(self.edges0),
+            rho=rho,
+            rho_steps=predictor.rho_steps,
+        )
+
+
+# ---------------------------------------------------------------------- model configs
+def model_config(model: RoomDiffusion, **extra: Any) -> dict[str, Any]:
+    """The JSON-like config that rebuilds ``model`` (stored in checkpoints)."""
+    net = model.net.cfg.to_dict()
+    for key in ("node_in", "edge_in", "node_out", "edge_out"):
+        net.pop(key)
+    return {
+        "kind": CHECKPOINT_KIND,
+        "variant": model.variant.name,
+        "latent_dim": model.latent_dim,
+        "max_rooms": model.max_rooms,
+        "num_steps": model.num_steps,
+        "padding_geometry_weight": model.padding_geometry_weight,
+        "net": net,
+        **extra,
+    }
+
+
+def model_from_config(cfg: dict[str, Any]) -> RoomDiffusion:
+    """A freshly initialised :class:`RoomDiffusion` from :func:`model_config` output."""
+    return RoomDiffusion(
+        get_variant(str(cfg["variant"])),
+        latent_dim=int(cfg["latent_dim"]),
+        max_rooms=int(cfg.get("max_rooms", MAX_ROOMS)),
+        num_steps=int(cfg.get("num_steps", 1000)),
+        net=dict(cfg.get("net") or {}),
+        padding_geometry_weight=float(cfg.get("padding_geometry_weight", 1.0)),
+    )
+
+
+def save_room_checkpoint(
+    path: str | Path, model: RoomDiffusion, meta: dict | None = None, **extra: Any
+) -> str:
+    """Write a room-model checkpoint (weights + config + provenance); returns its SHA-256."""
+    return save_checkpoint(path, model.state_dict(), model_config(model, **extra), meta)

@@ -1,0 +1,132 @@
+"""Zero-shot completion: observed rooms unchanged, partial rooms covered, masks respected."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from shapely.geometry import Polygon
+
+from sgpredict.errors import InputError
+from sgpredict.rooms.conditioning import covering_union, known_edge_mask
+from sgpredict.rooms.encoding import upper_triangle
+from sgpredict.rooms.predictor import RoomPredictor
+from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
+from sgpredict.schema import Connection, Room, SceneGraph, SceneObject, check_scene
+from sgpredict.vocab import ROOM_INDEX
+
+from .test_rooms_model import tiny_model
+
+
+def partial_scene() -> SceneGraph:
+    rooms = [
+        Room(id="k", label="kitchen", polygon=[(0, 0), (4, 0), (4, 3), (0, 3)], floor_height=0.0),
+        Room(id="b", label=None, polygon=[(4, 0), (10, 0), (10, 5), (4, 5)]),
+        Room(id="h", label="hallway", polygon=[(0, 3), (2, 3), (2, 5), (0, 5)], status="partial"),
+        Room(id="p", label=None, polygon=[(10, 0), (11, 0), (11, 2), (10, 2)], status="partial"),
+    ]
+    conns = [Connection(source="k", target="h"), Connection(source="b", target="p")]
+    objects = [
+        SceneObject(id="o1", room="k", label="stove", position=(1, 1, 0.4), size=(0.6, 0.6, 0.8))
+    ]
+    return SceneGraph(rooms=rooms, connections=conns, objects=objects, metadata={"src": "t"})
+
+
+@pytest.fixture(params=["cont-label-disc-edge", "disc-label-cont-edge"])
+def predictor(request) -> RoomPredictor:
+    torch.set_num_threads(1)
+    model = tiny_model(request.param)
+    return RoomPredictor(model, BoxCodec(4), to_polygon=box_points_to_polygon, default_steps=12)
+
+
+def test_completion_keeps_observed_and_covers_partial(predictor):
+    scene = partial_scene()
+    outs = predictor.complete(scene, num_samples=3, seed=1)
+    assert len(outs) == 3
+    for out in outs:
+        assert not check_scene(out)
+        by_id = out.room_by_id()
+        # Observed rooms: verbatim (a null label is filled with a real category).
+        assert by_id["k"] == scene.rooms[0]
+        b = by_id["b"]
+        assert b.polygon == scene.rooms[1].polygon and b.status == "observed"
+        assert b.label in ROOM_INDEX
+        # Partial rooms: cover what was seen, keep ids and known labels, status predicted.
+        for i, rid in ((2, "h"), (3, "p")):
+            room = by_id[rid]
+            seen = Polygon(scene.rooms[i].polygon)
+            final = Polygon(room.polygon)
+            assert final.intersection(seen).area >= 0.99 * seen.area
+            assert room.status == "predicted"
+            assert room.observed_polygon == scene.rooms[i].polygon
+        assert by_id["h"].label == "hallway"
+        assert by_id["p"].label in ROOM_INDEX
+        # Observed connections kept as they were; new ones are predicted.
+        assert out.connections[:2] == scene.connections
+        assert all(c.status == "predicted" for c in out.connections[2:])
+        # Objects pass through untouched; metadata kept and extended.
+        assert out.objects == scene.objects
+        assert out.metadata["src"] == "t" and "room_predictor" in out.metadata
+        new = [r for r in out.rooms if r.id not in {"k", "b", "h", "p"}]
+        assert all(r.status == "predicted" and r.label in ROOM_INDEX for r in new)
+
+
+def test_completion_is_seeded(predictor):
+    a = predictor.complete(partial_scene(), num_samples=2, seed=5)
+    b = predictor.complete(partial_scene(), num_samples=2, seed=5)
+    for x, y in zip(a, b, strict=True):
+        assert x.rooms == y.rooms and x.connections == y.connections
+
+
+def test_known_parts_are_fixed_in_the_final_sample(predictor):
+    prep = predictor._prepare_condition(partial_scene())
+    cond = prep.condition(4, predictor)
+    out = predictor.model.sample(4, steps=8, generator=torch.Generator().manual_seed(0),
+                                 condition=cond)  # fmt: skip
+    known = cond.known_rooms
+    assert torch.allclose(out.geometry[known], cond.geometry0[known])
+    lab = cond.known_labels
+    assert torch.equal(out.labels[lab], cond.labels0[lab])
+    rows, cols = upper_triangle(predictor.max_rooms)
+    sampled = out.edges[:, rows, cols]
+    assert torch.equal(sampled[cond.known_edges], cond.edges0[cond.known_edges])
+
+
+def test_covering_union_always_contains_the_seen_part():
+    seen = [(0, 0), (2, 0), (2, 2), (0, 2)]
+    far = [(10, 10), (14, 10), (14, 13), (10, 13)]  # disjoint: moved onto the seen part
+    out = Polygon(covering_union(far, seen))
+    assert out.contains(Polygon(seen).buffer(-1e-6))
+    assert out.area > 4.0
+    overlapping = [(1, 1), (5, 1), (5, 3), (1, 3)]
+    out = Polygon(covering_union(overlapping, seen))
+    assert abs(out.area - (4 + 8 - 1)) < 1e-6
+    assert Polygon(covering_union(None, seen)).equals(Polygon(seen))
+
+
+def test_known_edge_mask_rules():
+    status = ["observed", "observed", "partial", "free"]
+    known, value = known_edge_mask(status, {frozenset((1, 2))}, 4)
+    rows, cols = upper_triangle(4)
+    table = {
+        (int(r), int(c)): (bool(k), int(v))
+        for r, c, k, v in zip(rows, cols, known, value, strict=True)
+    }
+    assert table[(0, 1)] == (True, 0)  # two observed rooms, not connected: known absent
+    assert table[(1, 2)] == (True, 1)  # observed connection to a partial room: known present
+    assert table[(0, 2)][0] is False  # observed-partial without connection: predicted
+    assert table[(2, 3)][0] is False and table[(0, 3)][0] is False
+
+
+def test_too_many_rooms_is_an_input_error(predictor):
+    rooms = [
+        Room(id=f"r{i}", label="bedroom", polygon=[(i, 0), (i + 1, 0), (i + 1, 1), (i, 1)])
+        for i in range(predictor.max_rooms + 1)
+    ]
+    with pytest.raises(InputError, match="at most 22"):
+        predictor.complete(SceneGraph(rooms=rooms))
+
+
+def test_empty_input_completes_like_generation(predictor):
+    out = predictor.complete(SceneGraph(), num_samples=1, seed=0)[0]
+    assert not check_scene(out)
+    assert all(r.status == "predicted" for r in out.rooms)

@@ -1,0 +1,112 @@
+"""Room diffusion: the joint loss of every variant trains, sampling shapes, checkpoints."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from sgpredict.errors import InputError
+from sgpredict.rooms.encoding import EMPTY_LABEL, MAX_ROOMS, collate, encode_scene
+from sgpredict.rooms.model import RoomDiffusion
+from sgpredict.rooms.predictor import RoomPredictor, model_config, save_room_checkpoint
+from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
+from sgpredict.rooms.variants import VARIANTS, get_variant
+
+from .test_rooms_encoding import small_scene
+
+TINY = dict(num_layers=1, dx=32, de=8, dy=16, heads=4, ffn_x=32, ffn_e=8, ffn_y=16, dropout=0.0)
+
+
+def tiny_model(variant: str, steps: int = 50) -> RoomDiffusion:
+    torch.manual_seed(0)
+    return RoomDiffusion(get_variant(variant), latent_dim=4, num_steps=steps, net=TINY)
+
+
+def fixed_loss(model: RoomDiffusion, batch, draws: int = 8) -> float:
+    model.eval()
+    with torch.no_grad():
+        vals = [
+            float(model.training_loss(batch, torch.Generator().manual_seed(100 + k))["total"])
+            for k in range(draws)
+        ]
+    model.train()
+    return sum(vals) / len(vals)
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_a_few_training_steps_reduce_the_loss(variant):
+    torch.set_num_threads(1)
+    enc = encode_scene(small_scene(), BoxCodec(4), rotations=(0, 1, 2, 3))
+    batch = collate([enc] * 8, rotation_index=[0, 1, 2, 3] * 2)
+    model = tiny_model(variant)
+    before = fixed_loss(model, batch)
+    opt = torch.optim.Adam(model.parameters(), lr=2e-3)
+    g = torch.Generator().manual_seed(0)
+    for _ in range(40):
+        loss = model(batch, g)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    after = fixed_loss(model, batch)
+    assert after < 0.8 * before, (before, after)
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_loss_terms_are_finite_and_weighted(variant):
+    enc = encode_scene(small_scene(), BoxCodec(4))
+    batch = collate([enc] * 4)
+    model = tiny_model(variant)
+    terms = model.training_loss(batch, torch.Generator().manual_seed(0))
+    v = model.variant
+    expected = v.lambda_x * terms["geometry"] + v.lambda_z * terms["labels"]
+    expected = expected + v.lambda_e * terms["edges"]
+    assert torch.isfinite(terms["total"])
+    assert torch.allclose(terms["total"], expected, rtol=1e-4)
+    assert v.lambda_e == (10.0 if v.discrete_edges else 1.0)
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_sampling_shapes(variant):
+    model = tiny_model(variant).eval()
+    out = model.sample(3, steps=5, generator=torch.Generator().manual_seed(0))
+    assert out.labels.shape == (3, MAX_ROOMS)
+    assert int(out.labels.min()) >= 0 and int(out.labels.max()) <= EMPTY_LABEL
+    assert out.geometry.shape == (3, MAX_ROOMS, 6)
+    assert out.edges.shape == (3, MAX_ROOMS, MAX_ROOMS)
+    assert torch.equal(out.edges, out.edges.transpose(1, 2))
+    assert set(out.edges.unique().tolist()) <= {0, 1}
+
+
+def test_sampling_is_seeded():
+    model = tiny_model("cont-label-disc-edge").eval()
+    a = model.sample(2, steps=5, generator=torch.Generator().manual_seed(3))
+    b = model.sample(2, steps=5, generator=torch.Generator().manual_seed(3))
+    assert torch.equal(a.labels, b.labels) and torch.allclose(a.geometry, b.geometry)
+
+
+def test_checkpoint_round_trip(tmp_path):
+    model = tiny_model("disc-label-cont-edge")
+    path = tmp_path / "rooms.pt"
+    save_room_checkpoint(path, model, meta={"note": "test"}, manhattan=True, default_steps=7)
+    pred = RoomPredictor.from_checkpoint(path, shape_ae=BoxCodec(4))
+    assert pred.model.variant.name == "disc-label-cont-edge"
+    assert pred.default_steps == 7
+    assert model_config(pred.model)["net"] == model_config(model)["net"]
+    for k, v in model.state_dict().items():
+        assert torch.equal(v, pred.model.state_dict()[k])
+    pred.to_polygon = box_points_to_polygon
+    scenes = pred.generate(2, seed=1, steps=3)
+    assert len(scenes) == 2
+
+
+def test_checkpoint_rejects_wrong_latent_size(tmp_path):
+    model = tiny_model("cont-label-disc-edge")
+    path = tmp_path / "rooms.pt"
+    save_room_checkpoint(path, model)
+    with pytest.raises(InputError, match="latent size"):
+        RoomPredictor.from_checkpoint(path, shape_ae=BoxCodec(8))
+
+
+def test_unknown_variant_is_an_input_error():
+    with pytest.raises(InputError, match="cont-label-disc-edge"):
+        get_variant("nope")
