@@ -68,7 +68,7 @@ def metrics_table(report: dict[str, Any]) -> Table:
     for entry in report["metrics"].values():
         tv = _fmt(entry["table_value"], 3)
         if entry.get("table_std") is not None:
-            tv += f" ± {_fmt(entry['table_std'], 3)}"
+            tv += f" ± {entry['table_std']:.3f}"
         ref = ""
         if "reference_table_value" in entry:
             ref = _fmt(entry["reference_table_value"], 3)
