@@ -2,9 +2,20 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from sgpredict.models.object_denoiser import ObjectDenoiser, ObjectDenoiserConfig
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    """One torch thread: the test machine is small and shared (threads would contend)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
 
 TINY = ObjectDenoiserConfig(width=32, cond_width=16, layers=2, heads=2, ffn=64, pointnet_width=32)
 

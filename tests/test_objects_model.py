@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from sgpredict.models.object_denoiser import ObjectDenoiserConfig
@@ -9,6 +10,16 @@ from sgpredict.objects.dataset import ObjectRoomDataset
 from sgpredict.objects.encoding import EMPTY, ObjectBounds, augment_batch
 from sgpredict.objects.model import ObjectLayoutDiffusion, ObjectModelConfig
 from sgpredict.objects.toy import toy_scenes
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    """One torch thread: the test machine is small and shared (threads would contend)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
 
 TINY = ObjectModelConfig(
     denoiser=ObjectDenoiserConfig(

@@ -198,7 +198,7 @@ def encode_room(
 
 
 def augment_batch(
-    batch: dict[str, torch.Tensor], generator: torch.Generator
+    batch: dict[str, torch.Tensor], generator: torch.Generator, rotate: bool = True
 ) -> dict[str, torch.Tensor]:
     """Training augmentation of a collated batch: random slot order and 90-degree turns.
 
@@ -208,7 +208,7 @@ def augment_batch(
       room-frame origin. Exact in scaled coordinates because x and y share one bound:
       (x, y) -> R_k (x, y) for translations, boundary points and normals; (cos, sin) of yaw
       rotates like a vector (yaw + k 90 deg); sizes stay (they are along the object's axes).
-      Empty slots stay zero.
+      Empty slots stay zero. ``rotate=False`` skips the turns (k = 0).
     """
     labels, geometry, present = batch["labels"], batch["geometry"], batch["present"]
     b, m = labels.shape
@@ -217,6 +217,8 @@ def augment_batch(
     present = present.gather(1, perm)  # (B, M)
     geometry = geometry.gather(1, perm[..., None].expand(-1, -1, geometry.shape[-1]))  # (B, M, 8)
     k = torch.randint(0, 4, (b,), generator=generator)  # (B,) quarter turns
+    if not rotate:
+        k = torch.zeros_like(k)
     cos = torch.tensor([1.0, 0.0, -1.0, 0.0])[k]  # (B,)
     sin = torch.tensor([0.0, 1.0, 0.0, -1.0])[k]  # (B,)
     rot = torch.stack([torch.stack([cos, -sin], -1), torch.stack([sin, cos], -1)], -2)  # (B,2,2)

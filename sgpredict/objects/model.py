@@ -115,6 +115,10 @@ class ObjectLayoutDiffusion(nn.Module):
         total = self.cfg.lambda_class * loss_z + self.cfg.lambda_geometry * loss_x
         return {"loss": total, "class": loss_z.detach(), "geometry": loss_x.detach()}
 
+    def forward(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> dict:
+        """The training loss (:meth:`loss`); a forward pass so DistributedDataParallel syncs."""
+        return self.loss(batch, generator)
+
     # ----------------------------------------------------------------- sampling
     @torch.no_grad()
     def sample(

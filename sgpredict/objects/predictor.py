@@ -1,0 +1,159 @@
+"""ObjectPredictor: furnish the rooms of a scene graph with the object-layer diffusion model.
+
+For every room whose category is known, the objects already in the scene are the observed
+slots; the reverse diffusion (respaced, ``steps`` network calls) predicts the other slots around
+them, and every slot that does not decode as empty becomes a new object with status
+``predicted``. Observed objects are returned unchanged (copied verbatim from the input); a room
+that already holds M = 21 objects gets nothing new; an empty room gets a full furnishing. All
+rooms of a scene are denoised in one batch.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from ..errors import InputError
+from ..schema import SceneGraph, SceneObject
+from .encoding import (
+    MAX_OBJECTS,
+    ObjectBounds,
+    collate,
+    decode_slots,
+    encode_room,
+)
+from .model import ObjectLayoutDiffusion, ObjectModelConfig
+
+#: The bundled checkpoint (trained on the synthetic training split; see checkpoints/objects.md).
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "objects.pt"
+
+#: ``kind`` recorded in object-layer checkpoints.
+CHECKPOINT_KIND = "objects"
+
+
+class ObjectPredictor:
+    """A trained object-layer model with the bounds it was trained with."""
+
+    def __init__(
+        self, model: ObjectLayoutDiffusion, bounds: ObjectBounds, device: str | torch.device = "cpu"
+    ) -> None:
+        self.device = torch.device(device)
+        self.model = model.to(self.device).eval()
+        self.bounds = bounds
+        self.meta: dict = {}  # provenance recorded in the checkpoint (data, steps, losses)
+        self.sha256 = ""
+
+    # ----------------------------------------------------------------- loading
+    @classmethod
+    def from_checkpoint(
+        cls, path: str | Path | None = None, device: str | torch.device = "cpu"
+    ) -> ObjectPredictor:
+        """Load a checkpoint written by ``sgpredict train objects`` (default: the bundled one).
+
+        The file is verified (SHA-256) and read with ``torch.load(weights_only=True)`` by
+        :func:`sgpredict.checkpoints.load_checkpoint`.
+        """
+        from ..checkpoints import load_checkpoint
+
+        path = Path(path) if path is not None else DEFAULT_CHECKPOINT
+        if not path.exists():
+            raise InputError(f"{path}: object-layer checkpoint not found")
+        ckpt = load_checkpoint(path)
+        if ckpt.config.get("kind") != CHECKPOINT_KIND:
+            raise InputError(
+                f"{path}: not an object-layer checkpoint (kind {ckpt.config.get('kind')!r})"
+            )
+        predictor = cls.from_state(ckpt.config, ckpt.state_dict, device=device)
+        predictor.meta = dict(ckpt.meta)
+        predictor.sha256 = ckpt.sha256
+        return predictor
+
+    @classmethod
+    def from_state(
+        cls, config: dict, state_dict: dict, device: str | torch.device = "cpu"
+    ) -> ObjectPredictor:
+        """Build from a checkpoint's config dict (``model`` and ``bounds``) and weights."""
+        try:
+            model = ObjectLayoutDiffusion(ObjectModelConfig.from_dict(config["model"]))
+            model.load_state_dict(state_dict)
+            bounds = ObjectBounds.from_dict(config["bounds"])
+        except (KeyError, RuntimeError, ValueError, TypeError) as exc:
+            raise InputError(f"not an object-layer checkpoint: {exc}") from exc
+        return cls(model, bounds, device=device)
+
+    # ----------------------------------------------------------------- prediction
+    def furnish(
+        self,
+        scene: SceneGraph,
+        seed: int = 0,
+        rooms: list[str] | None = None,
+        steps: int | None = None,
+    ) -> SceneGraph:
+        """A copy of ``scene`` with predicted objects added to each room of known category
+        (or only to the rooms listed in ``rooms``), observed objects kept as they are.
+
+        ``seed`` makes the result reproducible; ``steps`` is the number of reverse steps
+        (default: the checkpoint's ``sample_steps``).
+        """
+        out = scene.model_copy(deep=True)
+        by_id = out.room_by_id()
+        if rooms is not None:
+            unknown = [r for r in rooms if r not in by_id]
+            if unknown:
+                raise InputError(f"no room with id {unknown[0]!r} in the scene")
+            wanted = set(rooms)
+        else:
+            wanted = set(by_id)
+        targets = []
+        for room in out.rooms:
+            if room.id not in wanted or room.label is None:
+                continue
+            observed = out.objects_in(room.id)
+            if len(observed) >= MAX_OBJECTS:
+                continue  # a full room: nothing to invent
+            targets.append((room, observed))
+        if not targets:
+            return out
+
+        encoded = [encode_room(room, observed, self.bounds) for room, observed in targets]
+        batch = {k: v.to(self.device) for k, v in collate(encoded).items()}
+        generator = torch.Generator().manual_seed(int(seed))
+        result = self.model.sample(
+            batch["boundary"],
+            batch["room_label"],
+            known_labels=batch["labels"],
+            known_geometry=batch["geometry"],
+            known_mask=batch["present"],
+            steps=steps,
+            generator=generator,
+        )
+        labels = result.labels.cpu().numpy()  # (B, M)
+        geometry = result.geometry.cpu().numpy()  # (B, M, 8)
+        probs = result.class_probs.cpu().numpy()  # (B, M, K)
+        present = batch["present"].cpu().numpy()  # (B, M)
+
+        taken = {o.id for o in out.objects} | set(by_id)
+        for b, (room, _) in enumerate(targets):
+            free = ~present[b]  # (M,) slots to predict
+            decoded = decode_slots(
+                probs[b][free], labels[b][free], geometry[b][free], room, self.bounds
+            )
+            j = 0
+            for label, position, size, yaw in decoded:
+                while f"{room.id}_p{j}" in taken:
+                    j += 1
+                oid = f"{room.id}_p{j}"
+                taken.add(oid)
+                out.objects.append(
+                    SceneObject(
+                        id=oid,
+                        room=room.id,
+                        label=label,
+                        position=position,
+                        size=size,
+                        yaw=yaw,
+                        status="predicted",
+                    )
+                )
+        return out
