@@ -1,0 +1,293 @@
+"""From a decoded, noisy, unordered 2D boundary point cloud to a clean room polygon.
+
+The paper's pipeline (appendix "Room Layout Processing from Decoded Point Clouds"):
+
+1. :func:`remove_outliers`: drop points whose nearest neighbour is farther than 0.5 m
+   (the paper's tau_out), giving P'.
+2. :func:`order_boundary`: a minimum-perimeter cyclic order of P' (a TSP tour), on points
+   downsampled to a grid well above the noise (see :mod:`sgpredict.geometry.tour`).
+3. :func:`simplify`: Ramer-Douglas-Peucker at 0.5 m (tau_rdp), giving the M vertices P~.
+4. Manhattan data only, :func:`manhattan_project`: the nearest axis-aligned polygon Q with
+   one corner penalty per corner (see :mod:`sgpredict.geometry.manhattan`).
+5. Manhattan data only, :func:`refit_walls` (our addition): every wall of Q moved to the
+   median of the inlier points along it. Steps 2-4 only see cell means near the corners, which
+   sit a few cm inside the true walls; the refit uses all points and removes that bias.
+
+:func:`points_to_polygon` runs them all and returns a :class:`PostprocessResult`; it never
+raises for degenerate input (too few points, collinear points, all outliers, NaN) but returns
+``ok=False`` with the reason.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import shapely
+from scipy.spatial import cKDTree
+from shapely.geometry import LineString, Polygon
+
+from sgpredict.geometry.manhattan import SOLVERS, ManhattanResult, manhattan_project
+from sgpredict.geometry.polygons import AREA_EPS, clean_polygon, drop_collinear, signed_area
+from sgpredict.geometry.tour import Tour, order_boundary
+
+__all__ = [
+    "PostprocessSettings",
+    "PostprocessResult",
+    "remove_outliers",
+    "order_boundary",
+    "simplify",
+    "manhattan_project",
+    "refit_walls",
+    "points_to_polygon",
+]
+
+
+@dataclass(frozen=True)
+class PostprocessSettings:
+    """Stage parameters (metres unless said otherwise).
+
+    ``outlier_radius``: tau_out, nearest-neighbour distance above which a point is dropped.
+    ``grid``: downsampling cell before the tour (well above the noise; 0 = none).
+    ``rdp_tolerance``: tau_rdp. ``manhattan_solver``: "dp" (exact dynamic programme, fast) or
+    "miqp" (the paper's MIQP with GSCIP). ``corner_penalty``: lambda, m^2 per corner.
+    ``max_alternatives``: how many assignments, best first, the validity check may try.
+    ``refit``: move walls to the median of the points along them (Manhattan only).
+    ``refit_band``: a point counts for a wall when it is this close to it.
+    """
+
+    outlier_radius: float = 0.5
+    grid: float = 0.2
+    rdp_tolerance: float = 0.5
+    manhattan_solver: str = "dp"
+    corner_penalty: float = 0.05
+    max_alternatives: int = 8
+    refit: bool = True
+    refit_band: float = 0.25
+    or_opt: bool = True
+
+
+@dataclass
+class PostprocessResult:
+    """Outcome of :func:`points_to_polygon`.
+
+    ``polygon``: (V, 2) CCW, simple, non-zero area, not closed; None when ``ok`` is False.
+    ``reason``: why it failed (None on success). ``diagnostics``: points_in, points_dropped,
+    points_after_downsample, tour_length (m), two_opt_moves, tour_solver, simplified_vertices,
+    corners, objective (Manhattan objective of the chosen assignment), optimum (best objective),
+    assignments_tried, solver, manhattan (bool), and time_ms: {stage: milliseconds}.
+    """
+
+    polygon: np.ndarray | None
+    ok: bool
+    reason: str | None = None
+    diagnostics: dict[str, Any] = field(default_factory=dict)
+
+
+def remove_outliers(points: np.ndarray, radius: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """Points (N, 2) whose nearest other point is within ``radius`` metres, and the (N,) mask of
+    the kept ones. Non-finite rows are always dropped."""
+    pts = np.asarray(points, dtype=np.float64)  # (N, 2)
+    keep = np.all(np.isfinite(pts), axis=1)  # (N,)
+    finite = pts[keep]
+    if len(finite) < 2:
+        keep[:] = False
+        return pts[keep], keep
+    dist, _ = cKDTree(finite).query(finite, k=2)  # (N', 2): self, nearest other
+    near = dist[:, 1] <= radius
+    idx = np.flatnonzero(keep)
+    keep[idx[~near]] = False
+    return pts[keep], keep
+
+
+def _rdp_closed(ring: np.ndarray, tolerance: float) -> np.ndarray:
+    """Ramer-Douglas-Peucker (shapely, topology not preserved) of a closed ring, unclosed."""
+    closed = np.concatenate([ring, ring[:1]], axis=0)  # (T+1, 2)
+    simp = shapely.simplify(LineString(closed), tolerance, preserve_topology=False)
+    coords = np.asarray(simp.coords, dtype=np.float64)
+    if len(coords) > 1 and np.allclose(coords[0], coords[-1]):
+        coords = coords[:-1]
+    return coords
+
+
+def simplify(ring: np.ndarray, tolerance: float = 0.5) -> np.ndarray:
+    """Ramer-Douglas-Peucker simplification of a closed ordered ring (T, 2) -> (M, 2).
+
+    RDP always keeps its start point; so the ring is simplified once, rotated to start at the
+    sharpest kept vertex (a true corner) and simplified again, so that the arbitrary first
+    point of the tour does not survive as a vertex in the middle of a wall. Duplicate and
+    exactly collinear vertices are removed. May return fewer than 3 vertices.
+    """
+    pts = np.asarray(ring, dtype=np.float64)
+    if len(pts) < 3:
+        return pts.copy()
+    first = _rdp_closed(pts, tolerance)
+    if len(first) >= 3:
+        prev, nxt = np.roll(first, 1, axis=0), np.roll(first, -1, axis=0)
+        a, b = first - prev, nxt - first  # (M, 2) incoming and outgoing edges
+        cos = np.einsum("ij,ij->i", a, b) / np.maximum(
+            np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-12
+        )
+        sharpest = first[int(np.argmin(cos))]
+        start = int(np.argmin(np.linalg.norm(pts - sharpest, axis=1)))
+        first = _rdp_closed(np.roll(pts, -start, axis=0), tolerance)
+    return drop_collinear(first, tol=1e-9)
+
+
+def refit_walls(
+    polygon: np.ndarray, points: np.ndarray, band: float = 0.25, min_points: int = 3
+) -> np.ndarray:
+    """Move every wall of an axis-aligned polygon (V, 2) to the median coordinate of the
+    points (N, 2) along it; the H/V structure is kept.
+
+    A point belongs to its nearest wall when it is within ``band`` metres of it and its
+    projection falls inside the wall, away from the wall's ends by ``band`` (points near a
+    corner are ambiguous). Walls with fewer than ``min_points`` points keep their position.
+    Returns the new (V, 2) polygon, or the input when the refit one is not valid.
+    """
+    poly = np.asarray(polygon, dtype=np.float64)  # (V, 2)
+    pts = np.asarray(points, dtype=np.float64)  # (N, 2)
+    v = len(poly)
+    if v < 4 or len(pts) == 0:
+        return poly
+    start, end = poly, np.roll(poly, -1, axis=0)  # (V, 2) wall endpoints
+    horizontal = np.abs(end[:, 1] - start[:, 1]) <= np.abs(end[:, 0] - start[:, 0])  # (V,)
+    # along[w]: coordinate along wall w; across[w]: the wall's constant coordinate.
+    along_axis = np.where(horizontal, 0, 1)  # (V,)
+    lo = np.minimum(start, end)[np.arange(v), along_axis]  # (V,)
+    hi = np.maximum(start, end)[np.arange(v), along_axis]
+    level = start[np.arange(v), 1 - along_axis]  # (V,)
+    p_along = pts[:, along_axis]  # (N, V)
+    p_across = pts[:, 1 - along_axis]  # (N, V)
+    gap = np.maximum(np.maximum(lo - p_along, p_along - hi), 0.0)  # (N, V) outside the span
+    dist = np.hypot(gap, p_across - level)  # (N, V) point-to-wall distance
+    nearest = np.argmin(dist, axis=1)  # (N,)
+    new_level = level.copy()
+    for w in range(v):
+        sel = (nearest == w) & (dist[:, w] <= band)
+        sel &= (p_along[:, w] >= lo[w] + band) & (p_along[:, w] <= hi[w] - band)
+        if int(sel.sum()) >= min_points:
+            new_level[w] = float(np.median(p_across[sel, w]))
+    # Corner i joins wall i-1 (incoming) and wall i (outgoing): one is H, the other V.
+    out = poly.copy()
+    for i in range(v):
+        for w in (i - 1) % v, i:
+            out[i, 1 - along_axis[w]] = new_level[w]
+    cleaned = clean_polygon(out, collinear_tol=1e-9)
+    if cleaned is None or len(cleaned) != v or abs(signed_area(out)) <= AREA_EPS:
+        return poly
+    if not Polygon(out).is_valid:
+        return poly
+    return out if signed_area(out) > 0 else out[::-1].copy()
+
+
+def points_to_polygon(
+    points: np.ndarray,
+    manhattan: bool = True,
+    settings: PostprocessSettings | None = None,
+) -> PostprocessResult:
+    """The room polygon of a decoded boundary point cloud (N, 2), by the stages above.
+
+    ``manhattan=False`` (real scans: Matterport3D, Hydra) stops after simplification.
+    Never raises for bad points: returns ``ok=False`` with ``reason``.
+    """
+    s = settings or PostprocessSettings()
+    if s.manhattan_solver not in SOLVERS:
+        raise ValueError(f"unknown Manhattan solver {s.manhattan_solver!r}; choose from {SOLVERS}")
+    t_all = time.perf_counter()
+    timings: dict[str, float] = {}
+    diag: dict[str, Any] = {"manhattan": manhattan, "solver": None, "time_ms": timings}
+
+    def finish(polygon: np.ndarray | None, reason: str | None) -> PostprocessResult:
+        timings["total"] = (time.perf_counter() - t_all) * 1e3
+        return PostprocessResult(
+            polygon=polygon, ok=polygon is not None, reason=reason, diagnostics=diag
+        )
+
+    try:
+        pts = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        return finish(None, f"points are not a numeric array: {e}")
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        return finish(None, f"points must have shape (N, 2), got {pts.shape}")
+    diag["points_in"] = len(pts)
+    n_bad = int((~np.all(np.isfinite(pts), axis=1)).sum())
+    if n_bad:
+        diag["points_nonfinite"] = n_bad
+
+    # 1. Outlier removal.
+    t = time.perf_counter()
+    kept, _ = remove_outliers(pts, s.outlier_radius)
+    timings["outliers"] = (time.perf_counter() - t) * 1e3
+    diag["points_dropped"] = len(pts) - len(kept)
+    if len(kept) < 3:
+        return finish(
+            None,
+            f"only {len(kept)} of {len(pts)} points left after outlier removal "
+            f"(radius {s.outlier_radius} m)",
+        )
+
+    # 2. Ordering.
+    t = time.perf_counter()
+    try:
+        tour: Tour = order_boundary(kept, grid=s.grid, or_opt_moves=s.or_opt)
+    except ValueError as e:
+        timings["order"] = (time.perf_counter() - t) * 1e3
+        return finish(None, f"cannot order the boundary: {e}")
+    timings["order"] = (time.perf_counter() - t) * 1e3
+    diag.update(
+        points_after_downsample=len(tour.points),
+        tour_length=tour.length,
+        two_opt_moves=tour.moves,
+        tour_solver=tour.solver,
+    )
+    ring = tour.ring  # (T, 2)
+    if abs(signed_area(ring)) <= AREA_EPS:
+        return finish(None, "the boundary points are collinear (tour has zero area)")
+
+    # 3. Simplification (retry with a smaller tolerance when too little is left).
+    t = time.perf_counter()
+    need = 4 if manhattan else 3
+    tol = s.rdp_tolerance
+    simple = simplify(ring, tol)
+    while len(simple) < need and tol > s.rdp_tolerance / 8:
+        tol /= 2
+        simple = simplify(ring, tol)
+    timings["simplify"] = (time.perf_counter() - t) * 1e3
+    diag["simplified_vertices"] = len(simple)
+    diag["rdp_tolerance_used"] = tol
+    if len(simple) < 3 or abs(signed_area(simple)) <= AREA_EPS:
+        return finish(None, "the boundary collapses to a line when simplified (no area)")
+
+    if not manhattan:
+        poly = clean_polygon(simple)
+        if poly is None:
+            return finish(None, "the simplified boundary has no valid polygon")
+        diag["corners"] = len(poly)
+        return finish(poly, None)
+
+    # 4. Manhattan projection.
+    t = time.perf_counter()
+    res: ManhattanResult = manhattan_project(
+        simple,
+        solver=s.manhattan_solver,
+        corner_penalty=s.corner_penalty,
+        max_alternatives=s.max_alternatives,
+    )
+    timings["manhattan"] = (time.perf_counter() - t) * 1e3
+    diag.update(
+        solver=res.solver, objective=res.objective, optimum=res.optimum, assignments_tried=res.tried
+    )
+    if res.polygon is None:
+        return finish(None, f"Manhattan projection failed: {res.reason}")
+    poly = res.polygon
+
+    # 5. Wall refit.
+    if s.refit:
+        t = time.perf_counter()
+        poly = refit_walls(poly, kept, band=s.refit_band)
+        timings["refit"] = (time.perf_counter() - t) * 1e3
+    diag["corners"] = len(poly)
+    return finish(poly, None)
