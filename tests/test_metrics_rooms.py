@@ -128,7 +128,7 @@ def test_edge_matrix_by_hand():
     )
     from sgpredict.vocab import ROOM_INDEX as ix
 
-    e = labels.edge_matrix([scene])
+    e = labels.edge_matrix([scene], "conditional")
     assert e[ix["living_room"], ix["kitchen"]] == 1.0
     assert e[ix["kitchen"], ix["bedroom"]] == 0.5  # b-c connected, b-d not
     assert e[ix["bedroom"], ix["kitchen"]] == 0.5  # symmetric
@@ -137,9 +137,19 @@ def test_edge_matrix_by_hand():
     assert np.allclose(e, e.T)
     # Against a scene with nothing connected: differences are 1 + 0.5 on the upper triangle.
     bare = scene.model_copy(update={"connections": []})
-    l1, l2 = labels.edge_differences(e, labels.edge_matrix([bare]))
+    l1, l2 = labels.edge_differences(e, labels.edge_matrix([bare], "conditional"))
     assert l1 == pytest.approx(1.5)
     assert l2 == pytest.approx(math.sqrt(1.0 + 0.25))
+    # joint: two connections, one living-kitchen and one kitchen-bedroom
+    j = labels.edge_matrix([scene])
+    assert j[ix["living_room"], ix["kitchen"]] == 0.5 == j[ix["kitchen"], ix["living_room"]]
+    assert j[ix["kitchen"], ix["bedroom"]] == 0.5
+    assert np.triu(j).sum() == pytest.approx(1.0)
+    other = scene.model_copy(update={"connections": scene.connections[:1]})
+    l1, l2 = labels.edge_differences(j, labels.edge_matrix([other]))
+    assert l1 == pytest.approx(1.0)  # |0.5 - 1| + |0.5 - 0|
+    assert l2 == pytest.approx(math.sqrt(0.5))
+    assert not labels.edge_matrix([bare]).any()
 
 
 def test_room_count_histograms_share_support():

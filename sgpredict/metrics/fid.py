@@ -32,6 +32,7 @@ import hashlib
 import importlib.util
 import os
 import tempfile
+import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -161,6 +162,8 @@ class InceptionExtractor:
             ) from exc
         self.weights = weights
         self.batch_size = batch_size
+        self.render_s = 0.0  # seconds spent rendering images
+        self.network_s = 0.0  # seconds spent in pre-processing and the network
 
     def _batch(self, images: Sequence) -> np.ndarray:
         import torch
@@ -194,7 +197,12 @@ class InceptionExtractor:
         out = np.zeros((count, FEATURE_DIM), dtype=np.float64)
         for start in range(0, count, self.batch_size):
             stop = min(count, start + self.batch_size)
-            out[start:stop] = self._batch([render(i) for i in range(start, stop)])
+            t0 = time.perf_counter()
+            images = [render(i) for i in range(start, stop)]
+            t1 = time.perf_counter()
+            out[start:stop] = self._batch(images)
+            self.render_s += t1 - t0
+            self.network_s += time.perf_counter() - t1
             if on_progress is not None:
                 on_progress(stop - start)
         return out

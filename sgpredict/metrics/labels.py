@@ -9,12 +9,17 @@ Definitions (docs/evaluation.md repeats them):
 * Room-label KL: ``f[c]`` = share of labelled rooms of the set (all scenes pooled) that have
   category ``c`` (17 categories). Rooms with unknown label are not counted.
 * Room-count KL: ``f[n]`` = share of scenes with ``n`` rooms, ``n = 0 .. max`` over both sets.
-* Edge matrix ``E[a, b]`` (the paper's "pairwise connectivity probabilities over room pairs"):
-  the probability that two distinct rooms of the same scene, of categories ``a`` and ``b``, are
-  connected: (number of connected room pairs with categories {a, b}) / (number of room pairs
-  with categories {a, b}), all scenes pooled; 0 where no such pair exists. ``E`` is symmetric;
-  the differences are taken over the unordered category pairs (upper triangle with diagonal,
-  17 * 18 / 2 = 153 entries): ``L1 = sum |E_ref - E_gen|``, ``L2 = sqrt(sum (E_ref - E_gen)^2)``.
+* Edge matrix ``E[a, b]`` (the paper's "pairwise connectivity probabilities over room pairs"),
+  headline normalisation ``joint``: the probability that a connection of the set joins a room of
+  category ``a`` and a room of category ``b``: (connections between categories {a, b}) /
+  (all connections between labelled rooms), all scenes pooled, so the 153 unordered entries
+  sum to 1. Alternative normalisation ``conditional`` (reported alongside): the probability that
+  two distinct rooms of one scene with categories {a, b} are connected, (connected pairs) /
+  (room pairs), 0 where no such pair exists; it weighs rare category pairs as much as common
+  ones, so it is dominated by sampling noise at 1,024 scenes.
+  ``E`` is symmetric; the differences are taken over the unordered category pairs (upper
+  triangle with diagonal, 17 * 18 / 2 = 153 entries): ``L1 = sum |E_ref - E_gen|``,
+  ``L2 = sqrt(sum (E_ref - E_gen)^2)``.
 """
 
 from __future__ import annotations
@@ -93,15 +98,20 @@ def edge_pair_counts(scenes: Sequence[SceneGraph]) -> tuple[np.ndarray, np.ndarr
     return connected, pairs
 
 
-def edge_matrix(scenes: Sequence[SceneGraph]) -> np.ndarray:
-    """E (C, C): probability that two rooms of categories (a, b) in one scene are connected."""
+EDGE_NORMALISATIONS = ("joint", "conditional")
+
+
+def edge_matrix(scenes: Sequence[SceneGraph], normalisation: str = "joint") -> np.ndarray:
+    """E (C, C), symmetric: ``joint`` = share of connections joining categories {a, b};
+    ``conditional`` = probability that two rooms of categories {a, b} in one scene connect."""
     connected, pairs = edge_pair_counts(scenes)
-    return np.divide(
-        connected.astype(np.float64),
-        pairs.astype(np.float64),
-        out=np.zeros(connected.shape, dtype=np.float64),
-        where=pairs > 0,
-    )
+    c = connected.astype(np.float64)  # (C, C)
+    if normalisation == "joint":
+        total = np.triu(c).sum()  # every connection once
+        return c / total if total > 0 else np.zeros_like(c)
+    if normalisation == "conditional":
+        return np.divide(c, pairs.astype(np.float64), out=np.zeros_like(c), where=pairs > 0)
+    raise ValueError(f"unknown edge-matrix normalisation {normalisation!r}")
 
 
 def edge_differences(e_ref: np.ndarray, e_gen: np.ndarray) -> tuple[float, float]:

@@ -206,6 +206,8 @@ def fid_kid(
         "reference_features_cached": ref_cached,
         "generated_features_cached": gen_cached,
         "features_s": t1 - t0,
+        "render_s": extractor.render_s,
+        "inception_s": extractor.network_s,
         "fid_s": t2 - t1,
         "kid_s": t3 - t2,
     }
@@ -300,7 +302,7 @@ def evaluate_rooms(
         centroid_value=_finite(g_gen.dist_connected_centroid),
         reference_centroid_value=_finite(g_ref.dist_connected_centroid),
     )
-    timings["geometry"] = time.perf_counter() - t
+    timings["iou_dist_connected"] = time.perf_counter() - t
 
     t = time.perf_counter()
     lc_ref, lc_gen = labels.label_counts(ref), labels.label_counts(gen)
@@ -310,13 +312,20 @@ def evaluate_rooms(
         float("nan") if no_labels else labels.kl_divergence(lc_ref, lc_gen),
         reason="a set has no labelled room",
     )
+    timings["label_kl"] = time.perf_counter() - t
+    t = time.perf_counter()
     e_ref, e_gen = labels.edge_matrix(ref), labels.edge_matrix(gen)
     l1, l2 = labels.edge_differences(e_ref, e_gen)
-    metrics["edge_l1"] = metric_entry("edge_l1", l1)
-    metrics["edge_l2"] = metric_entry("edge_l2", l2)
+    c1, c2 = labels.edge_differences(
+        labels.edge_matrix(ref, "conditional"), labels.edge_matrix(gen, "conditional")
+    )
+    metrics["edge_l1"] = metric_entry("edge_l1", l1, conditional_value=c1)
+    metrics["edge_l2"] = metric_entry("edge_l2", l2, conditional_value=c2)
+    timings["edge_l1_l2"] = time.perf_counter() - t
+    t = time.perf_counter()
     nc_ref, nc_gen = labels.room_count_histograms(ref, gen)
     metrics["room_count_kl"] = metric_entry("room_count_kl", labels.kl_divergence(nc_ref, nc_gen))
-    timings["labels_edges"] = time.perf_counter() - t
+    timings["room_count_kl"] = time.perf_counter() - t
 
     protocol = {
         "render": {
@@ -347,8 +356,11 @@ def evaluate_rooms(
         "labels": {
             "kl": "KL(P_ref || P_gen), natural log, both smoothed p = (f + eps) / sum(f + eps)",
             "eps": labels.KL_EPS,
-            "edge_matrix": "E[a,b] = connected room pairs / room pairs of categories {a,b} in "
-            "the same scene (all scenes pooled); L1, L2 over the 153 unordered pairs",
+            "edge_matrix": "E[a,b] = connections joining categories {a,b} / all connections "
+            "(joint, all scenes pooled); L1 = sum |E_ref - E_gen|, L2 = sqrt(sum (E_ref - "
+            "E_gen)^2) over the 153 unordered category pairs",
+            "edge_matrix_conditional": "conditional_value: same with E[a,b] = connected room "
+            "pairs / room pairs of categories {a,b} in one scene",
             "unlabelled_rooms": {
                 "reference": sum(1 for s in ref for r in s.rooms if r.label is None),
                 "generated": sum(1 for s in gen for r in s.rooms if r.label is None),
