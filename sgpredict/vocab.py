@@ -188,6 +188,7 @@ MP3D_REGION_ALIASES: Final[dict[str, str | None]] = {
 
 # Keywords searched (in order) in a 3D-FRONT furniture category/title, lower-cased.
 FRONT3D_OBJECT_ALIASES: Final[tuple[tuple[str, str], ...]] = (
+    ("cabinet/shelf/desk", "cabinet"),  # 3D-FRONT's combined super-category
     ("kids bed", "kids_bed"),
     ("bunk bed", "kids_bed"),
     ("single bed", "single_bed"),
