@@ -131,6 +131,48 @@ def mp3d_cmd(
     _print_report(report, as_json)
 
 
+@import_app.command(
+    "hydra",
+    help="Import a Hydra scene graph (spark_dsg .json or .sparkdsg) as a partial scene graph.\n\n"
+    "Each room's polygon is the outline of its places' free space (union of discs of radius "
+    "'distance'), rooms whose places are linked are connected, objects are re-attached to "
+    "rooms through their places, every room is 'partial' (see docs/hydra.md). Needs the "
+    "optional extra: pip install sgpredict[hydra].\n\n"
+    "Example: sgpredict import hydra ../shared/data/hydra/apartment_dsg.json -o - "
+    "--labelspace uhumans2_apartment | sgpredict complete - -o -",
+)
+def hydra_cmd(
+    source: str = typer.Argument(..., help="DSG file (.json or .sparkdsg), or - for stdin"),
+    output: str = typer.Option(..., "-o", "--output", help="scene-graph JSON file, or -"),
+    labelspace: str = typer.Option(
+        None,
+        "--labelspace",
+        help="object labels when the graph has none: uhumans2_apartment, mpcat40, or a "
+        "Hydra label-space YAML/JSON file",
+    ),
+    as_json: bool = typer.Option(
+        False, "--json", help="print a report (counts, warnings) on stdout (needs -o FILE)"
+    ),
+) -> None:
+    from ..io.hydra import load_hydra
+
+    if as_json and output == "-":
+        raise InputError("--json prints a report on stdout: give -o a file, not -")
+    scene = load_hydra(source, labelspace=labelspace)
+    name = "<stdin>" if source == "-" else Path(source).stem
+    dump_scene(scene, output)
+    summary = _scene_summary(name, Path(output), scene)
+    if as_json:
+        print_json(summary)
+        return
+    for w in summary["warnings"]:
+        _say(f"{name}: warning: {w}")
+    _say(
+        f"{name}: {summary['rooms']} rooms, {summary['connections']} connections, "
+        f"{summary['objects']} objects -> {'<stdout>' if output == '-' else output}"
+    )
+
+
 def _print_report(report: dict, as_json: bool) -> None:
     if as_json:
         print_json(report)

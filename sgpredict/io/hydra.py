@@ -1,0 +1,808 @@
+"""Hydra scene graphs (spark_dsg) in and out.
+
+**Import** (:func:`load_hydra`): a Hydra 3D scene graph becomes a *partial* sgpredict scene
+graph, as the paper extracts it (appendix "Partial Scene Graph Extraction from Hydra"); every
+step is spelled out in docs/hydra.md:
+
+* each room node with child places becomes a room with status ``partial``; its polygon is the
+  boundary of its places' free space: the union of one disc per child place, centred at the
+  place's (x, y) with radius the place's ``distance`` (its free-space radius), each disc a
+  16-gon; closed by 5 cm (``+5 cm`` then ``-5 cm`` buffer), the largest piece kept, holes
+  filled, simplified by Douglas-Peucker at 5 cm. A 2D place (``Place2dNodeAttributes``) adds its
+  ``boundary`` polygon instead of a disc. A room without places is skipped with a warning;
+* the room label is kept when the graph's room labelspace names it and the name maps to one of
+  ours (see :func:`room_label_from_name`), else ``None`` (unknown);
+* two rooms are connected when a child place of one shares a place-layer edge with a child
+  place of the other (Hydra's own room-room edges are added too);
+* objects hang off places: each is re-attached to the room of its parent place; a place with no
+  room inherits the room of the nearest place (fewest place-layer edges) that has one; an
+  object whose parent is a room keeps it. Its box is the node's bounding box (centre,
+  dimensions, yaw from the box rotation). Labels go through the object labelspace (the graph's
+  own, or one given by the caller, see :data:`LABELSPACES`) and :func:`object_label_from_name`;
+  unmapped objects are skipped and counted in the warnings;
+* one building over all rooms (Hydra's building nodes are not needed).
+
+A graph written by :func:`save_hydra` carries each node's sgpredict fields in its metadata
+(``polygon``, ``label``, ``status``, ...); those are read back exactly, so an exported graph
+imports to the same rooms, connections and objects.
+
+**Export** (:func:`save_hydra`): building ``B(0)``, rooms ``R(i)`` (polygon, label, status in
+``attrs.metadata``; ``is_predicted`` for predicted rooms; axis-aligned bounding box of the
+polygon), objects ``O(j)`` (oriented bounding box, ``is_predicted``), parent edges
+building-room and room-object, sibling edges room-room; labelspaces for the room and object
+layers hold our vocabulary. ``.json`` or binary ``.sparkdsg``, chosen by the file suffix.
+
+spark_dsg is an optional dependency (``pip install sgpredict[hydra]``): it is imported inside
+the functions, so the rest of the package works without it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import sys
+import tempfile
+from collections import deque
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..schema import Building, Connection, Room, SceneGraph, SceneObject, check_scene
+from ..vocab import (
+    FRONT3D_ROOM_ALIASES,
+    MPCAT40_OBJECT_ALIASES,
+    OBJECT_INDEX,
+    OBJECT_LABELS,
+    ROOM_INDEX,
+    ROOM_LABELS,
+    front3d_object_label,
+)
+
+# spark_dsg layer ids (fixed by spark_dsg)
+OBJECTS, PLACES, ROOMS, BUILDINGS = 2, 3, 4, 5
+
+DISC_QUAD_SEGS = 4  # segments per quarter circle: each place disc is a 16-gon
+CLOSE_RADIUS = 0.05  # closing of the union of discs (m)
+SIMPLIFY_TOL = 0.05  # Douglas-Peucker tolerance of the room outline (m)
+MIN_PIECE_AREA = 0.05  # m^2: smaller separate pieces / holes are dropped silently
+CEILING_LAMP_HEIGHT = 1.0  # a lamp whose bottom is this far above the floor is a ceiling lamp
+METADATA_VERSION = 1
+
+# Object labelspaces that Hydra ships as configuration (label id -> name), for graphs whose
+# file carries none. Names as in Hydra's config/label_spaces/*.yaml.
+LABELSPACES: dict[str, dict[int, str]] = {
+    "uhumans2_apartment": {
+        0: "unknown", 1: "appliance", 2: "books", 3: "floor", 4: "ceiling", 5: "chair",
+        6: "vase", 7: "couch", 8: "plant", 9: "furniture", 10: "computer", 11: "lamp",
+        12: "painting", 13: "plant", 14: "bed", 15: "stairs", 16: "table", 17: "screens",
+        18: "trashcan", 19: "wall", 20: "human",
+    },
+    "mpcat40": {
+        i: name
+        for i, name in enumerate(
+            "void wall floor chair door table picture cabinet cushion window sofa bed curtain "
+            "chest_of_drawers plant sink stairs ceiling toilet stool towel mirror tv_monitor "
+            "shower column bathtub counter fireplace lighting beam railing shelving blinds "
+            "gym_equipment seating board_panel furniture appliances clothes objects misc "
+            "unknown".split()
+        )
+    },
+}  # fmt: skip
+
+# Names (normalised: lower case, '_' for spaces) that our tables do not already cover.
+_ROOM_SYNONYMS: dict[str, str | None] = {
+    "living": "living_room",
+    "livingroom": "living_room",
+    "family_room": "lounge",
+    "dining": "dining_room",
+    "bed_room": "bedroom",
+    "master_bed_room": "master_bedroom",
+    "bath": "bathroom",
+    "bath_room": "bathroom",
+    "restroom": "toilet",
+    "wc": "toilet",
+    "corridor": "hallway",
+    "hall": "hallway",
+    "entryway": "hallway",
+    "foyer": "hallway",
+    "entrance": "hallway",
+    "office": "study",
+    "library": "study",
+    "closet": "storage",
+    "stairs": "stairwell",
+    "staircase": "stairwell",
+    "terrace": "balcony",
+    "porch": "balcony",
+    "garage": "other_room",
+    "unknown": None,
+    "room": None,
+}
+_OBJECT_SYNONYMS: dict[str, str | None] = {
+    "couch": "sofa",
+    "bed": "double_bed",
+    "fridge": "refrigerator",
+    "appliance": "refrigerator",
+    "tv": "tv_stand",
+    "television": "tv_stand",
+    "screens": "tv_stand",
+    "potted_plant": "plant",
+    "nightstand": "nightstand",
+    "night_stand": "nightstand",
+    "bookcase": "bookshelf",
+    "oven": "stove",
+    "washer": "washing_machine",
+    "tub": "bathtub",
+}
+
+
+def _norm(name: str) -> str:
+    return re.sub(r"[\s\-/]+", "_", name.strip().lower())
+
+
+def room_label_from_name(name: str | None) -> str | None:
+    """Our room category for a room name from a Hydra labelspace (None = not meaningful)."""
+    if not name:
+        return None
+    key = _norm(name)
+    if key in ROOM_LABELS:
+        return key
+    if key in _ROOM_SYNONYMS:
+        return _ROOM_SYNONYMS[key]
+    for alias, label in FRONT3D_ROOM_ALIASES.items():
+        if _norm(alias) == key or alias.lower() == key.replace("_", ""):
+            return label
+    return None
+
+
+def object_label_from_name(name: str | None, bottom_above_floor: float | None = None) -> str | None:
+    """Our object category for an object name from a Hydra labelspace (None = unmapped).
+
+    ``lamp``/``lighting`` is a ceiling lamp when its box bottom is at least
+    :data:`CEILING_LAMP_HEIGHT` above the floor estimate, else a floor lamp.
+    """
+    if not name:
+        return None
+    key = _norm(name)
+    if key in ("lamp", "lighting", "light"):
+        if bottom_above_floor is not None and bottom_above_floor >= CEILING_LAMP_HEIGHT:
+            return "ceiling_lamp"
+        return "floor_lamp" if bottom_above_floor is not None else "ceiling_lamp"
+    if key in OBJECT_LABELS:
+        return key
+    if key in _OBJECT_SYNONYMS:
+        return _OBJECT_SYNONYMS[key]
+    if key in MPCAT40_OBJECT_ALIASES:
+        return MPCAT40_OBJECT_ALIASES[key]
+    return front3d_object_label(name.replace("_", " "), None)
+
+
+def _require_spark_dsg():
+    try:
+        import spark_dsg
+    except ImportError as exc:  # pragma: no cover - depends on the installation
+        raise InputError(
+            "reading or writing Hydra scene graphs needs spark_dsg: pip install sgpredict[hydra]"
+        ) from exc
+    return spark_dsg
+
+
+def load_labelspace(spec: str | Path) -> dict[int, str]:
+    """An object labelspace by name (a key of :data:`LABELSPACES`) or from a file.
+
+    A file is Hydra's label-space YAML (``- {label: 5, name: chair}`` entries) or JSON
+    (``{"5": "chair", ...}``).
+    """
+    if str(spec) in LABELSPACES:
+        return dict(LABELSPACES[str(spec)])
+    path = Path(spec)
+    if not path.is_file():
+        names = ", ".join(LABELSPACES)
+        raise InputError(f"{spec}: not a labelspace name ({names}) nor a file")
+    text = path.read_text(encoding="utf-8", errors="replace")
+    if path.suffix == ".json":
+        import json
+
+        try:
+            raw = json.loads(text)
+            return {int(k): str(v) for k, v in raw.items()}
+        except (ValueError, AttributeError) as exc:
+            raise InputError(f"{path}: expected a JSON object {{label id: name}}") from exc
+    found = re.findall(r"label\s*:\s*(\d+)\s*,\s*name\s*:\s*['\"]?([^}'\"]+?)['\"]?\s*}", text)
+    if not found:
+        raise InputError(f"{path}: no '- {{label: N, name: X}}' entries found")
+    return {int(k): v.strip() for k, v in found}
+
+
+# ---------------------------------------------------------------------------------------------
+# Import
+
+
+def _labelspace(G, layer: int) -> dict[int, str]:
+    try:
+        return dict(G.get_labelspace(layer, 0).labels_to_names)
+    except Exception:  # noqa: BLE001 - older graphs have no labelspaces at all
+        return {}
+
+
+def _finite(values) -> bool:
+    arr = np.asarray(values, dtype=float)
+    return bool(arr.size) and bool(np.all(np.isfinite(arr)))
+
+
+def _place_footprint(attrs, dsg) -> Any:
+    """Shapely footprint of one place: its 2D boundary, or a disc of radius ``distance``."""
+    from shapely.geometry import Point, Polygon
+
+    if isinstance(attrs, dsg.Place2dNodeAttributes):
+        boundary = np.asarray(attrs.boundary, dtype=float)
+        if boundary.ndim == 2 and len(boundary) >= 3 and _finite(boundary):
+            poly = Polygon(boundary[:, :2]).buffer(0)
+            if poly.area > 0:
+                return poly
+    pos = np.asarray(attrs.position, dtype=float)
+    radius = float(getattr(attrs, "distance", 0.0) or 0.0)
+    if not _finite(pos) or not math.isfinite(radius) or radius <= 0:
+        return None
+    return Point(pos[0], pos[1]).buffer(radius, quad_segs=DISC_QUAD_SEGS)
+
+
+def places_outline(footprints: list) -> tuple[Any, list[str]]:
+    """Room outline from place footprints: union, closing, largest piece, simplification."""
+    from shapely.geometry import MultiPolygon, Polygon
+    from shapely.ops import unary_union
+
+    notes: list[str] = []
+    union = unary_union(footprints)
+    closed = union.buffer(CLOSE_RADIUS, join_style="mitre").buffer(
+        -CLOSE_RADIUS, join_style="mitre"
+    )
+    pieces = list(closed.geoms) if isinstance(closed, MultiPolygon) else [closed]
+    pieces = [p for p in pieces if isinstance(p, Polygon) and not p.is_empty]
+    if not pieces:
+        return None, notes
+    pieces.sort(key=lambda p: p.area, reverse=True)
+    main = pieces[0]
+    dropped = [p.area for p in pieces[1:] if p.area >= MIN_PIECE_AREA]
+    if dropped:
+        notes.append(
+            f"its places form {len(dropped) + 1} separate areas: kept the largest "
+            f"({main.area:.2f} m^2), dropped {sum(dropped):.2f} m^2"
+        )
+    outline = Polygon(main.exterior).simplify(SIMPLIFY_TOL, preserve_topology=True)
+    if outline.is_empty or not outline.is_valid or outline.area <= 0:
+        return None, notes
+    return outline, notes
+
+
+def _str_id(dsg, node_id: int) -> str:
+    return str(dsg.NodeSymbol(node_id))
+
+
+def _meta(attrs) -> dict:
+    try:
+        value = attrs.metadata.get()
+    except Exception:  # noqa: BLE001
+        return {}
+    return _plain(value) if isinstance(value, Mapping) else {}
+
+
+def _plain(value: Any) -> Any:
+    """Metadata as plain dicts and lists (spark_dsg returns read-only mapping proxies)."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _points(value: Any) -> list[tuple[float, float]] | None:
+    if not isinstance(value, list) or len(value) < 3:
+        return None
+    try:
+        pts = [(float(p[0]), float(p[1])) for p in value]
+    except (TypeError, ValueError, IndexError):
+        return None
+    return pts if all(math.isfinite(c) for p in pts for c in p) else None
+
+
+def _box_yaw(bbox) -> float:
+    try:
+        R = np.asarray(bbox.world_R_center, dtype=float)  # (3, 3) box axes in the world
+    except Exception:  # noqa: BLE001
+        return 0.0
+    if R.shape != (3, 3) or not _finite(R):
+        return 0.0
+    return math.atan2(R[1, 0], R[0, 0])
+
+
+def hydra_to_scene(
+    G, name: str = "<input>", labelspace: dict[int, str] | None = None
+) -> SceneGraph:
+    """Partial sgpredict scene graph of a loaded spark_dsg ``DynamicSceneGraph``.
+
+    ``labelspace`` (label id -> name) is used for objects when the graph has no object
+    labelspace of its own.
+    """
+    dsg = _require_spark_dsg()
+    from shapely.geometry import Point, Polygon
+
+    from .front3d import outline_coords
+
+    warnings: list[str] = []
+    for layer in (PLACES, ROOMS):
+        if not G.has_layer(layer):
+            raise InputError(f"{name}: the scene graph has no layer {layer} (places/rooms)")
+    room_nodes = sorted(G.get_layer(ROOMS).nodes, key=lambda n: int(n.id.value))
+    if not room_nodes:
+        raise InputError(f"{name}: the scene graph has no room nodes")
+    room_names = _labelspace(G, ROOMS)
+    object_names = _labelspace(G, OBJECTS) or dict(labelspace or {})
+    if not _labelspace(G, OBJECTS) and not labelspace:
+        warnings.append(
+            "the graph has no object labelspace and none was given (e.g. --labelspace "
+            "uhumans2_apartment or mpcat40): object labels cannot be read"
+        )
+
+    # Floor estimate for lamps: 5th percentile of (place height - free-space radius).
+    lows = [
+        float(n.attributes.position[2]) - float(n.attributes.distance)
+        for n in G.get_layer(PLACES).nodes
+        if hasattr(n.attributes, "distance") and _finite(n.attributes.position)
+    ]
+    floor_estimate = float(np.percentile(lows, 5)) if lows else None
+
+    rooms: list[Room] = []
+    room_id_of: dict[int, str] = {}  # Hydra room node id -> our room id
+    shapes: dict[str, Any] = {}
+    place_room: dict[int, str] = {}  # place node id -> our room id
+    source_ids: dict[str, str] = {}
+    from_export = 0
+    for node in room_nodes:
+        hid = int(node.id.value)
+        where = f"room {_str_id(dsg, hid)}"
+        attrs = node.attributes
+        meta = _meta(attrs)
+        rid = f"R{len(rooms)}"
+        children = [G.get_node(c) for c in node.children()]
+        places = [c for c in children if c.layer == PLACES]
+        exported = _points(meta.get("polygon"))
+        if exported is not None:
+            # A graph written by save_hydra: take the sgpredict fields back exactly.
+            label = meta.get("label") if meta.get("label") in ROOM_LABELS else None
+            status = (
+                meta.get("status")
+                if meta.get("status") in ("observed", "partial", "predicted")
+                else "partial"
+            )
+            room = Room(
+                id=str(meta.get("sgpredict_id") or rid),
+                label=label,
+                polygon=exported,
+                floor_height=meta.get("floor_height"),
+                ceiling_height=meta.get("ceiling_height"),
+                status=status,
+                observed_polygon=_points(meta.get("observed_polygon")),
+            )
+            from_export += 1
+        else:
+            if not places:
+                warnings.append(f"{where}: has no places, so no observed geometry: room skipped")
+                continue
+            feet = [
+                f for f in (_place_footprint(p.attributes, dsg) for p in places) if f is not None
+            ]
+            if len(feet) < len(places):
+                warnings.append(
+                    f"{where}: ignored {len(places) - len(feet)} of {len(places)} places with "
+                    "a non-finite position or no free-space radius"
+                )
+            outline, notes = places_outline(feet) if feet else (None, [])
+            warnings.extend(f"{where}: {n}" for n in notes)
+            coords = outline_coords(outline) if outline is not None else None
+            if coords is None:
+                warnings.append(f"{where}: its places give a degenerate outline: room skipped")
+                continue
+            label = None
+            sem = int(attrs.semantic_label)
+            if sem != attrs.NO_SEMANTIC_LABEL and sem in room_names:
+                label = room_label_from_name(room_names[sem])
+                if label is None:
+                    warnings.append(
+                        f"{where}: room label {room_names[sem]!r} has no sgpredict category, "
+                        "kept as unknown"
+                    )
+            room = Room(id=rid, label=label, polygon=coords, status="partial")
+        rooms.append(room)
+        room_id_of[hid] = room.id
+        shapes[room.id] = Polygon(room.polygon)
+        source_ids[room.id] = _str_id(dsg, hid)
+        for p in places:
+            place_room[int(p.id.value)] = room.id
+    if not rooms:
+        raise InputError(f"{name}: no room with places or a polygon: nothing to import")
+
+    # Connections: place-place edges across rooms, plus Hydra's room-room edges -----------
+    order = {r.id: i for i, r in enumerate(rooms)}
+    edges: dict[frozenset[str], str] = {}
+    for edge in G.get_layer(PLACES).edges:
+        a, b = place_room.get(int(edge.source)), place_room.get(int(edge.target))
+        if a and b and a != b:
+            edges.setdefault(frozenset((a, b)), "observed")
+    for edge in G.get_layer(ROOMS).edges:
+        a, b = room_id_of.get(int(edge.source)), room_id_of.get(int(edge.target))
+        if a and b and a != b:
+            status = _meta(edge.info).get("status")
+            edges[frozenset((a, b))] = status if status in ("observed", "predicted") else "observed"
+    connections = []
+    for key, status in sorted(edges.items(), key=lambda kv: sorted(order[r] for r in kv[0])):
+        a, b = sorted(key, key=order.__getitem__)
+        connections.append(Connection(source=a, target=b, status=status))
+
+    # Objects: through their places ------------------------------------------------------
+    def nearest_room_through_places(start: int) -> str | None:
+        seen, queue = {start}, deque([start])
+        while queue:
+            pid = queue.popleft()
+            if pid in place_room:
+                return place_room[pid]
+            node = G.get_node(pid)
+            for nb in node.siblings():
+                nb = int(nb)
+                if nb not in seen:
+                    seen.add(nb)
+                    queue.append(nb)
+        return None
+
+    objects: list[SceneObject] = []
+    skipped: dict[str, int] = {}
+    unmapped: dict[str, int] = {}
+    via_nearest = 0
+
+    def skip(why: str) -> None:
+        skipped[why] = skipped.get(why, 0) + 1
+
+    object_nodes = (
+        sorted(G.get_layer(OBJECTS).nodes, key=lambda n: int(n.id.value))
+        if G.has_layer(OBJECTS)
+        else []
+    )
+    used_ids = {r.id for r in rooms}
+    for node in object_nodes:
+        attrs = node.attributes
+        meta = _meta(attrs)
+        bbox = attrs.bounding_box
+        exported = meta.get("sgpredict_id") is not None and meta.get("label") in OBJECT_LABELS
+        # Room, through the parent --------------------------------------------------------
+        rid = None
+        parent = node.get_parent()
+        if parent is not None:
+            pnode = G.get_node(parent)
+            if pnode.layer == ROOMS:
+                rid = room_id_of.get(int(parent))
+            elif pnode.layer == PLACES:
+                rid = place_room.get(int(parent))
+                if rid is None:
+                    rid = nearest_room_through_places(int(parent))
+                    via_nearest += rid is not None
+        # Geometry --------------------------------------------------------------------
+        if exported and _finite(meta.get("position", [])) and _finite(meta.get("size", [])):
+            position = tuple(float(v) for v in meta["position"])
+            size = tuple(float(v) for v in meta["size"])
+            yaw = float(meta.get("yaw", 0.0))
+        else:
+            try:
+                centre = np.asarray(bbox.world_P_center, dtype=float)
+                dims = np.asarray(bbox.dimensions, dtype=float)
+            except Exception:  # noqa: BLE001
+                centre, dims = np.asarray([np.nan] * 3), np.asarray([np.nan] * 3)
+            if not (_finite(centre) and _finite(dims) and np.all(dims > 1e-3)):
+                skip("no usable bounding box")
+                continue
+            position = tuple(float(v) for v in centre)
+            size = tuple(float(v) for v in dims)
+            yaw = _box_yaw(bbox)
+        if rid is None:
+            hits = [r for r, shp in shapes.items() if shp.contains(Point(position[0], position[1]))]
+            if not hits:
+                skip("not attached to any room")
+                continue
+            rid = hits[0]
+        # Label -----------------------------------------------------------------------
+        if exported:
+            label = meta["label"]
+        else:
+            sem = int(attrs.semantic_label)
+            text = object_names.get(sem)
+            bottom = position[2] - size[2] / 2
+            label = object_label_from_name(
+                text, None if floor_estimate is None else bottom - floor_estimate
+            )
+            if label is None:
+                skip("label we do not map")
+                key = text if text else f"label {sem}"
+                unmapped[key] = unmapped.get(key, 0) + 1
+                continue
+        status = meta.get("status") if meta.get("status") in ("observed", "predicted") else None
+        if status is None:
+            status = "predicted" if bool(attrs.is_predicted) else "observed"
+        oid = str(meta.get("sgpredict_id") or f"O{len(objects)}")
+        if oid in used_ids:
+            oid = f"O{len(objects)}_{int(node.id.value)}"
+        used_ids.add(oid)
+        objects.append(
+            SceneObject(
+                id=oid,
+                room=rid,
+                label=label,
+                position=position,
+                size=size,
+                yaw=yaw if exported else math.atan2(math.sin(yaw), math.cos(yaw)) + 0.0,
+                status=status,
+            )
+        )
+    if via_nearest:
+        warnings.append(
+            f"{via_nearest} object(s) hang off places that belong to no room: attached to the "
+            "room of the nearest place (through place edges) that has one"
+        )
+    if skipped:
+        parts = ", ".join(f"{n} {why}" for why, n in sorted(skipped.items()))
+        warnings.append(f"skipped {sum(skipped.values())} object(s): {parts}")
+    if unmapped:
+        top = sorted(unmapped.items(), key=lambda kv: (-kv[1], kv[0]))
+        warnings.append("unmapped object labels: " + ", ".join(f"{k!r} x{n}" for k, n in top))
+
+    building_name = Path(name).stem if name not in ("<stdin>", "<input>") else None
+    for node in G.get_layer(BUILDINGS).nodes if G.has_layer(BUILDINGS) else []:
+        bname = _meta(node.attributes).get("building_name")
+        if isinstance(bname, str):
+            building_name = bname
+            break
+    scene = SceneGraph(
+        building=Building(id="B0", name=building_name),
+        rooms=rooms,
+        connections=connections,
+        objects=objects,
+        metadata={
+            "source": "hydra",
+            "source_file": name,
+            "hydra_room_ids": source_ids,
+            "from_sgpredict_export": from_export == len(rooms),
+            "import_warnings": warnings,
+        },
+    )
+    problems = check_scene(scene)
+    if problems:
+        raise InputError(f"{name}: imported scene is invalid: {problems[0]}")
+    return scene
+
+
+def load_hydra(
+    path: str | Path, labelspace: str | Path | dict[int, str] | None = None
+) -> SceneGraph:
+    """Import a Hydra scene graph file (``.json`` or ``.sparkdsg``; ``-`` = stdin).
+
+    ``labelspace``: object labels for graphs that carry none (a :data:`LABELSPACES` name, a
+    label-space file, or a dict). Raises :class:`InputError` naming the file on bad input.
+    """
+    dsg = _require_spark_dsg()
+    name = "<stdin>" if str(path) == "-" else str(path)
+    space = load_labelspace(labelspace) if isinstance(labelspace, (str, Path)) else labelspace
+    notes: list[str] = []
+    if str(path) == "-":
+        data = sys.stdin.buffer.read()
+        suffix = ".json" if data.lstrip()[:1] == b"{" else ".sparkdsg"
+        fd, tmp = tempfile.mkstemp(suffix=suffix)
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+        try:
+            G = _load_graph(dsg, tmp, name, notes)
+        finally:
+            os.unlink(tmp)
+    else:
+        p = Path(path)
+        if not p.exists():
+            raise InputError(f"{p}: no such file")
+        if p.is_dir():
+            raise InputError(f"{p}: is a folder, expected a file")
+        G = _load_graph(dsg, str(p), name, notes)
+    scene = hydra_to_scene(G, name=name, labelspace=space)
+    scene.metadata["import_warnings"] = notes + scene.metadata["import_warnings"]
+    return scene
+
+
+class _NativeOutput:
+    """Captures what native code prints on file descriptors 1 and 2 (spark_dsg's C++ logger
+    writes warnings to stdout, which would corrupt ``-o -`` pipelines)."""
+
+    def __enter__(self) -> _NativeOutput:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        self._file = tempfile.TemporaryFile()
+        self._saved = (os.dup(1), os.dup(2))
+        os.dup2(self._file.fileno(), 1)
+        os.dup2(self._file.fileno(), 2)
+        self.text = ""
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        finally:
+            os.dup2(self._saved[0], 1)
+            os.dup2(self._saved[1], 2)
+            os.close(self._saved[0])
+            os.close(self._saved[1])
+        self._file.seek(0)
+        self.text = self._file.read().decode("utf-8", errors="replace")
+        self._file.close()
+
+    def lines(self) -> list[str]:
+        out = []
+        for line in self.text.splitlines():
+            line = re.sub(r"^\[SPARK-DSG\]\s*(\[\w+\]\s*)?", "", line.strip())
+            if line:
+                out.append(f"spark_dsg: {line}")
+        return out
+
+
+def _load_graph(dsg, path: str, name: str, notes: list[str] | None = None):
+    with open(path, "rb") as handle:
+        head = handle.read(64)
+    if not head.strip():
+        raise InputError(f"{name}: empty file, expected a spark_dsg scene graph")
+    native = _NativeOutput()
+    try:
+        with native:
+            G = dsg.DynamicSceneGraph.load(path)
+    except Exception as exc:  # noqa: BLE001 - spark_dsg raises RuntimeError/ValueError/...
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"{name}: not a readable spark_dsg scene graph ({msg[:160]})") from exc
+    if notes is not None:
+        notes.extend(native.lines())
+    return G
+
+
+# ---------------------------------------------------------------------------------------------
+# Export
+
+
+def scene_to_hydra(scene: SceneGraph):
+    """A spark_dsg ``DynamicSceneGraph`` of a scene graph (see the module docstring)."""
+    dsg = _require_spark_dsg()
+    from shapely.geometry import Polygon
+
+    G = dsg.DynamicSceneGraph()
+    G.set_labelspace(dsg.Labelspace(dict(enumerate(ROOM_LABELS))), ROOMS)
+    G.set_labelspace(dsg.Labelspace(dict(enumerate(OBJECT_LABELS))), OBJECTS)
+
+    def f32(values) -> np.ndarray:
+        return np.asarray(values, dtype=np.float32)
+
+    centres = []
+    room_node: dict[str, Any] = {}
+    for i, room in enumerate(scene.rooms):
+        poly = Polygon(room.polygon)
+        c = poly.centroid
+        z0 = room.floor_height if room.floor_height is not None else 0.0
+        z1 = room.ceiling_height if room.ceiling_height is not None else z0 + 2.5
+        attrs = dsg.RoomNodeAttributes()
+        attrs.position = np.array([c.x, c.y, (z0 + z1) / 2], dtype=float)
+        attrs.name = room.id
+        attrs.is_predicted = room.status == "predicted"
+        if room.label is not None:
+            attrs.semantic_label = ROOM_INDEX[room.label]
+        x0, y0, x1, y1 = poly.bounds
+        attrs.bounding_box = dsg.BoundingBox(
+            f32([x1 - x0, y1 - y0, z1 - z0]), f32([(x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2])
+        )
+        attrs.metadata.set(
+            {
+                "sgpredict_version": METADATA_VERSION,
+                "sgpredict_id": room.id,
+                "polygon": [[float(x), float(y)] for x, y in room.polygon],
+                "label": room.label,
+                "status": room.status,
+                "floor_height": room.floor_height,
+                "ceiling_height": room.ceiling_height,
+                "observed_polygon": None
+                if room.observed_polygon is None
+                else [[float(x), float(y)] for x, y in room.observed_polygon],
+            }
+        )
+        sym = dsg.NodeSymbol("R", i)
+        G.add_node(ROOMS, sym, attrs)
+        room_node[room.id] = sym
+        centres.append((c.x, c.y))
+    building = dsg.SemanticNodeAttributes()
+    bx, by = np.mean(centres, axis=0) if centres else (0.0, 0.0)
+    building.position = np.array([bx, by, 0.0], dtype=float)
+    building.name = scene.building.id
+    building.metadata.set(
+        {"sgpredict_version": METADATA_VERSION, "building_name": scene.building.name}
+    )
+    bsym = dsg.NodeSymbol("B", 0)
+    G.add_node(BUILDINGS, bsym, building)
+    for sym in room_node.values():
+        G.insert_edge(bsym, sym)
+    for conn in scene.connections:
+        info = dsg.EdgeAttributes()
+        info.metadata.set({"status": conn.status})
+        G.insert_edge(room_node[conn.source], room_node[conn.target], info)
+    for j, obj in enumerate(scene.objects):
+        attrs = dsg.ObjectNodeAttributes()
+        attrs.position = np.array(obj.position, dtype=float)
+        attrs.name = obj.id
+        attrs.semantic_label = OBJECT_INDEX[obj.label]
+        attrs.is_predicted = obj.status == "predicted"
+        c, s = math.cos(obj.yaw), math.sin(obj.yaw)
+        rot = f32([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        attrs.bounding_box = dsg.BoundingBox(
+            dsg.BoundingBoxType.OBB, f32(obj.size), f32(obj.position), rot
+        )
+        attrs.metadata.set(
+            {
+                "sgpredict_version": METADATA_VERSION,
+                "sgpredict_id": obj.id,
+                "label": obj.label,
+                "status": obj.status,
+                "room": obj.room,
+                "position": [float(v) for v in obj.position],
+                "size": [float(v) for v in obj.size],
+                "yaw": float(obj.yaw),
+            }
+        )
+        sym = dsg.NodeSymbol("O", j)
+        G.add_node(OBJECTS, sym, attrs)
+        G.insert_edge(room_node[obj.room], sym)
+    return G
+
+
+def save_hydra(scene: SceneGraph, path: str | Path) -> None:
+    """Write ``scene`` as a spark_dsg scene graph: ``.sparkdsg`` (binary) or ``.json``.
+
+    ``-`` writes JSON to stdout. The file is written to a temporary name and renamed into
+    place, so an existing file is never left half-written.
+    """
+    _require_spark_dsg()
+    problems = check_scene(scene)
+    if problems:
+        raise InputError(f"cannot export an invalid scene graph: {problems[0]}")
+    G = scene_to_hydra(scene)
+    if str(path) == "-":
+        fd, tmp = tempfile.mkstemp(suffix=".json")
+        os.close(fd)
+        try:
+            with _NativeOutput():
+                G.save(tmp, include_mesh=False)
+            sys.stdout.buffer.write(Path(tmp).read_bytes())
+            sys.stdout.buffer.flush()
+        finally:
+            os.unlink(tmp)
+        return
+    target = Path(path)
+    if target.suffix not in (".json", ".sparkdsg"):
+        raise InputError(f"{target}: the file name must end in .sparkdsg or .json")
+    if target.is_dir():
+        raise InputError(f"{target}: is a folder, expected a file path")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{target}: cannot create folder ({exc.strerror})") from exc
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=target.parent)
+    os.close(fd)
+    try:
+        with _NativeOutput():
+            G.save(tmp, include_mesh=False)
+        os.replace(tmp, target)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
