@@ -65,3 +65,13 @@ def test_default_size_fits_a_small_checkpoint():
     n = net.num_parameters()
     # float32 weights must stay well under 5 MB (the bundled checkpoint limit).
     assert 200_000 < n < 1_100_000
+
+
+def test_precomputed_room_features_give_the_same_output():
+    torch.manual_seed(0)
+    net = ObjectDenoiser(TINY).eval()
+    z, x, t, bnd, room = _inputs()
+    with torch.no_grad():
+        a = net(z, x, t, bnd, room)
+        b = net(z, x, t, room_features=net.encode_room(bnd, room))
+    assert torch.equal(a[0], b[0]) and torch.equal(a[1], b[1])

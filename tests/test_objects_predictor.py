@@ -147,3 +147,16 @@ def test_bundled_checkpoint_furnishes_a_scene():
     scene = toy_scene(2, seed=0, furnished=False)
     out = predictor.furnish(scene, seed=0, steps=10)
     _valid(out)
+
+
+def test_furnish_many_matches_furnish_for_one_scene_and_keeps_observed(predictor):
+    scenes = [toy_scene(2, seed=s, scene_id=f"s{s}") for s in range(3)]
+    scenes[1] = scenes[1].model_copy(update={"objects": scenes[1].objects[:3]})
+    one = predictor.furnish(scenes[1], seed=5)
+    many = predictor.furnish_many([scenes[1]], seed=5)[0]
+    assert [o.model_dump() for o in one.objects] == [o.model_dump() for o in many.objects]
+    outs = predictor.furnish_many(scenes, seed=5, batch_rooms=3)
+    for scene, out in zip(scenes, outs, strict=True):
+        n = len(scene.objects)
+        assert [o.model_dump() for o in out.objects[:n]] == [o.model_dump() for o in scene.objects]
+        _valid(out)

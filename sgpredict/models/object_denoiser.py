@@ -160,25 +160,38 @@ class ObjectDenoiser(nn.Module):
             nn.Linear(d, d), nn.GELU(), nn.Linear(d, cfg.geometry_dim)
         )
 
+    def encode_room(self, boundary: Tensor, room_label: Tensor) -> tuple[Tensor, Tensor]:
+        """The room's part of the conditioning, independent of t and of the slots (computed
+        once per reverse process): boundary (B, P, 4), room_label (B,) ->
+        room vector (B, d) (pooled floor-plan feature + room embedding) and the cross-attention
+        context (B, 2 + Cp, d)."""
+        pooled, local = self.floor_plan(boundary)  # (B, d), (B, Cp, d) | None
+        room = self.room_embed(room_label)  # (B, d)
+        tokens = [pooled.unsqueeze(1), room.unsqueeze(1)]
+        if local is not None:
+            tokens.append(local)
+        return pooled + room, torch.cat(tokens, dim=1)  # (B, d), (B, 2 + Cp, d)
+
     def forward(
         self,
         labels_t: Tensor,
         geometry_t: Tensor,
         t: Tensor,
-        boundary: Tensor,
-        room_label: Tensor,
+        boundary: Tensor | None = None,
+        room_label: Tensor | None = None,
+        room_features: tuple[Tensor, Tensor] | None = None,
     ) -> tuple[Tensor, Tensor]:
         """labels_t (B, M) long in 0..K (K = [MASK]); geometry_t (B, M, 8); t (B,) network
-        timesteps; boundary (B, P, 4); room_label (B,) -> logits (B, M, K), eps (B, M, 8)."""
+        timesteps; the room as boundary (B, P, 4) and room_label (B,), or as precomputed
+        ``room_features`` from :meth:`encode_room` -> logits (B, M, K), eps (B, M, 8)."""
+        if room_features is None:
+            if boundary is None or room_label is None:
+                raise ValueError("give boundary and room_label, or room_features")
+            room_features = self.encode_room(boundary, room_label)
+        room_vec, context = room_features  # (B, d), (B, C, d)
         x = self.class_embed(labels_t) + self.geometry_mlp(geometry_t)  # (B, M, d)
-        pooled, local = self.floor_plan(boundary)  # (B, d), (B, Cp, d) | None
-        room = self.room_embed(room_label)  # (B, d)
         temb = self.time_mlp(timestep_embedding(t, self.cfg.width))  # (B, d)
-        c = self.cond_mlp(temb + pooled + room)  # (B, dc)
-        tokens = [pooled.unsqueeze(1), room.unsqueeze(1)]
-        if local is not None:
-            tokens.append(local)
-        context = torch.cat(tokens, dim=1)  # (B, 2 + Cp, d)
+        c = self.cond_mlp(temb + room_vec)  # (B, dc)
         for block in self.blocks:
             x = block(x, c, context)  # (B, M, d)
         h = self.norm_out(x, c)  # (B, M, d)

@@ -156,6 +156,7 @@ class ObjectLayoutDiffusion(nn.Module):
         xt = gauss.sample_prior((b, m, GEOMETRY_DIM), generator=generator).to(device)
         zt = disc.sample_prior((b, m), device=device)  # (B, M) all MASK
         probs = torch.zeros(b, m, NUM_CLASSES, device=device)
+        room = self.denoiser.encode_room(boundary, room_label)  # once: t-independent
         for i in reversed(range(n)):
             t = torch.full((b,), i, dtype=torch.long, device=device)  # (B,)
             if any_known:
@@ -164,7 +165,7 @@ class ObjectLayoutDiffusion(nn.Module):
                 zt = torch.where(known_mask, z_known, zt)  # (B, M)
                 xt = torch.where(kmask_x, x_known, xt)  # (B, M, 8)
             t_model = gauss.model_timesteps[t.cpu()].to(device)  # (B,) training timesteps
-            logits, eps = self.denoiser(zt, xt, t_model, boundary, room_label)
+            logits, eps = self.denoiser(zt, xt, t_model, room_features=room)
             if i == 0:
                 probs = torch.softmax(logits.float(), dim=-1)  # (B, M, K)
             zt = disc.p_sample(logits, zt, t, generator=generator)  # (B, M)

@@ -96,29 +96,50 @@ class ObjectPredictor:
         ``seed`` makes the result reproducible; ``steps`` is the number of reverse steps
         (default: the checkpoint's ``sample_steps``).
         """
-        out = scene.model_copy(deep=True)
-        by_id = out.room_by_id()
-        if rooms is not None:
-            unknown = [r for r in rooms if r not in by_id]
-            if unknown:
-                raise InputError(f"no room with id {unknown[0]!r} in the scene")
-            wanted = set(rooms)
-        else:
-            wanted = set(by_id)
-        targets = []
-        for room in out.rooms:
-            if room.id not in wanted or room.label is None:
-                continue
-            observed = out.objects_in(room.id)
-            if len(observed) >= MAX_OBJECTS:
-                continue  # a full room: nothing to invent
-            targets.append((room, observed))
-        if not targets:
-            return out
+        return self.furnish_many([scene], seed=seed, rooms=[rooms], steps=steps)[0]
 
-        encoded = [encode_room(room, observed, self.bounds) for room, observed in targets]
-        batch = {k: v.to(self.device) for k, v in collate(encoded).items()}
+    def furnish_many(
+        self,
+        scenes: list[SceneGraph],
+        seed: int = 0,
+        rooms: list[list[str] | None] | None = None,
+        steps: int | None = None,
+        batch_rooms: int = 256,
+    ) -> list[SceneGraph]:
+        """:meth:`furnish` for several scenes, their rooms denoised together in batches of at
+        most ``batch_rooms`` rooms (faster for evaluation). ``rooms[i]`` limits scene i.
+
+        One generator seeded with ``seed`` drives the whole call, so a scene's result depends
+        on the other scenes of the call (for one scene this is exactly :meth:`furnish`).
+        """
+        outs = [scene.model_copy(deep=True) for scene in scenes]
+        targets: list[tuple[int, object, list[SceneObject]]] = []
+        for i, out in enumerate(outs):
+            by_id = out.room_by_id()
+            listed = rooms[i] if rooms is not None else None
+            if listed is not None:
+                unknown = [r for r in listed if r not in by_id]
+                if unknown:
+                    raise InputError(f"no room with id {unknown[0]!r} in the scene")
+            wanted = set(listed) if listed is not None else set(by_id)
+            for room in out.rooms:
+                if room.id not in wanted or room.label is None:
+                    continue
+                observed = out.objects_in(room.id)
+                if len(observed) >= MAX_OBJECTS:
+                    continue  # a full room: nothing to invent
+                targets.append((i, room, observed))
         generator = torch.Generator().manual_seed(int(seed))
+        taken = [{o.id for o in out.objects} | {r.id for r in out.rooms} for out in outs]
+        for start in range(0, len(targets), max(1, batch_rooms)):
+            chunk = targets[start : start + max(1, batch_rooms)]
+            self._furnish_chunk(chunk, outs, taken, steps, generator)
+        return outs
+
+    def _furnish_chunk(self, chunk, outs, taken, steps, generator) -> None:
+        """Denoise one batch of (scene index, room, observed objects); append the results."""
+        encoded = [encode_room(room, observed, self.bounds) for _, room, observed in chunk]
+        batch = {k: v.to(self.device) for k, v in collate(encoded).items()}
         result = self.model.sample(
             batch["boundary"],
             batch["room_label"],
@@ -132,20 +153,18 @@ class ObjectPredictor:
         geometry = result.geometry.cpu().numpy()  # (B, M, 8)
         probs = result.class_probs.cpu().numpy()  # (B, M, K)
         present = batch["present"].cpu().numpy()  # (B, M)
-
-        taken = {o.id for o in out.objects} | set(by_id)
-        for b, (room, _) in enumerate(targets):
+        for b, (i, room, _) in enumerate(chunk):
             free = ~present[b]  # (M,) slots to predict
             decoded = decode_slots(
                 probs[b][free], labels[b][free], geometry[b][free], room, self.bounds
             )
             j = 0
             for label, position, size, yaw in decoded:
-                while f"{room.id}_p{j}" in taken:
+                while f"{room.id}_p{j}" in taken[i]:
                     j += 1
                 oid = f"{room.id}_p{j}"
-                taken.add(oid)
-                out.objects.append(
+                taken[i].add(oid)
+                outs[i].objects.append(
                     SceneObject(
                         id=oid,
                         room=room.id,
@@ -156,4 +175,3 @@ class ObjectPredictor:
                         status="predicted",
                     )
                 )
-        return out
