@@ -134,9 +134,11 @@ class GraphTransformerLayer(nn.Module):
         self.q = nn.Linear(dx, dx)
         self.k = nn.Linear(dx, dx)
         self.v = nn.Linear(dx, dx)
-        # Edge FiLM of the scores: Y * (W1 E + 1) + W2 E.
-        self.e_mul = nn.Linear(de, dx)
-        self.e_add = nn.Linear(de, dx)
+        # Edge FiLM of the scores: Y * (W1 E + 1) + W2 E, as one Linear de -> 2 dx whose first
+        # half's bias starts at 1 (so "W1 E + 1" is a plain affine map: one fused multiply-add).
+        self.e_film = nn.Linear(de, 2 * dx)
+        with torch.no_grad():
+            self.e_film.bias[:dx] += 1.0
         # Global FiLM of the new edges and of the attended nodes.
         self.y_e_mul = nn.Linear(dy, dx)
         self.y_e_add = nn.Linear(dy, dx)
@@ -169,19 +171,28 @@ class GraphTransformerLayer(nn.Module):
         K = self.k(X) * xm  # (B, N, dx)
         V = self.v(X) * xm  # (B, N, dx)
         # Per-channel scores: (B, N, 1, dx) * (B, 1, N, dx) -> (B, N, N, dx).
-        scores = Q[:, :, None, :] * K[:, None, :, :] / math.sqrt(dh)
-        # Edge FiLM: (B, N, N, de) -> (B, N, N, dx).
-        scores = scores * (self.e_mul(E) + 1.0) + self.e_add(E)
-        # New edge features from the scores, FiLMed by y: (B, N, N, dx) -> (B, N, N, de).
-        new_e = (
-            self.y_e_add(y)[:, None, None, :] + (self.y_e_mul(y)[:, None, None, :] + 1.0) * scores
-        )
-        new_e = self.e_out(new_e) * em  # (B, N, N, de)
+        scores = (Q / math.sqrt(dh))[:, :, None, :] * K[:, None, :, :]
+        # Edge FiLM: (B, N, N, de) -> two (B, N, N, dx) maps, one fused multiply-add.
+        w_film, b_film = self.e_film.weight, self.e_film.bias  # (2dx, de), (2dx,)
+        e_mul = F.linear(E, w_film[:dx], b_film[:dx])  # (B, N, N, dx)
+        e_add = F.linear(E, w_film[dx:], b_film[dx:])  # (B, N, N, dx)
+        scores = torch.addcmul(e_add, scores, e_mul)  # (B, N, N, dx)
+        # New edge features from the scores, FiLMed by y, projected to de. The FiLM is a
+        # per-sample channel scaling followed by the linear e_out, so it is folded into a
+        # per-sample weight: e_out(a + m * S) = S @ (m * W^T) + (W a + b).
+        y_mul = self.y_e_mul(y) + 1.0  # (B, dx)
+        y_add = self.y_e_add(y)  # (B, dx)
+        w = self.e_out.weight  # (de, dx)
+        w_b = y_mul[:, :, None] * w.t()[None]  # (B, dx, de)
+        b_b = y_add @ w.t() + self.e_out.bias  # (B, de)
+        new_e = torch.bmm(scores.reshape(B, N * N, dx), w_b).view(B, N, N, -1)
+        new_e = (new_e + b_b[:, None, None, :]) * em  # (B, N, N, de)
         # Softmax over j per channel, only over real slots j (self included, as in DiGress).
-        key_ok = node_mask[:, None, :, None]  # (B, 1, N, 1)
-        logits = scores.masked_fill(~key_ok, float("-inf"))
-        attn = torch.softmax(logits, dim=2)  # (B, N, N, dx)
-        attn = torch.nan_to_num(attn, nan=0.0)  # rows of an all-padding graph
+        if not bool(node_mask.all()):
+            key_ok = node_mask[:, None, :, None]  # (B, 1, N, 1)
+            # A large negative (not -inf): an all-padding graph gets a harmless uniform row.
+            scores = scores.masked_fill(~key_ok, -1e9)
+        attn = torch.softmax(scores, dim=2)  # (B, N, N, dx)
         attended = (attn * V[:, None, :, :]).sum(dim=2)  # (B, N, dx)
         new_x = self.y_x_add(y)[:, None, :] + (self.y_x_mul(y)[:, None, :] + 1.0) * attended
         new_x = self.x_out(new_x) * xm  # (B, N, dx)
