@@ -95,33 +95,37 @@ class ManhattanResult:
     solutions: list[ManhattanSolution] = field(default_factory=list, repr=False)
 
 
-def _run_sse_tables(points: np.ndarray) -> np.ndarray:
-    """sse[o, a, b] = sum of squared deviations from their mean of coordinate (y if o is
-    horizontal, x if vertical) over vertices a..b (inclusive) of the doubled cycle.
+def _run_sse_tables(points: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """sse[o, a, b] = weighted sum of squared deviations from their weighted mean of the
+    coordinate (y if o is horizontal, x if vertical) over vertices a..b (inclusive) of the
+    doubled cycle.
 
     Shape (2, 2M, 2M); entries with b <= a are +inf (a run has at least one edge).
     """
     m = len(points)
     dbl = np.concatenate([points, points], axis=0)  # (2M, 2)
+    w = np.concatenate([weights, weights])  # (2M,)
     coords = np.stack([dbl[:, 1], dbl[:, 0]], axis=0)  # (2, 2M): o=0 -> y, o=1 -> x
     # Centre for numerical stability of the prefix-sum formula.
     coords = coords - coords.mean(axis=1, keepdims=True)
-    s1 = np.concatenate([np.zeros((2, 1)), np.cumsum(coords, axis=1)], axis=1)  # (2, 2M+1)
-    s2 = np.concatenate([np.zeros((2, 1)), np.cumsum(coords**2, axis=1)], axis=1)  # (2, 2M+1)
+    zero = np.zeros((2, 1))
+    s0 = np.concatenate([[0.0], np.cumsum(w)])  # (2M+1,)
+    s1 = np.concatenate([zero, np.cumsum(w * coords, axis=1)], axis=1)  # (2, 2M+1)
+    s2 = np.concatenate([zero, np.cumsum(w * coords**2, axis=1)], axis=1)  # (2, 2M+1)
     a = np.arange(2 * m)[:, None]  # (2M, 1)
     b = np.arange(2 * m)[None, :]  # (1, 2M)
-    count = (b - a + 1).astype(np.float64)  # (2M, 2M)
     with np.errstate(divide="ignore", invalid="ignore"):
+        sum0 = s0[b + 1] - s0[a]  # (2M, 2M)
         sum1 = s1[:, b + 1] - s1[:, a]  # (2, 2M, 2M)
         sum2 = s2[:, b + 1] - s2[:, a]
-        sse = sum2 - sum1**2 / count[None]
-    sse = np.maximum(sse, 0.0)
+        sse = sum2 - sum1**2 / sum0[None]
+    sse = np.where(np.isfinite(sse), np.maximum(sse, 0.0), 0.0)
     sse[:, ~(b > a)] = np.inf
     return sse
 
 
 def _assignment_from_corners(
-    points: np.ndarray, corners: list[int], first: int, penalty: float
+    points: np.ndarray, weights: np.ndarray, corners: list[int], first: int, penalty: float
 ) -> ManhattanSolution:
     """Optimal positions for the run structure given by ``corners`` (sorted vertex indices)
     and the orientation ``first`` of the run that starts at corners[0]."""
@@ -139,11 +143,12 @@ def _assignment_from_corners(
         idx = np.arange(a, b + 1) % m  # vertices of the run
         labels[np.arange(a, b) % m] = o
         coord = 1 if o == HORIZONTAL else 0  # horizontal runs share y
-        mean = float(points[idx, coord].mean())
+        w = weights[idx]
+        mean = float(np.sum(w * points[idx, coord]) / max(float(np.sum(w)), 1e-300))
         q[idx, coord] = mean
         corner_xy[j, coord] = mean
         corner_xy[(j + 1) % n_runs, coord] = mean
-    objective = float(np.sum((q - points) ** 2)) + penalty * n_runs
+    objective = float(np.sum(weights[:, None] * (q - points) ** 2)) + penalty * n_runs
     return ManhattanSolution(
         corners=np.asarray(corners, dtype=np.int64),
         labels=labels,
@@ -153,13 +158,27 @@ def _assignment_from_corners(
     )
 
 
+def _weights(weights: np.ndarray | None, m: int) -> np.ndarray:
+    """Per-vertex weights w_i > 0 of the squared distance term (default all 1)."""
+    if weights is None:
+        return np.ones(m)
+    w = np.asarray(weights, dtype=np.float64).reshape(-1)
+    if len(w) != m or not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise ManhattanError("weights must be one positive finite number per vertex")
+    return w
+
+
 def solve_dp(
-    points: np.ndarray, corner_penalty: float = 0.05, k_best: int = 1
+    points: np.ndarray,
+    corner_penalty: float = 0.05,
+    k_best: int = 1,
+    weights: np.ndarray | None = None,
 ) -> list[ManhattanSolution]:
     """The ``k_best`` best H/V assignments (ascending objective) by exact dynamic programming.
 
-    ``points``: (M, 2) ordered vertices, M >= 4. Returns fewer than ``k_best`` solutions only
-    when fewer assignments with >= 4 corners exist.
+    ``points``: (M, 2) ordered vertices, M >= 4; ``weights``: (M,) positive weights of the
+    squared distances (default 1). Returns fewer than ``k_best`` solutions only when fewer
+    assignments with >= 4 corners exist.
     """
     p = np.asarray(points, dtype=np.float64)  # (M, 2)
     m = len(p)
@@ -167,7 +186,8 @@ def solve_dp(
         raise ManhattanError(f"need at least 4 vertices for 4 corners, got {m}")
     k = max(1, int(k_best))
     lam = float(corner_penalty)
-    sse = _run_sse_tables(p)  # (2, 2M, 2M)
+    w = _weights(weights, m)  # (M,)
+    sse = _run_sse_tables(p, w)  # (2, 2M, 2M)
     inf = np.inf
     n_c = 4  # run-count states: 1, 2, 3, >= 4 runs
     s_idx = np.arange(m)  # (S,) smallest corner
@@ -246,20 +266,20 @@ def solve_dp(
             r, c, kk_, o = pu, pc, pk, 1 - o
             rel.append(r)
         corners = [int(s)] + [int(s) + x for x in reversed(rel)]
-        sol = _assignment_from_corners(p, corners, int(o0), lam)
+        sol = _assignment_from_corners(p, w, corners, int(o0), lam)
         out.append(sol)
     return out
 
 
 def _solution_from_labels(
-    points: np.ndarray, labels: np.ndarray, penalty: float
+    points: np.ndarray, weights: np.ndarray, labels: np.ndarray, penalty: float
 ) -> ManhattanSolution:
     """The optimal positions for a given edge labelling (0 = H, 1 = V) with >= 4 changes."""
     change = np.flatnonzero(labels != np.roll(labels, 1))  # vertex i is a corner
     if len(change) < 4:
         raise ManhattanError("assignment has fewer than 4 corners")
     corners = [int(i) for i in change]
-    return _assignment_from_corners(points, corners, int(labels[corners[0]]), penalty)
+    return _assignment_from_corners(points, weights, corners, int(labels[corners[0]]), penalty)
 
 
 def solve_miqp(
@@ -267,17 +287,18 @@ def solve_miqp(
     corner_penalty: float = 0.05,
     k_best: int = 1,
     time_limit_s: float = 30.0,
+    weights: np.ndarray | None = None,
 ) -> list[ManhattanSolution]:
     """The ``k_best`` best assignments by the paper's MIQP (see :func:`iter_miqp`)."""
-    return list(
-        itertools.islice(iter_miqp(points, corner_penalty, time_limit_s), max(1, int(k_best)))
-    )
+    it = iter_miqp(points, corner_penalty, time_limit_s, weights=weights)
+    return list(itertools.islice(it, max(1, int(k_best))))
 
 
 def iter_miqp(
     points: np.ndarray,
     corner_penalty: float = 0.05,
     time_limit_s: float = 30.0,
+    weights: np.ndarray | None = None,
 ) -> Iterator[ManhattanSolution]:
     """Assignments in ascending objective by the paper's MIQP (big-M, one binary per edge),
     solved with OR-Tools math_opt GSCIP; each next one excludes the previous assignments by a
@@ -293,6 +314,7 @@ def iter_miqp(
     if m < 4:
         raise ManhattanError(f"need at least 4 vertices for 4 corners, got {m}")
     lam = float(corner_penalty)
+    w = _weights(weights, m)
     lo = p.min(axis=0)
     hi = p.max(axis=0)
     # Every optimal q_i lies in the bounding box of the p_i (coordinates are group means), so
@@ -319,8 +341,9 @@ def iter_miqp(
     model.add_linear_constraint(sum(zs) >= 4)
     obj = 0
     for i in range(m):
-        obj += (xs[i] - float(p[i, 0])) * (xs[i] - float(p[i, 0]))
-        obj += (ys[i] - float(p[i, 1])) * (ys[i] - float(p[i, 1]))
+        wi = float(w[i])
+        obj += wi * (xs[i] - float(p[i, 0])) * (xs[i] - float(p[i, 0]))
+        obj += wi * (ys[i] - float(p[i, 1])) * (ys[i] - float(p[i, 1]))
         obj += lam * zs[i]
     model.minimize(obj)
     params = mathopt.SolveParameters(
@@ -349,7 +372,7 @@ def iter_miqp(
             raise ManhattanError(f"GSCIP stopped without an optimum: {result.termination}")
         bval = np.array([result.variable_values(b) for b in bs]) > 0.5  # (M,) True = H
         labels = np.where(bval, HORIZONTAL, VERTICAL)
-        yield _solution_from_labels(p, labels, lam)
+        yield _solution_from_labels(p, w, labels, lam)
         # No-good cut: at least one binary differs from this assignment.
         ones = [bs[i] for i in range(m) if bval[i]]
         zeros = [bs[i] for i in range(m) if not bval[i]]
@@ -374,11 +397,22 @@ def _valid_polygon(corner_xy: np.ndarray) -> np.ndarray | None:
     return ring
 
 
+def _iter_dp(
+    p: np.ndarray, corner_penalty: float, max_alternatives: int, weights: np.ndarray | None
+) -> Iterator[ManhattanSolution]:
+    """The optimum first (cheap, k = 1); the k-best list only when the optimum is rejected."""
+    best = solve_dp(p, corner_penalty, k_best=1, weights=weights)
+    yield from best
+    if max_alternatives > 1 and best:
+        yield from solve_dp(p, corner_penalty, k_best=max_alternatives, weights=weights)[1:]
+
+
 def manhattan_project(
     vertices: np.ndarray,
     solver: str = "dp",
     corner_penalty: float = 0.05,
     max_alternatives: int = 8,
+    weights: np.ndarray | None = None,
 ) -> ManhattanResult:
     """Project ordered vertices (M, 2) onto the nearest axis-aligned polygon (see module doc).
 
@@ -413,11 +447,13 @@ def manhattan_project(
     sols: list[ManhattanSolution] = []
     try:
         if solver == "dp":
-            candidates: Iterator[ManhattanSolution] = iter(
-                solve_dp(p, corner_penalty, k_best=max_alternatives)
+            candidates: Iterator[ManhattanSolution] = _iter_dp(
+                p, corner_penalty, max_alternatives, weights
             )
         else:
-            candidates = itertools.islice(iter_miqp(p, corner_penalty), max_alternatives)
+            candidates = itertools.islice(
+                iter_miqp(p, corner_penalty, weights=weights), max_alternatives
+            )
         for sol in candidates:
             sols.append(sol)
             ring = _valid_polygon(sol.polygon)

@@ -31,7 +31,7 @@ from shapely.geometry import LineString, Polygon
 
 from sgpredict.geometry.manhattan import SOLVERS, ManhattanResult, manhattan_project
 from sgpredict.geometry.polygons import AREA_EPS, clean_polygon, drop_collinear, signed_area
-from sgpredict.geometry.tour import Tour, order_boundary
+from sgpredict.geometry.tour import Tour, order_boundary, prune_spikes
 
 __all__ = [
     "PostprocessSettings",
@@ -56,17 +56,21 @@ class PostprocessSettings:
     ``max_alternatives``: how many assignments, best first, the validity check may try.
     ``refit``: move walls to the median of the points along them (Manhattan only).
     ``refit_band``: a point counts for a wall when it is this close to it.
+    ``corner_slots``: offer a free vertex on diagonal edges (see :func:`insert_corner_slots`).
     """
 
     outlier_radius: float = 0.5
     grid: float = 0.2
-    rdp_tolerance: float = 0.5
+    rdp_tolerance: float = 0.25
     manhattan_solver: str = "dp"
     corner_penalty: float = 0.05
     max_alternatives: int = 8
     refit: bool = True
     refit_band: float = 0.25
     or_opt: bool = True
+    corner_slots: bool = False
+    first_solution: str = "CHRISTOFIDES"
+    prune_spikes: bool = True
 
 
 @dataclass
@@ -77,7 +81,9 @@ class PostprocessResult:
     ``reason``: why it failed (None on success). ``diagnostics``: points_in, points_dropped,
     points_after_downsample, tour_length (m), two_opt_moves, tour_solver, simplified_vertices,
     corners, objective (Manhattan objective of the chosen assignment), optimum (best objective),
-    assignments_tried, solver, manhattan (bool), and time_ms: {stage: milliseconds}.
+    assignments_tried, solver, manhattan (bool), time_ms: {stage: wall-clock milliseconds} and
+    cpu_ms: {stage: CPU milliseconds of this thread} (stages: outliers, order, spikes, simplify,
+    manhattan, refit, total).
     """
 
     polygon: np.ndarray | None
@@ -136,6 +142,31 @@ def simplify(ring: np.ndarray, tolerance: float = 0.5) -> np.ndarray:
     return drop_collinear(first, tol=1e-9)
 
 
+def insert_corner_slots(
+    vertices: np.ndarray, min_offset: float = 0.3, weight: float = 1e-3
+) -> tuple[np.ndarray, np.ndarray]:
+    """Add a free vertex in the middle of every diagonal edge: (M', 2) vertices, (M',) weights.
+
+    The paper's projection keeps the vertex count, so a corner that the sparse points or the
+    simplification cut off (an edge whose both |dx| and |dy| exceed ``min_offset``) can only
+    be restored by dragging a real vertex across. The inserted vertex has a tiny ``weight`` in
+    the squared-distance term, so the projection may place a corner there at almost no cost.
+    Original vertices have weight 1.
+    """
+    v = np.asarray(vertices, dtype=np.float64)  # (M, 2)
+    nxt = np.roll(v, -1, axis=0)
+    d = np.abs(nxt - v)  # (M, 2)
+    diagonal = np.minimum(d[:, 0], d[:, 1]) > min_offset  # (M,)
+    out, w = [], []
+    for i in range(len(v)):
+        out.append(v[i])
+        w.append(1.0)
+        if diagonal[i]:
+            out.append(0.5 * (v[i] + nxt[i]))
+            w.append(weight)
+    return np.asarray(out), np.asarray(w)
+
+
 def refit_walls(
     polygon: np.ndarray, points: np.ndarray, band: float = 0.25, min_points: int = 3
 ) -> np.ndarray:
@@ -183,6 +214,18 @@ def refit_walls(
     return out if signed_area(out) > 0 else out[::-1].copy()
 
 
+def _now() -> tuple[float, float]:
+    """Wall-clock and this thread's CPU time, in seconds."""
+    return time.perf_counter(), time.thread_time()
+
+
+def _lap(diag: dict[str, Any], stage: str, start: tuple[float, float]) -> None:
+    """Record the wall (``time_ms``) and CPU (``cpu_ms``) milliseconds since ``start``."""
+    wall, cpu = _now()
+    diag["time_ms"][stage] = (wall - start[0]) * 1e3
+    diag["cpu_ms"][stage] = (cpu - start[1]) * 1e3
+
+
 def points_to_polygon(
     points: np.ndarray,
     manhattan: bool = True,
@@ -196,12 +239,11 @@ def points_to_polygon(
     s = settings or PostprocessSettings()
     if s.manhattan_solver not in SOLVERS:
         raise ValueError(f"unknown Manhattan solver {s.manhattan_solver!r}; choose from {SOLVERS}")
-    t_all = time.perf_counter()
-    timings: dict[str, float] = {}
-    diag: dict[str, Any] = {"manhattan": manhattan, "solver": None, "time_ms": timings}
+    t_all = _now()
+    diag: dict[str, Any] = {"manhattan": manhattan, "solver": None, "time_ms": {}, "cpu_ms": {}}
 
     def finish(polygon: np.ndarray | None, reason: str | None) -> PostprocessResult:
-        timings["total"] = (time.perf_counter() - t_all) * 1e3
+        _lap(diag, "total", t_all)
         return PostprocessResult(
             polygon=polygon, ok=polygon is not None, reason=reason, diagnostics=diag
         )
@@ -218,9 +260,9 @@ def points_to_polygon(
         diag["points_nonfinite"] = n_bad
 
     # 1. Outlier removal.
-    t = time.perf_counter()
+    t = _now()
     kept, _ = remove_outliers(pts, s.outlier_radius)
-    timings["outliers"] = (time.perf_counter() - t) * 1e3
+    _lap(diag, "outliers", t)
     diag["points_dropped"] = len(pts) - len(kept)
     if len(kept) < 3:
         return finish(
@@ -230,13 +272,15 @@ def points_to_polygon(
         )
 
     # 2. Ordering.
-    t = time.perf_counter()
+    t = _now()
     try:
-        tour: Tour = order_boundary(kept, grid=s.grid, or_opt_moves=s.or_opt)
+        tour: Tour = order_boundary(
+            kept, grid=s.grid, or_opt_moves=s.or_opt, first_solution=s.first_solution
+        )
     except ValueError as e:
-        timings["order"] = (time.perf_counter() - t) * 1e3
+        _lap(diag, "order", t)
         return finish(None, f"cannot order the boundary: {e}")
-    timings["order"] = (time.perf_counter() - t) * 1e3
+    _lap(diag, "order", t)
     diag.update(
         points_after_downsample=len(tour.points),
         tour_length=tour.length,
@@ -244,18 +288,23 @@ def points_to_polygon(
         tour_solver=tour.solver,
     )
     ring = tour.ring  # (T, 2)
+    if s.prune_spikes:
+        t = _now()
+        ring = prune_spikes(ring)
+        _lap(diag, "spikes", t)
+        diag["spike_points_dropped"] = len(tour.ring) - len(ring)
     if abs(signed_area(ring)) <= AREA_EPS:
         return finish(None, "the boundary points are collinear (tour has zero area)")
 
     # 3. Simplification (retry with a smaller tolerance when too little is left).
-    t = time.perf_counter()
+    t = _now()
     need = 4 if manhattan else 3
     tol = s.rdp_tolerance
     simple = simplify(ring, tol)
     while len(simple) < need and tol > s.rdp_tolerance / 8:
         tol /= 2
         simple = simplify(ring, tol)
-    timings["simplify"] = (time.perf_counter() - t) * 1e3
+    _lap(diag, "simplify", t)
     diag["simplified_vertices"] = len(simple)
     diag["rdp_tolerance_used"] = tol
     if len(simple) < 3 or abs(signed_area(simple)) <= AREA_EPS:
@@ -269,14 +318,17 @@ def points_to_polygon(
         return finish(poly, None)
 
     # 4. Manhattan projection.
-    t = time.perf_counter()
+    t = _now()
+    verts, weights = insert_corner_slots(simple) if s.corner_slots else (simple, None)
+    diag["corner_slots"] = len(verts) - len(simple)
     res: ManhattanResult = manhattan_project(
-        simple,
+        verts,
         solver=s.manhattan_solver,
         corner_penalty=s.corner_penalty,
         max_alternatives=s.max_alternatives,
+        weights=weights,
     )
-    timings["manhattan"] = (time.perf_counter() - t) * 1e3
+    _lap(diag, "manhattan", t)
     diag.update(
         solver=res.solver, objective=res.objective, optimum=res.optimum, assignments_tried=res.tried
     )
@@ -286,8 +338,8 @@ def points_to_polygon(
 
     # 5. Wall refit.
     if s.refit:
-        t = time.perf_counter()
+        t = _now()
         poly = refit_walls(poly, kept, band=s.refit_band)
-        timings["refit"] = (time.perf_counter() - t) * 1e3
+        _lap(diag, "refit", t)
     diag["corners"] = len(poly)
     return finish(poly, None)

@@ -23,11 +23,15 @@ def sample_boundary(
     n: int,
     rng: np.random.Generator | None = None,
     with_normals: bool = False,
+    stratified: bool = False,
 ) -> np.ndarray:
     """``n`` points on the closed boundary of ``polygon``, uniform in arc length.
 
     With ``rng`` the arc-length positions are uniform random draws; without, they are evenly
-    spaced from the first vertex (deterministic). With ``with_normals`` each row is
+    spaced from the first vertex (deterministic). With ``rng`` and ``stratified`` the perimeter
+    is cut into ``n`` equal pieces and one position is drawn uniformly in each (even coverage
+    with random positions, as a decoder trained with a Chamfer loss tends to produce: no gap is
+    longer than two spacings). With ``with_normals`` each row is
     ``(x, y, nx, ny)``, the outward unit normal of the edge the point lies on (for a
     counter-clockwise polygon, the edge direction rotated by -90 degrees).
 
@@ -37,6 +41,8 @@ def sample_boundary(
     perimeter = cum[-1]
     if rng is None:
         s = np.arange(n, dtype=np.float64) * (perimeter / n)  # (n,)
+    elif stratified:
+        s = (np.arange(n, dtype=np.float64) + rng.uniform(0.0, 1.0, size=n)) * (perimeter / n)
     else:
         s = np.sort(rng.uniform(0.0, perimeter, size=n))
     idx = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(pts) - 1)  # (n,) edge index

@@ -103,16 +103,19 @@ def noisy_boundary_points(
     noise: float = 0.03,
     outlier_fraction: float = 0.05,
     outlier_margin: float = 1.0,
+    stratified: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """A decoded-like point cloud of ``polygon``: (n, 2) points in random order and an (n,)
     boolean mask of the outliers.
 
-    ``n - round(outlier_fraction * n)`` points are drawn uniformly along the boundary (arc
-    length) with isotropic Gaussian noise of ``noise`` metres; the outliers are uniform in the
+    ``n - round(outlier_fraction * n)`` points are drawn along the boundary (arc length), one
+    per equal piece of the perimeter when ``stratified`` (decoder-like even coverage), else
+    independently uniform (random gaps of several spacings), with isotropic Gaussian noise of
+    ``noise`` metres; the outliers are uniform in the
     bounding box grown by ``outlier_margin`` metres (inside the room, on walls or outside).
     """
     n_out = int(round(outlier_fraction * n))
-    on = sample_boundary(polygon, n - n_out, rng=rng)  # (n - n_out, 2)
+    on = sample_boundary(polygon, n - n_out, rng=rng, stratified=stratified)  # (n - n_out, 2)
     on = on + rng.normal(0.0, noise, size=on.shape)
     lo = np.min(polygon, axis=0) - outlier_margin
     hi = np.max(polygon, axis=0) + outlier_margin

@@ -73,8 +73,11 @@ def _tour_length(dist: np.ndarray, order: np.ndarray) -> float:
     return float(dist[order, np.roll(order, -1)].sum())
 
 
-def _ortools_first_solution(dist: np.ndarray, time_limit_s: float) -> np.ndarray | None:
-    """A tour by OR-Tools routing (PATH_CHEAPEST_ARC, first solution only), or None."""
+def _ortools_first_solution(
+    dist: np.ndarray, time_limit_s: float, strategy: str = "CHRISTOFIDES"
+) -> np.ndarray | None:
+    """A tour by OR-Tools routing (first solution of ``strategy``, an OR-Tools
+    FirstSolutionStrategy name), or None when it finds none."""
     from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
     n = len(dist)
@@ -84,7 +87,7 @@ def _ortools_first_solution(dist: np.ndarray, time_limit_s: float) -> np.ndarray
     transit = routing.RegisterTransitMatrix(cost.tolist())
     routing.SetArcCostEvaluatorOfAllVehicles(transit)
     params = pywrapcp.DefaultRoutingSearchParameters()
-    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
+    params.first_solution_strategy = getattr(routing_enums_pb2.FirstSolutionStrategy, strategy)
     params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GREEDY_DESCENT
     params.solution_limit = 1
     params.time_limit.FromMilliseconds(max(1, int(time_limit_s * 1e3)))
@@ -115,11 +118,39 @@ def _nearest_neighbour_tour(dist: np.ndarray) -> np.ndarray:
     return np.asarray(order, dtype=np.int64)
 
 
-def two_opt(dist: np.ndarray, order: np.ndarray, max_moves: int = 10_000) -> tuple[np.ndarray, int]:
-    """Best-improvement 2-opt on a closed tour until no move shortens it.
+def _apply_disjoint_reversals(t: np.ndarray, moves: list[tuple[int, int]]) -> int:
+    """Reverse t[i+1..j] for each accepted (i, j); moves must have disjoint [i, j] spans."""
+    for i, j in moves:
+        t[i + 1 : j + 1] = t[i + 1 : j + 1][::-1].copy()
+    return len(moves)
+
+
+def _pick_disjoint(i: np.ndarray, j: np.ndarray, delta: np.ndarray, limit: int = 32) -> list:
+    """Greedy choice, best first, of improving 2-opt moves with pairwise disjoint [i, j] spans
+    (such reversals do not interact, so all of them can be applied in one pass)."""
+    improving = np.flatnonzero(delta < -1e-9)
+    if len(improving) == 0:
+        return []
+    if len(improving) > limit:
+        improving = improving[np.argpartition(delta[improving], limit - 1)[:limit]]
+    improving = improving[np.argsort(delta[improving], kind="stable")]
+    chosen: list[tuple[int, int]] = []
+    for k in improving:
+        a, b = int(i[k]), int(j[k])
+        if all(b < c or a > d for c, d in chosen):
+            chosen.append((a, b))
+    return chosen
+
+
+def two_opt(
+    dist: np.ndarray, order: np.ndarray, max_rounds: int = 10_000
+) -> tuple[np.ndarray, int]:
+    """Exhaustive 2-opt on a closed tour until no move shortens it.
 
     Move (i, j), i < j: replace edges (t_i, t_i+1) and (t_j, t_j+1) by (t_i, t_j) and
-    (t_i+1, t_j+1), i.e. reverse t_i+1..t_j. Returns the new order and the number of moves.
+    (t_i+1, t_j+1), i.e. reverse t_i+1..t_j. Every round evaluates all pairs at once and
+    applies the best improving moves that do not overlap. Returns the order and the number of
+    moves applied.
     """
     t = np.asarray(order, dtype=np.int64).copy()  # (T,)
     n = len(t)
@@ -127,56 +158,113 @@ def two_opt(dist: np.ndarray, order: np.ndarray, max_moves: int = 10_000) -> tup
         return t, 0
     pairs = np.triu(np.ones((n, n), dtype=bool), k=2)  # (T, T): j >= i + 2
     pairs[0, n - 1] = False  # those two edges share a vertex
+    ii, jj = np.nonzero(pairs)  # (P,) each
     moves = 0
-    while moves < max_moves:
+    for _ in range(max_rounds):
         nxt = np.roll(t, -1)  # (T,)
         edge = dist[t, nxt]  # (T,) length of edge i
-        delta = dist[t[:, None], t[None, :]] + dist[nxt[:, None], nxt[None, :]]  # (T, T)
-        delta -= edge[:, None] + edge[None, :]
-        delta[~pairs] = 0.0
-        k = int(np.argmin(delta))
-        i, j = divmod(k, n)
-        if delta[i, j] >= -1e-9:
+        delta = dist[t[ii], t[jj]] + dist[nxt[ii], nxt[jj]] - edge[ii] - edge[jj]  # (P,)
+        chosen = _pick_disjoint(ii, jj, delta)
+        if not chosen:
             break
-        t[i + 1 : j + 1] = t[i + 1 : j + 1][::-1].copy()
-        moves += 1
+        moves += _apply_disjoint_reversals(t, chosen)
+    return t, moves
+
+
+def _knn(dist: np.ndarray, k: int) -> np.ndarray:
+    """(T, k) indices of each point's k nearest other points."""
+    k = min(k, len(dist) - 1)
+    d = dist.copy()
+    np.fill_diagonal(d, np.inf)
+    return np.argpartition(d, k - 1, axis=1)[:, :k]
+
+
+def two_opt_neighbours(
+    dist: np.ndarray, order: np.ndarray, knn: np.ndarray, max_rounds: int = 10_000
+) -> tuple[np.ndarray, int]:
+    """2-opt restricted to moves whose new edges join near neighbours (``knn``: (T, K)).
+
+    Fast (T x 2K candidates per round instead of T^2); finish with :func:`two_opt` to be sure
+    that no improving move is left.
+    """
+    t = np.asarray(order, dtype=np.int64).copy()
+    n = len(t)
+    if n < 5:
+        return t, 0
+    moves = 0
+    for _ in range(max_rounds):
+        pos = np.empty(n, dtype=np.int64)
+        pos[t] = np.arange(n)  # position of each point in the tour
+        nxt = np.roll(t, -1)
+        edge = dist[t, nxt]
+        # New edge (t_i, t_j) with t_j a neighbour of t_i, and new edge (t_i+1, t_j+1) with
+        # t_j+1 a neighbour of t_i+1: candidate (i, j) pairs.
+        i1 = np.repeat(np.arange(n), knn.shape[1])
+        j1 = pos[knn[t].reshape(-1)]
+        i2 = (np.repeat(np.arange(n), knn.shape[1]) - 1) % n
+        j2 = (pos[knn[nxt].reshape(-1)] - 1) % n
+        a = np.concatenate([i1, i2])
+        b = np.concatenate([j1, j2])
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        ok = (hi - lo >= 2) & ~((lo == 0) & (hi == n - 1))
+        lo, hi = lo[ok], hi[ok]
+        delta = dist[t[lo], t[hi]] + dist[nxt[lo], nxt[hi]] - edge[lo] - edge[hi]
+        chosen = _pick_disjoint(lo, hi, delta)
+        if not chosen:
+            break
+        moves += _apply_disjoint_reversals(t, chosen)
     return t, moves
 
 
 def or_opt(
-    dist: np.ndarray, order: np.ndarray, max_segment: int = 3, max_moves: int = 10_000
+    dist: np.ndarray,
+    order: np.ndarray,
+    knn: np.ndarray,
+    max_segment: int = 3,
+    max_moves: int = 10_000,
 ) -> tuple[np.ndarray, int]:
-    """Best-improvement Or-opt: move a run of 1..``max_segment`` consecutive tour vertices
-    (possibly reversed) between two other neighbours while that shortens the tour.
+    """Or-opt: move a run of 1..``max_segment`` consecutive tour vertices (possibly reversed)
+    between two other neighbours while that shortens the tour; the new position must be next
+    to a near neighbour (``knn``: (T, K)) of one of the run's ends. Best move first.
 
     Returns the new order and the number of moves.
     """
     t = np.asarray(order, dtype=np.int64).copy()  # (T,)
     n = len(t)
     moves = 0
-    if n < 5:
+    if n < 6:
         return t, 0
+    kk = knn.shape[1]
     while moves < max_moves:
-        best = (-1e-9, None)
+        pos = np.empty(n, dtype=np.int64)
+        pos[t] = np.arange(n)
         nxt = np.roll(t, -1)  # (T,)
         edge = dist[t, nxt]  # (T,) edge j: t_j -> t_j+1
-        for seg in range(1, min(max_segment, n - 3) + 1):
+        best = (-1e-9, None)
+        for seg in range(1, min(max_segment, n - 4) + 1):
             i = np.arange(n)  # segment t_i .. t_i+seg-1
             first, last = t[i], t[(i + seg - 1) % n]
             before, after = t[(i - 1) % n], t[(i + seg) % n]
             gain = dist[before, first] + dist[last, after] - dist[before, after]  # (T,)
-            # Insert between t_j and t_j+1 (edge j), forward or reversed: (T, T) costs.
-            fwd = dist[t[None, :], first[:, None]] + dist[last[:, None], nxt[None, :]]
-            rev = dist[t[None, :], last[:, None]] + dist[first[:, None], nxt[None, :]]
-            ins = np.minimum(fwd, rev) - edge[None, :]  # (T, T)
-            delta = ins - gain[:, None]
-            # Edge j must lie outside the segment and not be one of the two edges removed.
-            rel = (np.arange(n)[None, :] - i[:, None]) % n  # position of j after i
+            # Candidate insertion edges j (t_j -> t_j+1): next to a neighbour of either end.
+            cand = (
+                np.concatenate(
+                    [pos[knn[first]], pos[knn[first]] - 1, pos[knn[last]], pos[knn[last]] - 1],
+                    axis=1,
+                )
+                % n
+            )  # (T, 4K)
+            ii = np.repeat(i, 4 * kk)
+            jj = cand.reshape(-1)
+            f, la = first[ii], last[ii]
+            fwd = dist[t[jj], f] + dist[la, nxt[jj]]
+            rev = dist[t[jj], la] + dist[f, nxt[jj]]
+            delta = np.minimum(fwd, rev) - edge[jj] - gain[ii]
+            rel = (jj - ii) % n  # edge j must lie outside the run and its two edges
             delta[(rel >= n - 1) | (rel <= seg - 1)] = np.inf
             k = int(np.argmin(delta))
-            if delta.flat[k] < best[0]:
-                a, j = divmod(k, n)
-                best = (float(delta.flat[k]), (a, j, seg, bool(rev[a, j] < fwd[a, j])))
+            if delta[k] < best[0]:
+                best = (float(delta[k]), (int(ii[k]), int(jj[k]), seg, bool(rev[k] < fwd[k])))
         if best[1] is None:
             break
         a, j, seg, reverse = best[1]
@@ -186,24 +274,65 @@ def or_opt(
             segment = segment[::-1]
         target = t[j]
         rest = np.delete(t, idx)
-        pos = int(np.flatnonzero(rest == target)[0])
-        t = np.concatenate([rest[: pos + 1], segment, rest[pos + 1 :]])
+        at = int(np.flatnonzero(rest == target)[0])
+        t = np.concatenate([rest[: at + 1], segment, rest[at + 1 :]])
         moves += 1
     return t, moves
 
 
-def local_search(dist: np.ndarray, order: np.ndarray) -> tuple[np.ndarray, int]:
-    """2-opt and Or-opt alternately until neither improves the tour."""
-    t, total = two_opt(dist, order)
+def local_search(
+    dist: np.ndarray, order: np.ndarray, neighbours: int = 10, or_opt_moves: bool = True
+) -> tuple[np.ndarray, int]:
+    """Neighbour-list 2-opt and Or-opt until neither improves, then exhaustive 2-opt (so the
+    result has no improving 2-opt move, hence no crossing edges); repeated while it helps."""
+    knn = _knn(dist, neighbours)
+    t = np.asarray(order, dtype=np.int64)
+    total = 0
     while True:
-        t, m1 = or_opt(dist, t)
-        if m1 == 0:
-            break
+        t, m = two_opt_neighbours(dist, t, knn)
+        total += m
+        if or_opt_moves:
+            t, m1 = or_opt(dist, t, knn)
+            total += m1
+            if m1:
+                continue
         t, m2 = two_opt(dist, t)
-        total += m1 + m2
+        total += m2
         if m2 == 0:
             break
     return t, total
+
+
+def prune_spikes(
+    ring: np.ndarray, max_chunk: int = 2, ratio: float = 2.5, min_gain: float = 0.3
+) -> np.ndarray:
+    """Drop short out-and-back detours of an ordered ring (T, 2): the outliers that survived the
+    nearest-neighbour filter because they came in pairs or sat near a wall.
+
+    A chunk of 1..``max_chunk`` consecutive vertices between p and n is a spike when the path
+    p -> chunk -> n is more than ``ratio`` times longer than p -> n (a corner is at most
+    sqrt(2) times longer) and more than ``min_gain`` metres longer. The largest spike is
+    removed first, until none is left. Returns the kept vertices, in order.
+    """
+    pts = np.asarray(ring, dtype=np.float64)
+    while len(pts) > 4 + max_chunk:
+        n = len(pts)
+        step = np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)  # (T,) edge i -> i+1
+        best_gain, best = min_gain, None
+        for c in range(1, max_chunk + 1):
+            # Chunk i+1 .. i+c between p = i and n = i+c+1.
+            path = sum(np.roll(step, -k) for k in range(c + 1))  # (T,)
+            direct = np.linalg.norm(np.roll(pts, -(c + 1), axis=0) - pts, axis=1)  # (T,)
+            gain = path - direct
+            spike = (path > ratio * np.maximum(direct, 1e-9)) & (gain > best_gain)
+            if spike.any():
+                i = int(np.argmax(np.where(spike, gain, -np.inf)))
+                best_gain, best = float(gain[i]), (i, c)
+        if best is None:
+            break
+        i, c = best
+        pts = np.delete(pts, (i + 1 + np.arange(c)) % n, axis=0)
+    return pts
 
 
 def order_boundary(
@@ -212,6 +341,7 @@ def order_boundary(
     use_ortools: bool = True,
     time_limit_s: float = 2.0,
     or_opt_moves: bool = True,
+    first_solution: str = "CHRISTOFIDES",
 ) -> Tour:
     """Order boundary points (N, 2) into a closed tour (see the module doc).
 
@@ -230,14 +360,14 @@ def order_boundary(
     order = None
     solver = "nearest-neighbour"
     if use_ortools and len(pts) >= 4:
-        order = _ortools_first_solution(dist, time_limit_s)
+        order = _ortools_first_solution(dist, time_limit_s, first_solution)
         if order is not None:
-            solver = "ortools-path-cheapest-arc"
+            solver = f"ortools-{first_solution.lower()}"
     if order is None:
         order = _nearest_neighbour_tour(dist)
     timings["first"] = (time.perf_counter() - t1) * 1e3
     t2 = time.perf_counter()
-    order, moves = local_search(dist, order) if or_opt_moves else two_opt(dist, order)
+    order, moves = local_search(dist, order, or_opt_moves=or_opt_moves)
     timings["two_opt"] = (time.perf_counter() - t2) * 1e3
     return Tour(
         points=pts,
