@@ -35,6 +35,7 @@ COMMAND_MODULES = (
     "train_cmd",  # defines the `train` sub-app; the two below add commands to it
     "train_rooms_cmd",
     "train_objects_cmd",
+    "train_retrieval_cmd",
     "complete_cmd",
     "generate_cmd",
     "query_cmd",
