@@ -10,7 +10,13 @@ from pathlib import Path
 import pytest
 
 from sgpredict.errors import InputError
-from sgpredict.io.front3d import filter_reason, import_front3d, load_front3d, parse_front3d
+from sgpredict.io.front3d import (
+    filter_reason,
+    import_front3d,
+    load_front3d,
+    load_model_info,
+    parse_front3d,
+)
 from sgpredict.io.json import load_scene
 from sgpredict.schema import check_scene, shapely_polygon
 
@@ -145,6 +151,43 @@ def test_unknown_room_type_becomes_other_room_with_warning(house):
     scene = parse_front3d(house, name="h.json")
     assert scene.rooms[2].label == "other_room"
     assert any("SpaRoom" in w for w in scene.metadata["import_warnings"])
+
+
+def test_model_info_names_furniture_without_category(tmp_path, house):
+    house["furniture"].append({"uid": "anon/model", "jid": "jid-42", "size": [0.5, 0.5, 0.9]})
+    house["scene"]["room"][0]["children"].append(
+        {"ref": "anon/model", "instanceid": "furniture/9", "pos": [1.0, 0, -1.0]}
+    )
+    scene = parse_front3d(copy.deepcopy(house), name="h.json")
+    assert "stool" not in [o.label for o in scene.objects]
+    assert any("'(no category or title)' x1" in w for w in scene.metadata["import_warnings"])
+    info_path = tmp_path / "model_info.json"
+    info_path.write_text(
+        json.dumps([{"model_id": "jid-42", "super-category": "Chair", "category": "Barstool"}])
+    )
+    info = load_model_info(info_path)
+    assert info == {"jid-42": "Barstool"}
+    scene = parse_front3d(house, name="h.json", model_info=info)
+    stool = next(o for o in scene.objects if o.label == "stool")
+    assert stool.size == pytest.approx((0.5, 0.5, 0.9)) and stool.room == "R0"
+    bad = tmp_path / "bad_info.json"
+    bad.write_text("{}")
+    with pytest.raises(InputError, match="expected a JSON list"):
+        load_model_info(bad)
+
+
+def test_open_passage_connects_touching_floors_without_a_door(house):
+    # move the bathroom down onto the living room's top edge (no wall gap) and drop its door
+    house["scene"]["room"][0]["children"] = [
+        c for c in house["scene"]["room"][0]["children"] if c["ref"] != "door/model"
+    ]
+    house["extension"]["door"] = []
+    floor = _mesh(house, "floor-bath")
+    floor["xyz"] = [0, 0, -3.0, 2, 0, -3.0, 2, 0, -5.0, 0, 0, -5.0]
+    scene = parse_front3d(house, name="h.json")
+    pairs = {frozenset((c.source, c.target)) for c in scene.connections}
+    assert frozenset(("R0", "R2")) in pairs
+    assert scene.metadata["connection_sources"]["open"] == 1
 
 
 def test_filters_unreachable_room_and_long_room(tmp_path, house):

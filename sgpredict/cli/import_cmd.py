@@ -60,9 +60,16 @@ def front3d_cmd(
     no_filter: bool = typer.Option(
         False, "--no-filter", help="keep every house (no reachability / room-length filter)"
     ),
+    model_info: Path = typer.Option(
+        None,
+        "--model-info",
+        help="3D-FUTURE model_info.json: names furniture that has no category or title",
+    ),
     as_json: bool = typer.Option(False, "--json", help="machine-readable report on stdout"),
 ) -> None:
-    from ..io.front3d import FAILED_PREFIX, FILTERED_PREFIX, import_front3d
+    from ..io.front3d import FAILED_PREFIX, FILTERED_PREFIX, import_front3d, load_model_info
+
+    info = load_model_info(model_info) if model_info is not None else None
 
     if output.exists() and not output.is_dir():
         raise InputError(f"{output}: exists and is not a folder")
@@ -74,7 +81,7 @@ def front3d_cmd(
                 yield f
                 bar.advance(task)
 
-        imported, dropped = import_front3d(tracked(), filters=not no_filter)
+        imported, dropped = import_front3d(tracked(), filters=not no_filter, model_info=info)
     report: dict = {"imported": [], "filtered": [], "failed": []}
     used: set[str] = set()
     for name, scene in imported:

@@ -282,10 +282,43 @@ def _vec(child: dict, key: str, n: int, default: list[float]) -> list[float]:
 # The importer
 
 
-def parse_front3d(raw: Any, name: str = "<input>") -> SceneGraph:
-    """Scene graph of a parsed 3D-FRONT house dict; raises :class:`InputError` naming ``name``."""
+def load_model_info(path: str | Path) -> dict[str, str]:
+    """3D-FUTURE ``model_info.json`` as ``{model id (a furniture "jid"): category}``.
+
+    The file is a list of ``{"model_id", "category", "super-category", ...}`` entries; the
+    category (else the super-category) names the model.
+    """
+    name = str(path)
     try:
-        return _parse(raw, name)
+        raw = json.loads(read_bytes(path).decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{name}: not UTF-8 text (byte {exc.start})") from exc
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{name}:{exc.lineno}:{exc.colno}: {exc.msg}") from exc
+    if not isinstance(raw, list):
+        raise InputError(f"{name}: expected a JSON list of 3D-FUTURE model entries")
+    out: dict[str, str] = {}
+    for entry in raw:
+        if not isinstance(entry, dict) or not isinstance(entry.get("model_id"), str):
+            continue
+        text = entry.get("category") or entry.get("super-category")
+        if isinstance(text, str) and text:
+            out[entry["model_id"]] = text
+    if not out:
+        raise InputError(f"{name}: no entry with a model_id and a category")
+    return out
+
+
+def parse_front3d(
+    raw: Any, name: str = "<input>", model_info: dict[str, str] | None = None
+) -> SceneGraph:
+    """Scene graph of a parsed 3D-FRONT house dict; raises :class:`InputError` naming ``name``.
+
+    ``model_info`` (see :func:`load_model_info`) names furniture whose entry has neither
+    ``category`` nor ``title``, through its ``jid``.
+    """
+    try:
+        return _parse(raw, name, model_info or {})
     except InputError as exc:
         msg = str(exc)
         if not msg.startswith(f"{name}:"):
@@ -293,7 +326,7 @@ def parse_front3d(raw: Any, name: str = "<input>") -> SceneGraph:
         raise
 
 
-def _parse(raw: Any, name: str) -> SceneGraph:
+def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
     from shapely.geometry import MultiPoint
 
     if not isinstance(raw, dict):
@@ -511,7 +544,9 @@ def _parse(raw: Any, name: str) -> SceneGraph:
                 continue
             title, category = furn.get("title"), furn.get("category")
             title = title if isinstance(title, str) else None
-            category = category if isinstance(category, str) else None
+            category = category if isinstance(category, str) and category else None
+            if category is None and not title and model_info.get(furn.get("jid")):
+                category = model_info[furn["jid"]]
             if ref in door_refs or _is_door_text(title) or _is_door_text(category):
                 skip("doors (used for connectivity)")
                 continue
@@ -592,7 +627,7 @@ def _parse(raw: Any, name: str) -> SceneGraph:
     return scene
 
 
-def load_front3d(path: str | Path) -> SceneGraph:
+def load_front3d(path: str | Path, model_info: dict[str, str] | None = None) -> SceneGraph:
     """Import one 3D-FRONT house JSON file (``-`` = stdin).
 
     Raises :class:`InputError` (one line naming the file) when the file cannot be used at all;
@@ -606,7 +641,7 @@ def load_front3d(path: str | Path) -> SceneGraph:
         raise InputError(f"{name}: not UTF-8 text (byte {exc.start})") from exc
     except json.JSONDecodeError as exc:
         raise InputError(f"{name}:{exc.lineno}:{exc.colno}: {exc.msg}") from exc
-    return parse_front3d(raw, name=name)
+    return parse_front3d(raw, name=name, model_info=model_info)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -657,21 +692,21 @@ def filter_reason(scene: SceneGraph, max_room_length: float = MAX_ROOM_LENGTH) -
 
 
 def import_front3d(
-    paths: Iterable[str | Path], filters: bool = True
+    paths: Iterable[str | Path], filters: bool = True, model_info: dict[str, str] | None = None
 ) -> tuple[list[tuple[str, SceneGraph]], list[tuple[str, str]]]:
     """Import many 3D-FRONT houses; go on after a bad file.
 
     Returns ``(imported, dropped)``: ``imported`` is ``(name, scene)`` with ``name`` the file
     stem; ``dropped`` is ``(name, reason)`` where ``reason`` starts with ``"error: "`` when the
     file could not be imported and ``"filtered: "`` when the paper's filters dropped the scene
-    (see :func:`filter_reason`).
+    (see :func:`filter_reason`). ``model_info``: as for :func:`parse_front3d`.
     """
     imported: list[tuple[str, SceneGraph]] = []
     dropped: list[tuple[str, str]] = []
     for p in paths:
         stem = "stdin" if str(p) == "-" else Path(p).stem
         try:
-            scene = load_front3d(p)
+            scene = load_front3d(p, model_info=model_info)
         except InputError as exc:
             dropped.append((stem, FAILED_PREFIX + str(exc)))
             continue
