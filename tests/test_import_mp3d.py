@@ -121,6 +121,16 @@ def test_nan_vertex_and_degenerate_floor_skip_the_region(text):
     assert any("malformed line" in w and "non-finite" in w for w in warnings)
 
 
+def test_collinear_floor_is_degenerate_and_skipped(text):
+    for k, y in zip((12, 13, 14, 15), (0.0, 1.0, 2.0, 3.0), strict=True):
+        text = _replace_line(text, f"V  {k} ", f"V  {k} 3  F  6.1 {y} 0.0  0 0 1  0 0 0")
+    level0, _ = parse_mp3d(text, name="t.house")
+    assert "kitchen" not in [r.label for r in level0.rooms]
+    assert any(
+        "region 3 (code 'k')" in w and "skipped" in w for w in level0.metadata["import_warnings"]
+    )
+
+
 def test_self_crossing_floor_is_repaired_with_a_warning(text):
     # swap two vertices of the bedroom: a bow-tie
     text = _replace_line(text, "V  1 ", "V  1 0  F  4.0 3.0 0.0  0 0 1  0 0 0")
@@ -174,3 +184,13 @@ def test_real_house_17DRP5sb8fy():
     pairs = {(c.source, c.target) for c in scene.connections}
     assert pairs == {("R0", "R1"), ("R1", "R8"), ("R2", "R7"), ("R3", "R6"), ("R4", "R6")}
     assert len(scene.objects) == 61
+
+
+def test_mpcat40_names_match_the_tsv():
+    from sgpredict.io.mp3d import MPCAT40_NAMES
+
+    tsv = SHARED / "mp3d" / "mpcat40.tsv"
+    if not tsv.is_file():
+        pytest.skip("../shared/data/mp3d/mpcat40.tsv is not here")
+    rows = [line.split("\t") for line in tsv.read_text().splitlines()[1:] if line.strip()]
+    assert {int(r[0]): r[1] for r in rows} == dict(enumerate(MPCAT40_NAMES))
