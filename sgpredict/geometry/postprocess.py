@@ -9,9 +9,10 @@ The paper's pipeline (appendix "Room Layout Processing from Decoded Point Clouds
 3. :func:`simplify`: Ramer-Douglas-Peucker at 0.5 m (tau_rdp), giving the M vertices P~.
 4. Manhattan data only, :func:`manhattan_project`: the nearest axis-aligned polygon Q with
    one corner penalty per corner (see :mod:`sgpredict.geometry.manhattan`).
-5. Manhattan data only, :func:`refit_walls` (our addition): every wall of Q moved to the
-   median of the inlier points along it. Steps 2-4 only see cell means near the corners, which
-   sit a few cm inside the true walls; the refit uses all points and removes that bias.
+5. :func:`refit_walls` (Manhattan) or :func:`refit_edges` (otherwise), our addition: every
+   wall moved to the inlier points along it (median, or a line fit whose intersections give the
+   corners). Steps 2-4 only see cell means near the corners, which sit a few cm inside the true
+   walls; the refit uses all points and removes that bias.
 
 :func:`points_to_polygon` runs them all and returns a :class:`PostprocessResult`; it never
 raises for degenerate input (too few points, collinear points, all outliers, NaN) but returns
@@ -41,6 +42,7 @@ __all__ = [
     "simplify",
     "manhattan_project",
     "refit_walls",
+    "refit_edges",
     "points_to_polygon",
 ]
 
@@ -54,7 +56,8 @@ class PostprocessSettings:
     ``rdp_tolerance``: tau_rdp. ``manhattan_solver``: "dp" (exact dynamic programme, fast) or
     "miqp" (the paper's MIQP with GSCIP). ``corner_penalty``: lambda, m^2 per corner.
     ``max_alternatives``: how many assignments, best first, the validity check may try.
-    ``refit``: move walls to the median of the points along them (Manhattan only).
+    ``refit``: move walls to the points along them (median per wall in Manhattan mode, a line
+    fit per edge otherwise).
     ``refit_band``: a point counts for a wall when it is this close to it.
     ``corner_slots``: offer a free vertex on diagonal edges (see :func:`insert_corner_slots`).
     """
@@ -226,6 +229,61 @@ def _lap(diag: dict[str, Any], stage: str, start: tuple[float, float]) -> None:
     diag["cpu_ms"][stage] = (cpu - start[1]) * 1e3
 
 
+def refit_edges(
+    polygon: np.ndarray, points: np.ndarray, band: float = 0.25, min_points: int = 3
+) -> np.ndarray:
+    """General (non-Manhattan) version of :func:`refit_walls`: fit a straight line (total
+    least squares) to the points along each edge of ``polygon`` (V, 2) and move every vertex to
+    the intersection of its two edges' lines.
+
+    Point selection as in :func:`refit_walls`. A vertex whose two lines are within 10 degrees
+    of parallel, or whose edges have too few points, keeps its position; the input is returned
+    when the refit polygon is not valid.
+    """
+    poly = np.asarray(polygon, dtype=np.float64)  # (V, 2)
+    pts = np.asarray(points, dtype=np.float64)  # (N, 2)
+    v = len(poly)
+    if v < 3 or len(pts) == 0:
+        return poly
+    a, b = poly, np.roll(poly, -1, axis=0)  # (V, 2) edge endpoints
+    d = b - a
+    length = np.linalg.norm(d, axis=1)  # (V,)
+    u = d / np.maximum(length, 1e-12)[:, None]  # (V, 2) unit directions
+    rel = pts[:, None, :] - a[None, :, :]  # (N, V, 2)
+    along = np.einsum("nvk,vk->nv", rel, u)  # (N, V)
+    across = rel[..., 0] * u[None, :, 1] - rel[..., 1] * u[None, :, 0]  # (N, V)
+    gap = np.maximum(np.maximum(-along, along - length[None]), 0.0)
+    dist = np.hypot(gap, across)  # (N, V)
+    nearest = np.argmin(dist, axis=1)
+    lines: list[tuple[np.ndarray, np.ndarray] | None] = []
+    for w in range(v):
+        sel = (nearest == w) & (dist[:, w] <= band)
+        sel &= (along[:, w] >= band) & (along[:, w] <= length[w] - band)
+        if int(sel.sum()) < min_points:
+            lines.append(None)
+            continue
+        q = pts[sel]
+        centre = q.mean(axis=0)
+        _, _, vt = np.linalg.svd(q - centre, full_matrices=False)
+        lines.append((centre, vt[0]))  # a point on the line and its direction
+    out = poly.copy()
+    for i in range(v):
+        l1, l2 = lines[(i - 1) % v], lines[i]
+        if l1 is None or l2 is None:
+            continue
+        (p1, d1), (p2, d2) = l1, l2
+        cross = d1[0] * d2[1] - d1[1] * d2[0]
+        if abs(cross) < np.sin(np.radians(10.0)):
+            continue
+        t = ((p2 - p1)[0] * d2[1] - (p2 - p1)[1] * d2[0]) / cross
+        out[i] = p1 + t * d1
+    if not Polygon(out).is_valid or abs(signed_area(out)) <= AREA_EPS:
+        return poly
+    if np.max(np.linalg.norm(out - poly, axis=1)) > 2 * band + 0.5:
+        return poly  # a far jump means the lines were fitted to the wrong points
+    return out if signed_area(out) > 0 else out[::-1].copy()
+
+
 def points_to_polygon(
     points: np.ndarray,
     manhattan: bool = True,
@@ -314,6 +372,10 @@ def points_to_polygon(
         poly = clean_polygon(simple)
         if poly is None:
             return finish(None, "the simplified boundary has no valid polygon")
+        if s.refit:
+            t = _now()
+            poly = refit_edges(poly, kept, band=s.refit_band)
+            _lap(diag, "refit", t)
         diag["corners"] = len(poly)
         return finish(poly, None)
 
