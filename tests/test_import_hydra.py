@@ -280,3 +280,24 @@ def test_cli_bad_input_is_one_line(tmp_path):
 def test_cli_help_has_example(group):
     proc = run_cli(group, "hydra", "--help")
     assert proc.returncode == 0 and "Example:" in proc.stdout.decode()
+
+
+def test_tampered_export_metadata_is_skipped_not_a_traceback(apartment, tmp_path):
+    out = tmp_path / "g.json"
+    save_hydra(apartment, out)
+    G = dsg.DynamicSceneGraph.load(str(out))
+    obj = G.get_node(dsg.NodeSymbol("O", 0)).attributes
+    ometa = dict(obj.metadata.get())
+    ometa["size"] = [1.0, -2.0, 0.5]
+    obj.metadata.set(ometa)
+    G.save(str(out), include_mesh=False)
+    scene = load_hydra(out)
+    assert len(scene.objects) == 6
+    assert any("1 invalid box values" in w for w in scene.metadata["import_warnings"])
+    room = G.get_node(dsg.NodeSymbol("R", 0)).attributes
+    meta = dict(room.metadata.get())
+    meta["floor_height"] = "very low"
+    room.metadata.set(meta)
+    G.save(str(out), include_mesh=False)
+    with pytest.raises(InputError, match="no room with places or a polygon"):
+        load_hydra(out)  # the only room's metadata is unusable and it has no places

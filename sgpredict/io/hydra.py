@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
 from ..errors import InputError
 from ..schema import Building, Connection, Room, SceneGraph, SceneObject, check_scene
@@ -228,8 +229,14 @@ def _labelspace(G, layer: int) -> dict[int, str]:
         return {}
 
 
-def _finite(values) -> bool:
-    arr = np.asarray(values, dtype=float)
+def _finite(values, n: int | None = None) -> bool:
+    """True when ``values`` is a non-empty array of finite numbers (of length ``n`` if given)."""
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    if n is not None and arr.shape != (n,):
+        return False
     return bool(arr.size) and bool(np.all(np.isfinite(arr)))
 
 
@@ -378,15 +385,20 @@ def hydra_to_scene(
                 if meta.get("status") in ("observed", "partial", "predicted")
                 else "partial"
             )
-            room = Room(
-                id=str(meta.get("sgpredict_id") or rid),
-                label=label,
-                polygon=exported,
-                floor_height=meta.get("floor_height"),
-                ceiling_height=meta.get("ceiling_height"),
-                status=status,
-                observed_polygon=_points(meta.get("observed_polygon")),
-            )
+            try:
+                room = Room(
+                    id=str(meta.get("sgpredict_id") or rid),
+                    label=label,
+                    polygon=exported,
+                    floor_height=meta.get("floor_height"),
+                    ceiling_height=meta.get("ceiling_height"),
+                    status=status,
+                    observed_polygon=_points(meta.get("observed_polygon")),
+                )
+            except ValidationError as exc:
+                why = exc.errors(include_url=False)[0]["msg"]
+                warnings.append(f"{where}: unusable sgpredict metadata ({why}): room skipped")
+                continue
             from_export += 1
         else:
             if not places:
@@ -489,7 +501,12 @@ def hydra_to_scene(
                     rid = nearest_room_through_places(int(parent))
                     via_nearest += rid is not None
         # Geometry --------------------------------------------------------------------
-        if exported and _finite(meta.get("position", [])) and _finite(meta.get("size", [])):
+        if (
+            exported
+            and _finite(meta.get("position"), 3)
+            and _finite(meta.get("size"), 3)
+            and _finite([meta.get("yaw", 0.0)], 1)
+        ):
             position = tuple(float(v) for v in meta["position"])
             size = tuple(float(v) for v in meta["size"])
             yaw = float(meta.get("yaw", 0.0))
@@ -533,8 +550,8 @@ def hydra_to_scene(
         if oid in used_ids:
             oid = f"O{len(objects)}_{int(node.id.value)}"
         used_ids.add(oid)
-        objects.append(
-            SceneObject(
+        try:
+            obj = SceneObject(
                 id=oid,
                 room=rid,
                 label=label,
@@ -543,7 +560,10 @@ def hydra_to_scene(
                 yaw=yaw if exported else math.atan2(math.sin(yaw), math.cos(yaw)) + 0.0,
                 status=status,
             )
-        )
+        except ValidationError:
+            skip("invalid box values")
+            continue
+        objects.append(obj)
     if via_nearest:
         warnings.append(
             f"{via_nearest} object(s) hang off places that belong to no room: attached to the "
