@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
-from shapely.geometry import MultiPolygon, Polygon, box
+from shapely.geometry import MultiPolygon, Point, Polygon, box
 from shapely.geometry.polygon import orient
 from shapely.ops import linemerge
 
@@ -30,6 +30,7 @@ GRID = 0.05  # metres: every coordinate is a multiple of this
 DOOR_WIDTH = 0.9  # metres: a door needs a straight shared wall at least this long
 DOOR_MIN_WALL = 0.9
 MAX_SIDE = 12.0  # the evaluation window (and the paper's max room length)
+MAX_ASPECT = 2.8  # longest / shortest side of a room's bounding box (not hallways, balconies)
 
 HUBS = ("hallway", "living_room", "living_dining_room", "dining_room", "lounge")
 PUBLIC = ("living_room", "living_dining_room", "dining_room", "lounge", "kitchen")
@@ -42,15 +43,15 @@ AREA_RANGE: dict[str, tuple[float, float]] = {
     "living_room": (14.0, 28.0),
     "dining_room": (7.0, 14.0),
     "lounge": (10.0, 18.0),
-    "kitchen": (5.0, 11.0),
+    "kitchen": (4.0, 8.0),
     "master_bedroom": (12.0, 19.0),
     "bedroom": (8.5, 14.0),
     "kids_room": (8.0, 12.0),
     "study": (6.0, 11.0),
-    "bathroom": (3.5, 6.5),
+    "bathroom": (3.0, 6.0),
     "toilet": (1.8, 3.0),
     "laundry": (2.5, 5.0),
-    "storage": (2.0, 5.0),
+    "storage": (1.8, 4.0),
     "other_room": (4.0, 12.0),
     "balcony": (3.0, 7.5),
 }
@@ -62,7 +63,7 @@ DOOR_PREFERENCE: dict[str, tuple[str, ...]] = {
     "bedroom": ("hallway", "living_dining_room", "living_room", "lounge", "dining_room"),
     "kids_room": ("hallway", "living_dining_room", "living_room", "lounge", "dining_room"),
     "study": ("hallway", "living_dining_room", "living_room", "lounge", "master_bedroom"),
-    "bathroom": ("hallway", "master_bedroom", "bedroom", "living_dining_room", "living_room"),
+    "bathroom": ("hallway", "master_bedroom", "living_dining_room", "living_room", "bedroom"),
     "toilet": ("hallway", "living_dining_room", "living_room", "dining_room", "bathroom"),
     "laundry": ("kitchen", "hallway", "bathroom", "balcony", "living_dining_room"),
     "storage": ("hallway", "master_bedroom", "bedroom", "living_dining_room", "living_room"),
@@ -105,7 +106,7 @@ class PlanRejected(Exception):
 def sample_program(rng: np.random.Generator) -> dict:
     """Which rooms the apartment has: public, private (in row order) and extras."""
     big = rng.random() < 0.06  # a rare large home (more bedrooms, bathrooms, closets)
-    n_bed = int(rng.choice([1, 2, 3, 4], p=[0.22, 0.40, 0.30, 0.08]))
+    n_bed = int(rng.choice([1, 2, 3, 4], p=[0.25, 0.42, 0.27, 0.06]))
     if big:
         n_bed += int(rng.integers(1, 3))
     bedrooms: list[str] = []
@@ -114,35 +115,35 @@ def sample_program(rng: np.random.Generator) -> dict:
             bedrooms.append("master_bedroom")
         else:
             bedrooms.append(str(rng.choice(["bedroom", "kids_room"], p=[0.78, 0.22])))
-    if rng.random() < 0.22 + 0.2 * big:
+    if rng.random() < 0.18 + 0.2 * big:
         bedrooms.append("study")
 
     r = rng.random()
-    if r < 0.66:
+    if r < 0.82:
         public = ["living_dining_room"]
-    elif r < 0.86:
+    elif r < 0.92:
         public = ["living_room", "dining_room"]
     else:
         public = ["living_room"]
     if rng.random() < 0.04 + 0.3 * big:
         public.append("lounge")
     has_kitchen = rng.random() < 0.88
-    n_bath = 1 if n_bed <= 1 else int(rng.choice([1, 2], p=[0.55, 0.45]))
+    n_bath = 1 if n_bed <= 2 else int(rng.choice([1, 2], p=[0.6, 0.4]))
     if big:
         n_bath += 1
-    if rng.random() < 0.07:
-        n_bath = 0
+    if rng.random() < 0.15:
+        n_bath = 0  # 3D-FRONT homes often leave the bathroom out
     extras: list[str] = []
-    if rng.random() < 0.10 + 0.3 * big:
+    if rng.random() < 0.06 + 0.3 * big:
         extras.append("toilet")
-    if rng.random() < 0.08 + 0.3 * big:
+    if rng.random() < 0.06 + 0.3 * big:
         extras.append("laundry")
-    n_storage = int(rng.choice([0, 1, 2], p=[0.72, 0.23, 0.05])) + int(big)
+    n_storage = int(rng.choice([0, 1, 2], p=[0.78, 0.19, 0.03])) + int(big)
     extras += ["storage"] * n_storage
-    if rng.random() < 0.38:
+    if rng.random() < 0.30:
         extras.append("other_room")
-    n_balcony = int(rng.choice([0, 1, 2], p=[0.42, 0.45, 0.13]))
-    hallway = rng.random() < (0.30 + 0.12 * min(n_bed, 3) + 0.3 * big)
+    n_balcony = int(rng.choice([0, 1, 2], p=[0.5, 0.42, 0.08]))
+    hallway = rng.random() < (0.25 + 0.1 * min(n_bed, 3) + 0.3 * big)
     ensuite = n_bath >= 2 and "master_bedroom" in bedrooms and rng.random() < 0.75
     return {
         "public": public,
@@ -203,7 +204,9 @@ def _thin(poly: Polygon, half_width: float) -> bool:
 
 def shared_wall(a: Polygon, b: Polygon) -> tuple[float, tuple[float, float, float, float]]:
     """Longest straight wall segment shared by two rooms: (length, (x0, y0, x1, y1))."""
-    if not a.exterior.envelope.buffer(1e-6).intersects(b.exterior.envelope):
+    ax0, ay0, ax1, ay1 = a.bounds
+    bx0, by0, bx1, by1 = b.bounds
+    if ax0 > bx1 + 1e-6 or bx0 > ax1 + 1e-6 or ay0 > by1 + 1e-6 or by0 > ay1 + 1e-6:
         return 0.0, (0.0, 0.0, 0.0, 0.0)
     inter = a.exterior.intersection(b.exterior)
     best = (0.0, (0.0, 0.0, 0.0, 0.0))
@@ -315,6 +318,86 @@ def _public_zone(
         rooms.append(PlanRoom(lab, box(a, b, c, d)))
 
 
+def _fix_elongated(rng: np.random.Generator, rooms: list[PlanRoom]) -> None:
+    """Shorten rectangles longer than MAX_ASPECT times their width (a kitchen strip, a
+    bathroom in a deep row): the far end goes to a neighbour sharing that whole side, which
+    becomes L-shaped."""
+    for idx, r in enumerate(rooms):
+        if r.label in ("hallway", "balcony") or len(r.poly.exterior.coords) != 5:
+            continue
+        x0, y0, x1, y1 = r.poly.bounds
+        w, h = x1 - x0, y1 - y0
+        long_, short = max(w, h), min(w, h)
+        if long_ <= (MAX_ASPECT - 0.3) * short:
+            continue
+        keep = snap(min(long_ - 1.0, max(1.5 * short, AREA_RANGE[r.label][0] / short)))
+        keep = snap(min(keep, 2.2 * short))
+        if keep <= 0 or long_ - keep < 0.9:
+            continue
+        at_low = rng.random() < 0.5
+        if w >= h:
+            mine = box(x0, y0, x0 + keep, y1) if at_low else box(x1 - keep, y0, x1, y1)
+            rest = box(x0 + keep, y0, x1, y1) if at_low else box(x0, y0, x1 - keep, y1)
+        else:
+            mine = box(x0, y0, x1, y0 + keep) if at_low else box(x0, y1 - keep, x1, y1)
+            rest = box(x0, y0 + keep, x1, y1) if at_low else box(x0, y0, x1, y1 - keep)
+        best = None
+        for j, q in enumerate(rooms):
+            if j == idx or q.label in ("hallway", "balcony"):
+                continue
+            length, _ = shared_wall(rest, q.poly)
+            if (
+                length
+                < max(rest.bounds[2] - rest.bounds[0], rest.bounds[3] - rest.bounds[1]) - 1e-6
+            ):
+                continue
+            try:
+                merged = _clean(q.poly.union(rest))
+            except PlanRejected:
+                continue
+            if len(merged.exterior.coords) > 9:
+                continue
+            if best is None or q.poly.area > rooms[best[0]].poly.area:
+                best = (j, merged)
+        if best is not None:
+            rooms[best[0]].poly = best[1]
+            r.poly = mine
+
+
+def _partial_hallway(
+    rng: np.random.Generator, rooms: list[PlanRoom], width: float, y0: float, hall_w: float
+) -> None:
+    """A hallway over part of the band y0..y0+hall_w; the rest of the band joins the public
+    rooms below it (which become L-shaped or deeper)."""
+    y1 = y0 + hall_w
+    length = snap(min(width - 1.0, float(rng.uniform(1.8, 4.0))))
+    r = rng.random()
+    hx0 = (
+        0.0
+        if r < 0.3
+        else (snap(width - length) if r < 0.6 else snap(float(rng.uniform(0, width - length))))
+    )
+    hx1 = snap(hx0 + length)
+    # snap the hallway ends to public-room boundaries when close (no thin leftovers)
+    cuts = sorted({rm.poly.bounds[0] for rm in rooms} | {rm.poly.bounds[2] for rm in rooms})
+    for c in cuts:
+        if abs(c - hx0) < 0.8:
+            hx0 = c
+        if abs(c - hx1) < 0.8:
+            hx1 = c
+    if hx1 - hx0 < 1.5:
+        hx0, hx1 = 0.0, width
+    below = [(rm, rm.poly.bounds) for rm in rooms if abs(rm.poly.bounds[3] - y0) < 1e-6]
+    rooms.append(PlanRoom("hallway", box(hx0, y0, hx1, y1)))
+    for p0, p1 in ((0.0, hx0), (hx1, width)):
+        if p1 - p0 < 1e-6:
+            continue
+        for rm, (a, _, c, _) in below:
+            lo, hi = max(a, p0), min(c, p1)
+            if hi - lo > 1e-6:
+                rm.poly = rm.poly.union(box(lo, y0, hi, y1))
+
+
 def _tile(rng: np.random.Generator, prog: dict) -> list[PlanRoom]:
     """Rectangles tiling the footprint, one per program room (before carves)."""
     public = list(prog["public"]) + (["kitchen"] if prog["kitchen"] else [])
@@ -330,13 +413,13 @@ def _tile(rng: np.random.Generator, prog: dict) -> list[PlanRoom]:
     for _attempt in range(6):
         pub_areas = _room_areas(rng, public, scale)
         priv_areas = _room_areas(rng, private, scale)
-        hall_w = snap(float(rng.uniform(1.1, 1.6))) if prog["hallway"] else 0.0
+        hall_w = snap(float(rng.uniform(1.0, 1.5))) if prog["hallway"] else 0.0
         a_pub, a_priv = sum(pub_areas), sum(priv_areas)
         double = prog["hallway"] and len(private) >= 5 and rng.random() < 0.8
         rooms: list[PlanRoom] = []
         if not double:
             depth_priv = float(rng.uniform(3.0, 4.4))
-            width = min(MAX_SIDE, max(6.0, a_priv / depth_priv, (a_pub / 3.2)))
+            width = min(MAX_SIDE, max(5.0, a_priv / depth_priv, a_pub / 7.5))
             width = snap(width * float(rng.uniform(0.95, 1.05)))
             width = min(width, MAX_SIDE)
             depth_priv = snap(min(5.2, max(2.8, a_priv / width)))
@@ -348,7 +431,7 @@ def _tile(rng: np.random.Generator, prog: dict) -> list[PlanRoom]:
             slots, weights = _private_row(rng, private, priv_areas)
             _public_zone(rng, (0.0, 0.0, width, depth_pub), public, pub_areas, True, rooms)
             if hall_w > 0:
-                rooms.append(PlanRoom("hallway", box(0.0, depth_pub, width, depth_pub + hall_w)))
+                _partial_hallway(rng, rooms, width, depth_pub, hall_w)
             _fill_row(rng, (0.0, depth_pub + hall_w, width, depth), slots, weights, True, rooms)
         else:
             half = len(private) // 2 + (len(private) % 2 if rng.random() < 0.5 else 0)
@@ -405,30 +488,34 @@ def _exterior_edges(poly: Polygon, footprint: Polygon) -> list[tuple[tuple, tupl
     coords = list(poly.exterior.coords)
     out = []
     for p, q in zip(coords[:-1], coords[1:], strict=True):
-        seg = shapely.geometry.LineString([p, q])
-        if ring.buffer(1e-6).contains(seg):
+        mid = ((p[0] + q[0]) / 2, (p[1] + q[1]) / 2)
+        if all(ring.distance(Point(v)) < 1e-6 for v in (p, q, mid)):
             out.append((p, q))
     return out
 
 
 def _corner_piece(rng: np.random.Generator, poly: Polygon, w: float, d: float) -> Polygon | None:
-    """A w x d box at a random convex corner of ``poly`` (inside it)."""
+    """A w x d box (either way round) at a random corner of ``poly``, inside it."""
     coords = list(poly.exterior.coords)[:-1]
-    n = len(coords)
-    cand = []
-    for i in range(n):
+    inside = poly.buffer(1e-6)
+    shapely.prepare(inside)
+    cand = [
+        (i, sx, sy, swap)
+        for i in range(len(coords))
+        for sx in (1, -1)
+        for sy in (1, -1)
+        for swap in (False, True)
+    ]
+    for k in rng.permutation(len(cand)):
+        i, sx, sy, swap = cand[int(k)]
         px, py = coords[i]
-        for sx in (1, -1):
-            for sy in (1, -1):
-                for ww, dd in ((w, d), (d, w)):
-                    x0, x1 = sorted((px, snap(px + sx * ww)))
-                    y0, y1 = sorted((py, snap(py + sy * dd)))
-                    b = box(x0, y0, x1, y1)
-                    if poly.buffer(1e-6).contains(b):
-                        cand.append(b)
-    if not cand:
-        return None
-    return cand[int(rng.integers(len(cand)))]
+        ww, dd = (d, w) if swap else (w, d)
+        x0, x1 = sorted((px, snap(px + sx * ww)))
+        y0, y1 = sorted((py, snap(py + sy * dd)))
+        b = box(x0, y0, x1, y1)
+        if inside.contains(b):
+            return b
+    return None
 
 
 def _carves(rng: np.random.Generator, prog: dict, rooms: list[PlanRoom]) -> None:
@@ -436,6 +523,24 @@ def _carves(rng: np.random.Generator, prog: dict, rooms: list[PlanRoom]) -> None
     if not isinstance(footprint, Polygon):
         raise PlanRejected("footprint not one polygon")
     labels = [r.label for r in rooms]
+
+    # an L-shaped footprint: a corner block of the footprint is not part of the flat
+    if rng.random() < 0.3:
+        minx, miny, maxx, maxy = footprint.bounds
+        corner = (
+            minx if rng.random() < 0.5 else maxx,
+            miny if rng.random() < 0.5 else maxy,
+        )
+        w, d = snap(float(rng.uniform(1.5, 3.5))), snap(float(rng.uniform(1.5, 3.5)))
+        cx, cy = corner
+        x0, x1 = (cx, cx + w) if cx == minx else (cx - w, cx)
+        y0, y1 = (cy, cy + d) if cy == miny else (cy - d, cy)
+        piece = box(x0, y0, x1, y1)
+        for host, r in enumerate(rooms):
+            if r.poly.buffer(1e-6).contains(piece) and r.label not in ("hallway", "kitchen"):
+                if _carve(rooms, host, piece, None, 0.8 * AREA_RANGE[r.label][0]):
+                    footprint = shapely.union_all([q.poly for q in rooms])
+                break
 
     # ensuite bathroom from a corner of the master bedroom
     if prog["ensuite"] and "master_bedroom" in labels:
@@ -504,8 +609,11 @@ def _balcony(rng: np.random.Generator, rooms: list[PlanRoom], host: int, footpri
         return False
     (px, py), (qx, qy) = edges[int(rng.integers(len(edges)))]
     length = abs(qx - px) + abs(qy - py)
-    depth = snap(float(rng.uniform(1.2, 1.8)))
-    span = length if rng.random() < 0.45 else snap(min(length, float(rng.uniform(2.2, 4.5))))
+    depth = snap(float(rng.uniform(1.0, 1.5)))
+    if length <= 3.5 and rng.random() < 0.6:
+        span = length
+    else:
+        span = snap(min(length, float(rng.uniform(1.8, 3.2))))
     start = 0.0 if rng.random() < 0.5 else snap(length - span)
     if rng.random() < 0.2:
         start = snap((length - span) / 2)  # a recessed balcony in the middle: host becomes U
@@ -517,6 +625,60 @@ def _balcony(rng: np.random.Generator, rooms: list[PlanRoom], host: int, footpri
     xs, ys = (ax, bx, cx), (ay, by, cy)
     piece = box(snap(min(xs)), snap(min(ys)), snap(max(xs)), snap(max(ys)))
     return _carve(rooms, host, piece, "balcony", 8.0)
+
+
+def _transfers(rng: np.random.Generator, rooms: list[PlanRoom]) -> None:
+    """Move a corner block from one room to a neighbour across their shared wall: both become
+    L-shaped (or the receiver T/U-shaped). A few per plan, at random."""
+    n_moves = int(rng.choice([0, 1, 2, 3], p=[0.35, 0.35, 0.2, 0.1]))
+    skip = ("balcony", "hallway")
+    if n_moves == 0:
+        return
+    pairs = []
+    for i, a in enumerate(rooms):
+        for j in range(i + 1, len(rooms)):
+            b = rooms[j]
+            if a.label in skip or b.label in skip:
+                continue
+            length, seg = shared_wall(a.poly, b.poly)
+            if length >= 2.0:
+                pairs.append((i, j, length, seg))
+                pairs.append((j, i, length, seg))
+    for _ in range(n_moves):
+        if not pairs:
+            return
+        i, j, length, (x0, y0, x1, y1) = pairs[int(rng.integers(len(pairs)))]
+        # rooms i and j change shape: their other shared walls are stale
+        pairs = [p for p in pairs if p[0] not in (i, j) and p[1] not in (i, j)]
+        span = snap(float(rng.uniform(0.9, min(3.0, 0.6 * length))))
+        depth = snap(float(rng.uniform(0.8, 1.8)))
+        horizontal = abs(y1 - y0) < 1e-9
+        lo_end = rng.random() < 0.5
+        if horizontal:
+            xa, xb = sorted((x0, x1))
+            px0, px1 = (xa, xa + span) if lo_end else (xb - span, xb)
+            # the piece lies on room i's side of the wall
+            side = 1.0 if rooms[i].poly.contains(Point((px0 + px1) / 2, y0 + 0.01)) else -1.0
+            piece = box(px0, min(y0, y0 + side * depth), px1, max(y0, y0 + side * depth))
+        else:
+            ya, yb = sorted((y0, y1))
+            py0, py1 = (ya, ya + span) if lo_end else (yb - span, yb)
+            side = 1.0 if rooms[i].poly.contains(Point(x0 + 0.01, (py0 + py1) / 2)) else -1.0
+            piece = box(min(x0, x0 + side * depth), py0, max(x0, x0 + side * depth), py1)
+        a, b = rooms[i], rooms[j]
+        if not a.poly.buffer(1e-6).contains(piece):
+            continue
+        try:
+            new_a = _clean(a.poly.difference(piece))
+            new_b = _clean(b.poly.union(piece))
+        except PlanRejected:
+            continue
+        min_a = 0.7 * AREA_RANGE.get(a.label, (4.0, 4.0))[0]
+        if new_a.area < min_a or _thin(new_a, 0.45) or _thin(new_b, 0.45):
+            continue
+        if len(new_b.exterior.coords) > 11 or len(new_a.exterior.coords) > 11:
+            continue
+        a.poly, b.poly = new_a, new_b
 
 
 def _hall_end_to_living(rng: np.random.Generator, rooms: list[PlanRoom]) -> None:
@@ -637,7 +799,11 @@ def assign_doors(rng: np.random.Generator, rooms: list[PlanRoom]) -> list[tuple]
                 continue
             inner, outer = (i, j) if i in reached else (j, i)
             prefs = DOOR_PREFERENCE.get(labels[outer], HUBS)
-            score = (prefs.index(labels[inner]) if labels[inner] in prefs else len(prefs), -length)
+            score = (
+                prefs.index(labels[inner]) if labels[inner] in prefs else len(prefs),
+                _THROUGH_COST.get(labels[inner], 1),  # rather not through a bathroom
+                -length,
+            )
             if best is None or score < best[0]:
                 best = (score, (min(i, j), max(i, j)))
         if best is None:
@@ -659,6 +825,16 @@ def assign_doors(rng: np.random.Generator, rooms: list[PlanRoom]) -> list[tuple]
         sx, sy = x0 + ux * t, y0 + uy * t
         out.append((i, j, (sx, sy, sx + ux * DOOR_WIDTH, sy + uy * DOOR_WIDTH)))
     return out
+
+
+# How bad a room is as the way into another one (when no preferred door exists).
+_THROUGH_COST = {lab: 0 for lab in HUBS} | {
+    "bathroom": 3,
+    "toilet": 3,
+    "storage": 3,
+    "laundry": 2,
+    "balcony": 3,
+}
 
 
 def _reach(n: int, doors: set[tuple[int, int]], root: int) -> set[int]:
@@ -705,8 +881,8 @@ def sample_plan(rng: np.random.Generator, max_tries: int = 50) -> Plan:
         try:
             prog = sample_program(rng)
             rooms = _tile(rng, prog)
-            if rng.random() < 0.45:
-                _hall_end_to_living(rng, rooms)
+            _fix_elongated(rng, rooms)
+            _transfers(rng, rooms)
             _carves(rng, prog, rooms)
             if not 3 <= len(rooms) <= 22:
                 raise PlanRejected("room count")
@@ -717,6 +893,12 @@ def sample_plan(rng: np.random.Generator, max_tries: int = 50) -> Plan:
                     raise PlanRejected("room longer than 12 m")
                 if _thin(r.poly, 0.45 if r.label != "hallway" else 0.4):
                     raise PlanRejected("room too thin")
+                short = min(maxx - minx, maxy - miny)
+                if (
+                    r.label not in ("hallway", "balcony")
+                    and max(maxx - minx, maxy - miny) > MAX_ASPECT * short
+                ):
+                    raise PlanRejected("room too elongated")
             _transform(rooms, int(rng.integers(4)), bool(rng.random() < 0.5))
             doors = assign_doors(rng, rooms)
             return Plan(rooms=rooms, doors=doors)

@@ -70,7 +70,7 @@ def generate_scene(rng: np.random.Generator, index: int = 0, seed: int | None = 
                     label=p.label,
                     position=(p.x, p.y, round(p.z, 3)),
                     size=(p.w, p.d, p.h),
-                    yaw=round(p.yaw, 6),
+                    yaw=p.yaw,
                     status="observed",
                 )
             )

@@ -1,0 +1,49 @@
+"""Generator speed: synthetic scenes per second (plans and furniture), on this machine.
+
+    .venv/bin/python benchmarks/synth.py            # 300 scenes, seed 0
+    .venv/bin/python benchmarks/synth.py -n 1000
+
+Prints scenes/s for the whole scene, the floor plan alone, and the time 5,000 scenes would take
+(single process). The machine is shared: the load average is printed next to the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+from sgpredict.data.layout import sample_plan
+from sgpredict.data.synth import generate_scenes, scene_rng
+from sgpredict.io.json import dumps_scene
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description="synthetic generator speed")
+    ap.add_argument("-n", type=int, default=300)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    load = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    for i in range(args.n):
+        sample_plan(scene_rng(args.seed, i))
+    t_plan = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    n_bytes = 0
+    for scene in generate_scenes(args.n, args.seed):
+        n_bytes += len(dumps_scene(scene))
+    t_scene = time.perf_counter() - t0
+    per_scene = t_scene / args.n
+    print(f"scenes: {args.n} (seed {args.seed}), load average {load:.1f} on {os.cpu_count()} CPUs")
+    print(f"floor plans only      : {args.n / t_plan:7.1f} plans/s")
+    print(
+        f"complete scenes + JSON: {1 / per_scene:7.1f} scenes/s ({1000 * per_scene:.1f} ms/scene)"
+    )
+    print(
+        f"5,000 scenes: {5000 * per_scene / 60:.1f} min; {n_bytes / args.n / 1024:.1f} KiB JSON each"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
