@@ -40,7 +40,7 @@ def main() -> int:
         f"complete scenes + JSON: {1 / per_scene:7.1f} scenes/s ({1000 * per_scene:.1f} ms/scene)"
     )
     print(
-        f"5,000 scenes: {5000 * per_scene / 60:.1f} min; {n_bytes / args.n / 1024:.1f} KiB JSON each"
+        f"5,000 scenes: {5000 * per_scene / 60:.1f} min; {n_bytes / args.n / 1024:.1f} KiB each"
     )
     return 0
 
