@@ -98,3 +98,20 @@ def test_gradients_reach_every_parameter():
     unexpected = [n for n in missing if not (n.startswith(last) and any(k in n for k in y_path))]
     assert not unexpected, unexpected
     assert missing, "the last block's y update should be the only unused path"
+
+
+def test_narrow_attention_width_keeps_equivariance_and_symmetry():
+    torch.manual_seed(0)
+    cfg = GraphTransformerConfig(
+        node_in=7, edge_in=3, node_out=5, edge_out=2, num_layers=2, dx=32, de=8, dy=16, heads=4,
+        ffn_x=32, ffn_e=8, ffn_y=16, dropout=0.0, attn_dim=8,
+    )  # fmt: skip
+    net = GraphTransformer(cfg).eval()
+    assert net.layers[0].q.out_features == 8
+    X, E, t = _inputs()
+    perm = torch.tensor([5, 3, 1, 0, 2, 4])
+    out_x, out_e = net(X, E, t)
+    px, pe = net(X[:, perm], E[:, perm][:, :, perm], t)
+    assert torch.allclose(px, out_x[:, perm], atol=1e-5)
+    assert torch.allclose(pe, out_e[:, perm][:, :, perm], atol=1e-5)
+    assert torch.allclose(out_e, out_e.transpose(1, 2), atol=1e-6)

@@ -55,6 +55,9 @@ class GraphTransformerConfig:
     ffn_e: int = 16
     ffn_y: int = 128
     dropout: float = 0.1
+    #: Width of the per-channel attention scores (B, N, N, attn_dim); None = dx (DiGress).
+    #: A smaller width cuts the cost of the memory-bound pair tensors on a CPU.
+    attn_dim: int | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -128,24 +131,25 @@ class GraphTransformerLayer(nn.Module):
     def __init__(self, cfg: GraphTransformerConfig) -> None:
         super().__init__()
         dx, de, dy, h = cfg.dx, cfg.de, cfg.dy, cfg.heads
-        if dx % h:
-            raise ValueError(f"dx={dx} must be divisible by heads={h}")
-        self.dx, self.heads = dx, h
-        self.q = nn.Linear(dx, dx)
-        self.k = nn.Linear(dx, dx)
-        self.v = nn.Linear(dx, dx)
+        da = cfg.attn_dim or dx
+        if da % h:
+            raise ValueError(f"attention width {da} must be divisible by heads={h}")
+        self.dx, self.da, self.heads = dx, da, h
+        self.q = nn.Linear(dx, da)
+        self.k = nn.Linear(dx, da)
+        self.v = nn.Linear(dx, da)
         # Edge FiLM of the scores: Y * (W1 E + 1) + W2 E, as one Linear de -> 2 dx whose first
         # half's bias starts at 1 (so "W1 E + 1" is a plain affine map: one fused multiply-add).
-        self.e_film = nn.Linear(de, 2 * dx)
+        self.e_film = nn.Linear(de, 2 * da)
         with torch.no_grad():
-            self.e_film.bias[:dx] += 1.0
+            self.e_film.bias[:da] += 1.0
         # Global FiLM of the new edges and of the attended nodes.
-        self.y_e_mul = nn.Linear(dy, dx)
-        self.y_e_add = nn.Linear(dy, dx)
-        self.y_x_mul = nn.Linear(dy, dx)
-        self.y_x_add = nn.Linear(dy, dx)
-        self.x_out = nn.Linear(dx, dx)
-        self.e_out = nn.Linear(dx, de)
+        self.y_e_mul = nn.Linear(dy, da)
+        self.y_e_add = nn.Linear(dy, da)
+        self.y_x_mul = nn.Linear(dy, da)
+        self.y_x_add = nn.Linear(dy, da)
+        self.x_out = nn.Linear(da, dx)
+        self.e_out = nn.Linear(da, de)
         # Global update from the pooled node and edge features.
         self.y_self = nn.Linear(dy, dy)
         self.x_to_y = _PoolToGlobal(dx, dy)
@@ -163,37 +167,38 @@ class GraphTransformerLayer(nn.Module):
     def _attention(
         self, X: Tensor, E: Tensor, y: Tensor, node_mask: Tensor, edge_mask: Tensor
     ) -> tuple[Tensor, Tensor, Tensor]:
-        B, N, dx = X.shape
-        dh = dx // self.heads
+        B, N, _ = X.shape
+        da = self.da
+        dh = da // self.heads
         xm = node_mask[..., None].to(X.dtype)  # (B, N, 1)
         em = edge_mask[..., None].to(X.dtype)  # (B, N, N, 1)
-        Q = self.q(X) * xm  # (B, N, dx)
-        K = self.k(X) * xm  # (B, N, dx)
-        V = self.v(X) * xm  # (B, N, dx)
-        # Per-channel scores: (B, N, 1, dx) * (B, 1, N, dx) -> (B, N, N, dx).
+        Q = self.q(X) * xm  # (B, N, da)
+        K = self.k(X) * xm  # (B, N, da)
+        V = self.v(X) * xm  # (B, N, da)
+        # Per-channel scores: (B, N, 1, da) * (B, 1, N, da) -> (B, N, N, da).
         scores = (Q / math.sqrt(dh))[:, :, None, :] * K[:, None, :, :]
-        # Edge FiLM: (B, N, N, de) -> two (B, N, N, dx) maps, one fused multiply-add.
-        w_film, b_film = self.e_film.weight, self.e_film.bias  # (2dx, de), (2dx,)
-        e_mul = F.linear(E, w_film[:dx], b_film[:dx])  # (B, N, N, dx)
-        e_add = F.linear(E, w_film[dx:], b_film[dx:])  # (B, N, N, dx)
-        scores = torch.addcmul(e_add, scores, e_mul)  # (B, N, N, dx)
+        # Edge FiLM: (B, N, N, de) -> two (B, N, N, da) maps, one fused multiply-add.
+        w_film, b_film = self.e_film.weight, self.e_film.bias  # (2da, de), (2da,)
+        e_mul = F.linear(E, w_film[:da], b_film[:da])  # (B, N, N, da)
+        e_add = F.linear(E, w_film[da:], b_film[da:])  # (B, N, N, da)
+        scores = torch.addcmul(e_add, scores, e_mul)  # (B, N, N, da)
         # New edge features from the scores, FiLMed by y, projected to de. The FiLM is a
         # per-sample channel scaling followed by the linear e_out, so it is folded into a
         # per-sample weight: e_out(a + m * S) = S @ (m * W^T) + (W a + b).
-        y_mul = self.y_e_mul(y) + 1.0  # (B, dx)
-        y_add = self.y_e_add(y)  # (B, dx)
-        w = self.e_out.weight  # (de, dx)
-        w_b = y_mul[:, :, None] * w.t()[None]  # (B, dx, de)
+        y_mul = self.y_e_mul(y) + 1.0  # (B, da)
+        y_add = self.y_e_add(y)  # (B, da)
+        w = self.e_out.weight  # (de, da)
+        w_b = y_mul[:, :, None] * w.t()[None]  # (B, da, de)
         b_b = y_add @ w.t() + self.e_out.bias  # (B, de)
-        new_e = torch.bmm(scores.reshape(B, N * N, dx), w_b).view(B, N, N, -1)
+        new_e = torch.bmm(scores.reshape(B, N * N, da), w_b).view(B, N, N, -1)
         new_e = (new_e + b_b[:, None, None, :]) * em  # (B, N, N, de)
         # Softmax over j per channel, only over real slots j (self included, as in DiGress).
         if not bool(node_mask.all()):
             key_ok = node_mask[:, None, :, None]  # (B, 1, N, 1)
             # A large negative (not -inf): an all-padding graph gets a harmless uniform row.
             scores = scores.masked_fill(~key_ok, -1e9)
-        attn = torch.softmax(scores, dim=2)  # (B, N, N, dx)
-        attended = (attn * V[:, None, :, :]).sum(dim=2)  # (B, N, dx)
+        attn = torch.softmax(scores, dim=2)  # (B, N, N, da)
+        attended = (attn * V[:, None, :, :]).sum(dim=2)  # (B, N, da)
         new_x = self.y_x_add(y)[:, None, :] + (self.y_x_mul(y)[:, None, :] + 1.0) * attended
         new_x = self.x_out(new_x) * xm  # (B, N, dx)
         # Global update from masked pooled statistics of the (input) X and E.

@@ -35,14 +35,15 @@ class RoomNetConfig(StrictModel):
     2-core CPU, see configs/rooms.toml)."""
 
     num_layers: int = Field(4, ge=1)
-    dx: int = Field(96, ge=8)
+    dx: int = Field(128, ge=8)
     de: int = Field(8, ge=1)
     dy: int = Field(64, ge=4)
     heads: int = Field(8, ge=1)
-    ffn_x: int = Field(192, ge=8)
+    ffn_x: int = Field(256, ge=8)
     ffn_e: int = Field(16, ge=1)
     ffn_y: int = Field(128, ge=4)
     dropout: float = Field(0.0, ge=0, lt=1)
+    attn_dim: int | None = Field(32, ge=1, description="attention score width (None: dx)")
 
 
 class RoomModelConfig(StrictModel):
