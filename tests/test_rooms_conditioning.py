@@ -70,6 +70,19 @@ def test_completion_keeps_observed_and_covers_partial(predictor):
         assert all(r.status == "predicted" and r.label in ROOM_INDEX for r in new)
 
 
+def test_predicted_rooms_stay_out_of_observed_space(predictor):
+    scene = partial_scene()
+    seen = {r.id: Polygon(r.polygon) for r in scene.rooms}
+    for out in predictor.complete(scene, num_samples=4, seed=2):
+        for room in out.rooms:
+            if room.status != "predicted":
+                continue
+            g = Polygon(room.polygon)
+            for rid, other in seen.items():
+                if rid != room.id:
+                    assert g.intersection(other).area <= 1e-6 * max(g.area, 1.0)
+
+
 def test_completion_is_seeded(predictor):
     a = predictor.complete(partial_scene(), num_samples=2, seed=5)
     b = predictor.complete(partial_scene(), num_samples=2, seed=5)

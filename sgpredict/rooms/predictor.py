@@ -20,7 +20,11 @@ Guarantees of :meth:`RoomPredictor.complete`:
   ``observed_polygon`` keeps the seen polygon;
 * observed connections are kept; new ones get status ``predicted``;
 * unseen rooms get new ids ``pred_<k>`` and status ``predicted``; a slot whose decoded polygon
-  fails the post-processing is dropped and listed in ``metadata.room_predictor.dropped``.
+  fails the post-processing is dropped and listed in ``metadata.room_predictor.dropped``;
+* with ``clip_observed`` (default; our addition, not the paper's) predicted geometry is kept
+  out of the space the input has seen: new rooms and completed partial rooms lose the parts
+  that lie inside the other input rooms' polygons (largest piece kept; a new room left with
+  less than a quarter of its area, or under 0.5 m^2, is dropped and listed).
 """
 
 from __future__ import annotations
@@ -31,11 +35,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import shapely
 import torch
 
 from ..checkpoints import bundled_checkpoint, load_checkpoint, save_checkpoint
 from ..errors import InputError
-from ..geometry.polygons import clean_polygon
+from ..geometry.polygons import clean_polygon, to_shapely
 from ..schema import Connection, Room, SceneGraph
 from .conditioning import (
     DEFAULT_RHO_STEPS,
@@ -105,6 +110,8 @@ class RoomPredictor:
         rho_steps: int = DEFAULT_RHO_STEPS,
         device: str | torch.device = "cpu",
         info: dict | None = None,
+        clip_observed: bool = True,
+        min_clipped_fraction: float = 0.25,
     ) -> None:
         if int(codec.latent_dim) != model.latent_dim:
             raise InputError(
@@ -119,6 +126,11 @@ class RoomPredictor:
         self.rho_steps = rho_steps
         self.device = torch.device(device)
         self.info = dict(info or {})
+        #: Completion only: keep predicted geometry out of the space the input has observed
+        #: (the polygons of the other observed and partial rooms). A post-processing step of
+        #: ours, not the paper's; ``False`` gives the raw decoded rooms.
+        self.clip_observed = clip_observed
+        self.min_clipped_fraction = min_clipped_fraction
 
     # ------------------------------------------------------------------ loading / saving
     @classmethod
@@ -250,9 +262,11 @@ class RoomPredictor:
         origin: np.ndarray,
         taken_ids: set[str],
         skip_slots: set[int] | None = None,
+        observed_space=None,
     ) -> tuple[list[Room], dict[int, str], list[dict]]:
         """New rooms from the non-empty free slots of sample ``k``, their slot -> id map and
-        the slots dropped."""
+        the slots dropped. With ``observed_space`` (a shapely geometry) each new room is
+        clipped to lie outside it (see :meth:`_clip`)."""
         skip = skip_slots or set()
         labels = out.labels[k].tolist()
         slots = [i for i in range(self.max_rooms) if i not in skip and labels[i] != EMPTY_LABEL]
@@ -267,6 +281,11 @@ class RoomPredictor:
             if poly is None:
                 dropped.append({"slot": i, "label": label, "reason": "post-processing failed"})
                 continue
+            if observed_space is not None:
+                poly = self._clip(poly, observed_space)
+                if poly is None:
+                    dropped.append({"slot": i, "label": label, "reason": "inside observed space"})
+                    continue
             while f"pred_{counter}" in taken_ids:
                 counter += 1
             rid = f"pred_{counter}"
@@ -281,6 +300,22 @@ class RoomPredictor:
             )
             slot_room[i] = rid
         return rooms, slot_room, dropped
+
+    def _clip(self, polygon: np.ndarray, space) -> np.ndarray | None:
+        """``polygon`` minus the observed ``space`` (largest piece), or None when less than
+        :attr:`min_clipped_fraction` of it (or under 0.5 m^2) is left."""
+        geom = to_shapely(polygon).buffer(0)
+        if geom.is_empty or geom.area <= 0:
+            return None
+        if not geom.intersects(space):
+            return polygon
+        rest = clean_polygon(geom.difference(space))
+        if rest is None:
+            return None
+        area = float(to_shapely(rest).area)
+        if area < max(0.5, self.min_clipped_fraction * geom.area):
+            return None
+        return rest
 
     def _edges_between(
         self, out: SampleOutput, k: int, slot_room: dict[int, str], existing: set[frozenset]
@@ -362,6 +397,11 @@ class RoomPredictor:
         partial_slots = [i for i in range(n_in) if prep.status[i] == "partial"]
         partial_points = self._decode_points(out, k, partial_slots, prep.origin)
         partial_pts = {i: partial_points[j] for j, i in enumerate(partial_slots)}
+        seen_geoms = [to_shapely(np.asarray(r.polygon, dtype=np.float64)).buffer(0)
+                      for r in scene.rooms]  # fmt: skip
+        observed_space = (
+            shapely.union_all(seen_geoms) if (self.clip_observed and seen_geoms) else None
+        )
         for i, r in enumerate(scene.rooms):
             label = r.label
             if label is None:
@@ -376,6 +416,13 @@ class RoomPredictor:
                 if poly is None:
                     dropped.append({"slot": i, "room": r.id, "reason": "kept the seen polygon"})
                 merged = covering_union(poly, seen)
+                if self.clip_observed:
+                    others = [g for j, g in enumerate(seen_geoms) if j != i]
+                    if others:
+                        clipped = clean_polygon(
+                            to_shapely(merged).buffer(0).difference(shapely.union_all(others))
+                        )
+                        merged = covering_union(clipped, seen)
                 room = r.model_copy(deep=True)
                 room.label = label
                 room.polygon = [tuple(map(float, p)) for p in merged]
@@ -384,7 +431,7 @@ class RoomPredictor:
             rooms.append(room)
             slot_room[i] = r.id
         new_rooms, new_slots, new_dropped = self._decode_free(
-            out, k, prep.origin, taken, skip_slots=input_slots
+            out, k, prep.origin, taken, skip_slots=input_slots, observed_space=observed_space
         )
         dropped.extend(new_dropped)
         slot_room.update(new_slots)
