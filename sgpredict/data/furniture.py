@@ -208,17 +208,31 @@ class RoomFurnisher:
         return None
 
     def free(
-        self, label: str, size: tuple, yaw: float, clearance: float = 0.0, tries: int = 20
+        self, label: str, size: tuple, yaw: float, clearance: float = 0.0, tries: int = 30
     ) -> Placed | None:
-        """A free-standing object somewhere in the room, ``clearance`` kept free around it."""
+        """A free-standing object somewhere in the room, with ``clearance`` metres around it
+        inside the room and free of other objects (door swings may use that margin)."""
+        box_ = _aabb(0.0, 0.0, size[0], size[1], yaw)
+        hx, hy = box_[2] + clearance, box_[3] + clearance
         minx, miny, maxx, maxy = self.poly.bounds
+        if maxx - minx < 2 * hx or maxy - miny < 2 * hy:
+            return None
         for _ in range(tries):
-            x = float(self.rng.uniform(minx, maxx))
-            y = float(self.rng.uniform(miny, maxy))
-            a = _aabb(x, y, size[0] + 2 * clearance, size[1] + 2 * clearance, yaw)
-            if self.fits(a):
-                return self.add(label, round(x, 3), round(y, 3), size, yaw)
+            x = float(self.rng.uniform(minx + hx, maxx - hx))
+            y = float(self.rng.uniform(miny + hy, maxy - hy))
+            own = _aabb(x, y, size[0], size[1], yaw)
+            if not self.fits(own):
+                continue
+            margin = (x - hx, y - hy, x + hx, y + hy)
+            if not self.inside.contains(box(*margin)):
+                continue
+            if any(_overlap(margin, p.aabb) for p in self.placed if p.label != "ceiling_lamp"):
+                continue
+            return self.add(label, round(x, 3), round(y, 3), size, yaw)
         return None
+
+    def remove(self, placed: Placed) -> None:
+        self.placed = [p for p in self.placed if p is not placed]
 
     def in_front(
         self, base: Placed, label: str, size: tuple, dist: float, facing: bool
@@ -312,10 +326,34 @@ def _desk_group(f: RoomFurnisher, chair_p: float = 0.9) -> None:
 
 
 def _sofa_group(f: RoomFurnisher) -> None:
-    sofa_got = f.on_wall("sofa", tries=20)
-    if sofa_got is None:
-        return
-    sofa, k, _ = sofa_got
+    """Sofa against a wall, facing a TV stand on the opposite wall, coffee table between."""
+    sofa = None
+    tv_ok = False
+    for attempt in range(6):
+        got = f.on_wall("sofa", tries=10)
+        if got is None:
+            break
+        sofa, k, _ = got
+        opp = f.opposite_wall(sofa)
+        if opp is not None and 2.2 <= opp[2] <= 6.0:
+            wk, t, _ = opp
+            tv = sample_size(f.rng, "tv_stand")
+            length = f.walls[wk][2]
+            for shift in (0.0, 0.3, -0.3, 0.6, -0.6):
+                tt = min(max(t + shift, tv[0] / 2 + 0.01), length - tv[0] / 2 - 0.01)
+                if f.on_wall_at("tv_stand", tv, wk, tt) is not None:
+                    f.used_walls.add(wk)
+                    tv_ok = True
+                    break
+        if tv_ok or attempt == 5:
+            break
+        f.remove(sofa)
+        sofa = None
+    if sofa is None:
+        got = f.on_wall("sofa", tries=10)
+        if got is None:
+            return
+        sofa, k, _ = got
     f.used_walls.add(k)
     ct = None
     if f.maybe(0.9):
@@ -326,13 +364,6 @@ def _sofa_group(f: RoomFurnisher) -> None:
             float(f.rng.uniform(0.35, 0.5)),
             facing=False,
         )
-    opp = f.opposite_wall(sofa)
-    if opp is not None and f.maybe(0.85):
-        wk, t, dist = opp
-        tv = sample_size(f.rng, "tv_stand")
-        if 2.0 <= dist <= 6.5:
-            if f.on_wall_at("tv_stand", tv, wk, t) is not None:
-                f.used_walls.add(wk)
     if ct is not None:
         for side in (1, -1):
             if f.maybe(0.3):
@@ -363,7 +394,7 @@ def _dining_group(f: RoomFurnisher, small: bool = False) -> None:
         size[1] = round(float(f.rng.uniform(0.7, 0.8)), 3)
     size_t = tuple(size)
     yaw = 0.0 if f.maybe(0.5) else math.pi / 2
-    table = f.free("dining_table", size_t, yaw, clearance=0.55, tries=30)
+    table = f.free("dining_table", size_t, yaw, clearance=0.5, tries=60)
     if table is None:
         return
     chair = sample_size(f.rng, "dining_chair")
@@ -396,6 +427,7 @@ def _dining_group(f: RoomFurnisher, small: bool = False) -> None:
 
 
 def _kitchen_run(f: RoomFurnisher) -> None:
+    """Refrigerator, sink, stove and cabinets side by side along the walls (longest first)."""
     order = sorted(range(len(f.walls)), key=lambda i: -f.walls[i][2])
     modules = [
         "refrigerator",
@@ -407,38 +439,61 @@ def _kitchen_run(f: RoomFurnisher) -> None:
     ]
     if f.maybe(0.5):
         modules = modules[::-1]
-    placed_any = 0
-    for k in order[: 2 if f.maybe(0.6) else 1]:
+    essential = {"refrigerator", "sink", "stove"}
+    extra_walls = 1 if f.maybe(0.5) else 0
+    for k in order[:4]:
         length = f.walls[k][2]
         t = 0.01
+        placed_here = 0
         while modules and t < length:
             label = modules[0]
             size = sample_size(f.rng, label)
-            p = f.on_wall_at(label, size, k, t + size[0] / 2)
-            if p is None:
+            if f.on_wall_at(label, size, k, t + size[0] / 2) is None:
                 t += 0.1
+                if t + size[0] > length:  # does not fit on this wall: try the next one
+                    break
                 continue
             modules.pop(0)
-            placed_any += 1
+            placed_here += 1
             t += size[0] + 0.005
-        f.used_walls.add(k)
-        if not modules:
+        if placed_here:
+            f.used_walls.add(k)
+        if not essential & set(modules):
+            if extra_walls <= 0:
+                break
+            extra_walls -= 1
             modules = ["kitchen_cabinet"] * int(f.rng.integers(1, 3))
-    if placed_any == 0:
+    if not any(p.label == "kitchen_cabinet" for p in f.placed):
         f.on_wall("kitchen_cabinet")
 
 
 def _bathroom(f: RoomFurnisher) -> None:
-    if f.poly.area > 3.8 and f.maybe(0.6):
-        f.on_wall("bathtub", corner=True, tries=16)
-    else:
-        f.on_wall("shower", corner=True, tries=16)
-    f.on_wall("toilet", tries=16)
-    f.on_wall("sink", tries=16)
+    """Bathtub or shower in a corner, then toilet and sink along the walls."""
+    wet = "bathtub" if f.poly.area > 3.8 and f.maybe(0.5) else "shower"
+    if f.on_wall(wet, corner=True, tries=20) is None and f.on_wall(wet, tries=20) is None:
+        f.on_wall("shower", size=(0.8, 0.8, 2.0), corner=True, tries=20)
+    f.on_wall("toilet", tries=30)
+    f.on_wall("sink", tries=30)
     if f.maybe(0.3):
         f.on_wall("washing_machine")
     if f.maybe(0.3):
         f.on_wall("cabinet")
+
+
+# The fixtures a room of these categories should have; up to ESSENTIAL_TRIES attempts are made
+# (keeping the one with the most of them).
+ESSENTIAL: dict[str, tuple[frozenset[str], ...]] = {
+    "bathroom": (frozenset({"toilet"}), frozenset({"sink"}), frozenset({"bathtub", "shower"})),
+    "toilet": (frozenset({"toilet"}),),
+    "kitchen": (frozenset({"refrigerator"}), frozenset({"sink"}), frozenset({"stove"})),
+    "master_bedroom": (frozenset({"double_bed"}),),
+    "kids_room": (frozenset({"kids_bed"}),),
+    "bedroom": (frozenset({"double_bed", "single_bed"}),),
+    "living_room": (frozenset({"sofa"}), frozenset({"tv_stand"})),
+    "living_dining_room": (frozenset({"sofa"}), frozenset({"dining_table"})),
+    "dining_room": (frozenset({"dining_table"}),),
+}
+ESSENTIAL_TRIES = 4
 
 
 def furnish_room(
@@ -449,6 +504,27 @@ def furnish_room(
     ceiling: float,
 ) -> list[Placed]:
     """Objects for one room of category ``label`` (0 to 21 of them)."""
+    need = ESSENTIAL.get(label, ())
+    best: list[Placed] = []
+    best_score = -1
+    for _ in range(ESSENTIAL_TRIES if need else 1):
+        placed = _furnish_once(rng, label, poly, doors, ceiling)
+        have = {p.label for p in placed}
+        score = sum(bool(group & have) for group in need)
+        if score > best_score:
+            best, best_score = placed, score
+        if score == len(need):
+            break
+    return best
+
+
+def _furnish_once(
+    rng: np.random.Generator,
+    label: str,
+    poly: Polygon,
+    doors: list[tuple[float, float, float, float]],
+    ceiling: float,
+) -> list[Placed]:
     f = RoomFurnisher(rng, poly, doors, ceiling)
     area = poly.area
     if label in ("master_bedroom", "bedroom", "kids_room"):

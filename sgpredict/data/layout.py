@@ -30,6 +30,7 @@ GRID = 0.05  # metres: every coordinate is a multiple of this
 DOOR_WIDTH = 0.9  # metres: a door needs a straight shared wall at least this long
 DOOR_MIN_WALL = 0.9
 MAX_SIDE = 12.0  # the evaluation window (and the paper's max room length)
+MIN_WIDTH = {"bathroom": 1.5, "toilet": 1.2, "laundry": 1.4, "storage": 1.2, "other_room": 1.8}
 MAX_ASPECT = 2.8  # longest / shortest side of a room's bounding box (not hallways, balconies)
 
 HUBS = ("hallway", "living_room", "living_dining_room", "dining_room", "lounge")
@@ -40,10 +41,10 @@ SMALL = ("bathroom", "toilet", "laundry", "storage", "other_room")
 # Target floor area ranges per category, square metres (tuned against 3D-FRONT, docs/data.md).
 AREA_RANGE: dict[str, tuple[float, float]] = {
     "living_dining_room": (22.0, 42.0),
-    "living_room": (14.0, 28.0),
+    "living_room": (13.0, 24.0),
     "dining_room": (7.0, 14.0),
     "lounge": (10.0, 18.0),
-    "kitchen": (4.0, 8.0),
+    "kitchen": (3.5, 7.5),
     "master_bedroom": (12.0, 19.0),
     "bedroom": (8.5, 14.0),
     "kids_room": (8.0, 12.0),
@@ -142,7 +143,7 @@ def sample_program(rng: np.random.Generator) -> dict:
     extras += ["storage"] * n_storage
     if rng.random() < 0.30:
         extras.append("other_room")
-    n_balcony = int(rng.choice([0, 1, 2], p=[0.5, 0.42, 0.08]))
+    n_balcony = int(rng.choice([0, 1, 2], p=[0.42, 0.46, 0.12]))
     hallway = rng.random() < (0.25 + 0.1 * min(n_bed, 3) + 0.3 * big)
     ensuite = n_bath >= 2 and "master_bedroom" in bedrooms and rng.random() < 0.75
     return {
@@ -412,7 +413,11 @@ def _tile(rng: np.random.Generator, prog: dict) -> list[PlanRoom]:
     scale = 1.0
     for _attempt in range(6):
         pub_areas = _room_areas(rng, public, scale)
-        priv_areas = _room_areas(rng, private, scale)
+        # a private room is at least MIN_WIDTH wide along its row (rows are ~3.6 m deep)
+        priv_areas = [
+            max(a, MIN_WIDTH.get(lab, 2.4) * 3.6)
+            for a, lab in zip(_room_areas(rng, private, scale), private, strict=True)
+        ]
         hall_w = snap(float(rng.uniform(1.0, 1.5))) if prog["hallway"] else 0.0
         a_pub, a_priv = sum(pub_areas), sum(priv_areas)
         double = prog["hallway"] and len(private) >= 5 and rng.random() < 0.8
@@ -474,7 +479,7 @@ def _carve(
         piece = _clean(piece)
     except PlanRejected:
         return False
-    if rest.area < min_host or _thin(rest, 0.45):
+    if rest.area < min_host or _thin(rest, 0.55):
         return False
     rooms[host].poly = rest
     if label is not None:
@@ -624,7 +629,20 @@ def _balcony(rng: np.random.Generator, rooms: list[PlanRoom], host: int, footpri
     cx, cy = bx + nx * depth, by + ny * depth
     xs, ys = (ax, bx, cx), (ay, by, cy)
     piece = box(snap(min(xs)), snap(min(ys)), snap(max(xs)), snap(max(ys)))
-    return _carve(rooms, host, piece, "balcony", 8.0)
+    if rng.random() < 0.7 and _carve(rooms, host, piece, "balcony", 8.0):
+        return True
+    # a projecting balcony outside the wall, if the whole plan still fits the window
+    dx, dy = ax - nx * depth, ay - ny * depth
+    xs, ys = (ax, bx, dx), (ay, by, dy)
+    out = box(snap(min(xs)), snap(min(ys)), snap(max(xs)), snap(max(ys)))
+    fx0, fy0, fx1, fy1 = footprint.bounds
+    ox0, oy0, ox1, oy1 = out.bounds
+    if max(fx1, ox1) - min(fx0, ox0) > MAX_SIDE or max(fy1, oy1) - min(fy0, oy0) > MAX_SIDE:
+        return False
+    if any(r.poly.intersection(out).area > 1e-9 for r in rooms):
+        return False
+    rooms.append(PlanRoom("balcony", out, host=host))
+    return True
 
 
 def _transfers(rng: np.random.Generator, rooms: list[PlanRoom]) -> None:
@@ -674,7 +692,7 @@ def _transfers(rng: np.random.Generator, rooms: list[PlanRoom]) -> None:
         except PlanRejected:
             continue
         min_a = 0.7 * AREA_RANGE.get(a.label, (4.0, 4.0))[0]
-        if new_a.area < min_a or _thin(new_a, 0.45) or _thin(new_b, 0.45):
+        if new_a.area < min_a or _thin(new_a, 0.55) or _thin(new_b, 0.55):
             continue
         if len(new_b.exterior.coords) > 11 or len(new_a.exterior.coords) > 11:
             continue
@@ -891,7 +909,7 @@ def sample_plan(rng: np.random.Generator, max_tries: int = 50) -> Plan:
                 minx, miny, maxx, maxy = r.poly.bounds
                 if max(maxx - minx, maxy - miny) > MAX_SIDE + 1e-6:
                     raise PlanRejected("room longer than 12 m")
-                if _thin(r.poly, 0.45 if r.label != "hallway" else 0.4):
+                if _thin(r.poly, 0.55 if r.label != "hallway" else 0.45):
                     raise PlanRejected("room too thin")
                 short = min(maxx - minx, maxy - miny)
                 if (
