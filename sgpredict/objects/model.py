@@ -11,7 +11,9 @@ sections 2 and 3):
   L = lambda_z L_z + lambda_x L_x with L_x the epsilon MSE over the slots that hold an
   object only (padding slots are masked out of the geometry loss: their geometry carries no
   information; MiDiffusion's public code forgot this) and L_z the VQ-Diffusion variational loss
-  over all slots (the empty class is what the model must learn for padding).
+  over all slots (the empty class is what the model must learn for padding) plus
+  lambda_x0 times the cross-entropy of p_theta(z_0 | G_t) (an addition of ours for short
+  training budgets).
 
 Sampling runs the reverse process of a respaced (fewer-step) copy of both processes. Completion
 around observed objects (MiDiffusion's masking): at every reverse step the observed slots of
@@ -41,6 +43,7 @@ class ObjectModelConfig:
     num_steps: int = 1000  # T of both processes
     lambda_class: float = 1.0  # lambda_z
     lambda_geometry: float = 1.0  # lambda_x
+    lambda_x0: float = 0.2  # weight of an extra cross-entropy on p_theta(z_0 | G_t)
     sample_steps: int = 100  # default respaced reverse steps
 
     def to_dict(self) -> dict[str, Any]:
@@ -49,6 +52,7 @@ class ObjectModelConfig:
             "num_steps": self.num_steps,
             "lambda_class": self.lambda_class,
             "lambda_geometry": self.lambda_geometry,
+            "lambda_x0": self.lambda_x0,
             "sample_steps": self.sample_steps,
         }
 
@@ -59,6 +63,7 @@ class ObjectModelConfig:
             num_steps=int(data.get("num_steps", 1000)),
             lambda_class=float(data.get("lambda_class", 1.0)),
             lambda_geometry=float(data.get("lambda_geometry", 1.0)),
+            lambda_x0=float(data.get("lambda_x0", 0.2)),
             sample_steps=int(data.get("sample_steps", 100)),
         )
 
@@ -105,7 +110,14 @@ class ObjectLayoutDiffusion(nn.Module):
         noise = torch.randn(x0.shape, generator=generator).to(device)  # (B, M, 8)
         xt = self.gaussian.q_sample(x0, t, noise=noise)  # (B, M, 8)
         logits, eps = self.denoiser(zt, xt, t, batch["boundary"], batch["room_label"])
-        loss_z = self.discrete.training_loss(logits, z0, zt, t)  # (B,)
+        loss_z = self.discrete.training_loss(logits, z0, zt, t)  # (B,) VB + VQ-Diffusion aux
+        if self.cfg.lambda_x0 > 0:
+            # Direct x_0 cross-entropy over all slots (as DiGress trains): a much stronger
+            # gradient for the classifier than the VB term alone, so short CPU budgets suffice.
+            ce = nn.functional.cross_entropy(
+                logits.reshape(-1, logits.shape[-1]).float(), z0.reshape(-1), reduction="none"
+            ).view(b, -1)  # (B, M)
+            loss_z = loss_z + self.cfg.lambda_x0 * ce.mean(dim=1)  # (B,)
         loss_x = self.gaussian.training_loss(eps, noise, mask=present[..., None])  # (B,)
         # Rooms without any object contribute no geometry term (masked_mean gives 0 there);
         # average L_x over rooms that have objects so empty rooms do not dilute it.

@@ -45,6 +45,7 @@ class ObjectNetSection(StrictModel):
     num_steps: int = Field(1000, ge=2, description="T of both diffusion processes")
     lambda_class: float = Field(1.0, ge=0)
     lambda_geometry: float = Field(1.0, ge=0)
+    lambda_x0: float = Field(0.2, ge=0, description="extra x_0 cross-entropy on the classes")
     sample_steps: int = Field(100, ge=1, description="default respaced reverse steps")
 
     def to_model_config(self) -> ObjectModelConfig:
@@ -62,6 +63,7 @@ class ObjectNetSection(StrictModel):
             num_steps=self.num_steps,
             lambda_class=self.lambda_class,
             lambda_geometry=self.lambda_geometry,
+            lambda_x0=self.lambda_x0,
             sample_steps=self.sample_steps,
         )
 

@@ -1,0 +1,130 @@
+"""Generate the object-layer evaluation sets of docs/results.md ("Object layer").
+
+For each reference set it writes three JSONL files under --out, which
+``sgpredict evaluate REF GEN --layer objects`` then compares:
+
+* ``<set>_ref.jsonl``: the rooms with their real objects (the reference);
+* ``<set>_model.jsonl``: the same rooms emptied, then furnished by the object model
+  (floor plan + room category only, no observed object);
+* ``<set>_baseline.jsonl``: the same rooms emptied, then furnished by the frequency baseline
+  fitted on the synthetic training split.
+
+Sets: ``synth`` (the first --max-scenes scenes of the synthetic test split), ``synth_oracle``
+(as many validation scenes, real objects: a second real sample, the noise floor of the
+metrics), ``front3d`` (the labelled rooms of the real 3D-FRONT houses in --front3d that hold
+at least one real object, so that "real objects" exist to compare with) and ``front3d_all``
+(every labelled room of those houses).
+
+Run: .venv/bin/python benchmarks/objects_eval.py --checkpoint checkpoints/objects.pt
+     --data data/synth --front3d ../shared/data/3dfront --out runs/objects_eval
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import torch
+
+from sgpredict.io.json import dumps_scene, load_scenes
+from sgpredict.objects.baseline import FrequencyBaseline
+from sgpredict.objects.predictor import ObjectPredictor
+from sgpredict.schema import SceneGraph
+
+
+def _write(path: Path, scenes: list[SceneGraph]) -> None:
+    path.write_text("".join(dumps_scene(s, indent=None) for s in scenes))
+
+
+def _emptied(scene: SceneGraph) -> SceneGraph:
+    return scene.model_copy(update={"objects": []}, deep=True)
+
+
+def _furnished_rooms_only(scene: SceneGraph) -> SceneGraph:
+    """The scene restricted to its labelled rooms that hold at least one object."""
+    keep = {o.room for o in scene.objects}
+    rooms = [r for r in scene.rooms if r.id in keep and r.label is not None]
+    ids = {r.id for r in rooms}
+    return scene.model_copy(
+        update={
+            "rooms": rooms,
+            "connections": [c for c in scene.connections if c.source in ids and c.target in ids],
+            "objects": [o for o in scene.objects if o.room in ids],
+        },
+        deep=True,
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--checkpoint", default=None, help="default: checkpoints/objects.pt")
+    parser.add_argument("--data", default="data/synth")
+    parser.add_argument("--front3d", default=None, help="folder of 3D-FRONT house JSON files")
+    parser.add_argument("--out", default="runs/objects_eval")
+    parser.add_argument("--max-scenes", type=int, default=200)
+    parser.add_argument("--steps", type=int, default=None, help="reverse steps (default: ckpt)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    predictor = ObjectPredictor.from_checkpoint(args.checkpoint)
+    data = Path(args.data)
+    train = [s for _, s in load_scenes(data / "train.jsonl")]
+    baseline = FrequencyBaseline.fit(train)
+    summary: dict = {
+        "checkpoint": args.checkpoint or "checkpoints/objects.pt",
+        "checkpoint_sha256": predictor.sha256,
+        "steps": args.steps or predictor.model.cfg.sample_steps,
+        "seed": args.seed,
+        "sets": {},
+    }
+
+    def take(path: Path) -> list[SceneGraph]:
+        scenes = []
+        for _, scene in load_scenes(path):
+            scenes.append(scene)
+            if len(scenes) >= args.max_scenes:
+                break
+        return scenes
+
+    sets: dict[str, list[SceneGraph]] = {"synth": take(data / "test.jsonl")}
+    _write(out / "synth_oracle.jsonl", take(data / "val.jsonl"))
+    if args.front3d:
+        from sgpredict.io.front3d import load_front3d
+
+        houses = [load_front3d(p) for p in sorted(Path(args.front3d).glob("*.json"))]
+        sets["front3d_all"] = houses
+        sets["front3d"] = [_furnished_rooms_only(h) for h in houses if h.objects]
+
+    for name, ref in sets.items():
+        empty = [_emptied(s) for s in ref]
+        t = time.perf_counter()
+        gen = predictor.furnish_many(empty, seed=args.seed, steps=args.steps)
+        t_model = time.perf_counter() - t
+        t = time.perf_counter()
+        base = [baseline.furnish(s, seed=args.seed + i) for i, s in enumerate(empty)]
+        t_base = time.perf_counter() - t
+        _write(out / f"{name}_ref.jsonl", ref)
+        _write(out / f"{name}_model.jsonl", gen)
+        _write(out / f"{name}_baseline.jsonl", base)
+        rooms = sum(1 for s in ref for r in s.rooms if r.label is not None)
+        summary["sets"][name] = {
+            "scenes": len(ref),
+            "rooms": rooms,
+            "objects_ref": sum(len(s.objects) for s in ref),
+            "objects_model": sum(len(s.objects) for s in gen),
+            "objects_baseline": sum(len(s.objects) for s in base),
+            "model_seconds": round(t_model, 1),
+            "baseline_seconds": round(t_base, 2),
+        }
+        print(f"{name}: {json.dumps(summary['sets'][name])}", flush=True)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
