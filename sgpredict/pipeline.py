@@ -40,6 +40,9 @@ class Completer:
     device: str = "cpu"
     with_objects: bool = True
     steps: int | None = None
+    #: Post-processing of decoded rooms: Manhattan projection (axis-aligned data such as
+    #: 3D-FRONT and the synthetic set) or not (real scans); None = the checkpoint's setting.
+    manhattan: bool | None = None
     _rooms: object | None = field(default=None, repr=False)
     _objects: object | None = field(default=None, repr=False)
 
@@ -63,9 +66,15 @@ class Completer:
             if self.method == "diffusion":
                 from .rooms.predictor import RoomPredictor
 
-                self._rooms = RoomPredictor.from_checkpoint(
+                predictor = RoomPredictor.from_checkpoint(
                     folder / "rooms.pt", shape_ae=folder / "shape_ae.pt", device=self.device
                 )
+                if self.manhattan is not None and self.manhattan != predictor.manhattan:
+                    from .rooms.predictor import postprocess_to_polygon
+
+                    predictor.manhattan = self.manhattan
+                    predictor.to_polygon = postprocess_to_polygon(self.manhattan)
+                self._rooms = predictor
             else:
                 from .baselines.retrieval import RetrievalCompleter, RetrievalIndex
 
@@ -146,6 +155,13 @@ class Completer:
                 f"({problems[0]}); please report this with the input file"
             )
         return result
+
+
+def default_manhattan(scene: SceneGraph) -> bool | None:
+    """Manhattan post-processing unless the input is a real scan (Hydra, Matterport3D): those
+    are not axis-aligned. None leaves the checkpoint's own setting."""
+    source = str(scene.metadata.get("source", "")).lower()
+    return False if source in ("hydra", "mp3d", "matterport3d") else None
 
 
 def sample_paths(output: str, count: int) -> list[str]:

@@ -10,7 +10,7 @@ from ..errors import InputError
 from ..io.detect import FORMATS, load_any
 from ..io.files import atomic_write_text
 from ..io.json import dumps_scene
-from ..pipeline import METHODS, Completer, sample_paths
+from ..pipeline import METHODS, Completer, default_manhattan, sample_paths
 from .common import err_console
 
 
@@ -40,6 +40,11 @@ def register(app: typer.Typer) -> None:
             "auto", "--from", help=f"input format: {'|'.join(FORMATS)}"
         ),
         no_objects: bool = typer.Option(False, "--no-objects", help="complete the room layer only"),
+        manhattan: bool = typer.Option(
+            None,
+            "--manhattan/--no-manhattan",
+            help="axis-aligned room post-processing (default: off for Hydra/Matterport3D input)",
+        ),
         render: Path = typer.Option(None, "--render", help="also write an overlay PNG (sample 0)"),
         hydra_out: Path = typer.Option(
             None, "--hydra-out", help="also write sample 0 as spark_dsg"
@@ -54,6 +59,7 @@ def register(app: typer.Typer) -> None:
             device=device,
             with_objects=not no_objects,
             steps=steps,
+            manhattan=default_manhattan(scene) if manhattan is None else manhattan,
         )
         with err_console.status(f"completing {samples} sample(s) with {method}"):
             results = completer.complete(scene, num_samples=samples, seed=seed)

@@ -1,0 +1,211 @@
+"""Experiment: room-layer completion from rectangular patches (the paper's Tables 2 and 3).
+
+Two settings, each comparing diffusion with retrieval and printing the ground-truth row:
+
+* ``synthetic``: the masked synthetic test split (``sgpredict data mask``), in distribution;
+* ``real``: out of distribution: the real 3D-FRONT houses and the Matterport3D house in
+  ../shared/data, imported, then masked with ``--patches`` random rectangular patches each
+  (the same protocol), completed by models trained on synthetic data only.
+
+For every method the completions are written to ``runs/exp_completion/SETTING/METHOD/`` and
+evaluated with ``sgpredict evaluate REF GEN --partial PARTIAL`` (the library call), REF being
+the full scenes the partial inputs were cut from. The script prints one markdown table in the
+paper's units plus the completion-consistency figures, and writes the reports as JSON.
+
+Run: .venv/bin/python benchmarks/exp_completion.py synthetic --n 1024
+     .venv/bin/python benchmarks/exp_completion.py real --patches 16
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from sgpredict.io.json import dump_scene, load_scene
+from sgpredict.metrics.report import EvaluateOptions, evaluate
+from sgpredict.pipeline import Completer
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared" / "data"
+RUNS = REPO / "runs" / "exp_completion"
+COLUMNS = [
+    ("fid", "FID"),
+    ("kid", "KID x0.001"),
+    ("degree_mmd", "Degree x0.01"),
+    ("clustering_mmd", "Clust. x0.01"),
+    ("iou", "IoU %"),
+    ("dist_connected", "Dist conn."),
+    ("node_kl", "Node KL x0.01"),
+    ("edge_l1", "Edge L1"),
+    ("edge_l2", "Edge L2"),
+    ("room_count_kl", "Count KL x0.01"),
+]
+
+
+def prepare_real(folder: Path, patches: int, seed: int) -> tuple[Path, Path]:
+    """Import the real houses, cut ``patches`` partial inputs from each."""
+    from sgpredict.data.masking import mask_scene
+    from sgpredict.io.front3d import import_front3d
+    from sgpredict.io.mp3d import load_mp3d
+
+    full_dir, partial_dir = folder / "full", folder / "partial"
+    for d in (full_dir, partial_dir):
+        shutil.rmtree(d, ignore_errors=True)
+        d.mkdir(parents=True)
+    houses = []
+    kept, dropped = import_front3d(sorted((SHARED / "3dfront").glob("*.json")))
+    houses += [(Path(name).stem[:8], scene, True) for name, scene in kept]
+    for name, reason in dropped:
+        print(f"3D-FRONT {name}: dropped by the paper's filters ({reason})", file=sys.stderr)
+    for level, scene in enumerate(load_mp3d(SHARED / "mp3d" / "17DRP5sb8fy.house")):
+        if len(scene.rooms) >= 2:
+            houses.append((f"mp3d_17DRP5sb8fy_L{level}", scene, False))
+    rng = np.random.default_rng(seed)
+    manhattan = {}
+    for name, scene, is_manhattan in houses:
+        for k in range(patches):
+            partial = mask_scene(scene, rng)
+            key = f"{name}_p{k:02d}"
+            dump_scene(scene, full_dir / f"{key}.json")
+            dump_scene(partial, partial_dir / f"{key}.json")
+            manhattan[key] = is_manhattan
+    (folder / "manhattan.json").write_text(json.dumps(manhattan, indent=1))
+    print(f"real houses: {len(houses)}, partial inputs: {len(manhattan)}", file=sys.stderr)
+    return full_dir, partial_dir
+
+
+def run_method(
+    method: str, partial_dir: Path, out_dir: Path, manhattan: dict[str, bool], steps: int | None
+) -> dict:
+    shutil.rmtree(out_dir, ignore_errors=True)
+    out_dir.mkdir(parents=True)
+    completers = {
+        m: Completer(method=method, with_objects=False, steps=steps, manhattan=m)
+        for m in set(manhattan.values()) or {True}
+    }
+    failures, times = [], []
+    files = sorted(partial_dir.glob("*.json"))
+    for i, f in enumerate(files):
+        scene = load_scene(f)
+        completer = completers[manhattan.get(f.stem, True)]
+        t0 = time.perf_counter()
+        try:
+            (result,) = completer.complete(scene, num_samples=1, seed=i)
+        except Exception as exc:  # noqa: BLE001 - counted and reported, never hidden
+            failures.append(f"{f.name}: {exc}")
+            continue
+        times.append(time.perf_counter() - t0)
+        dump_scene(result, out_dir / f.name)
+    return {
+        "completed": len(times),
+        "failed": failures,
+        "seconds_per_scene": float(np.median(times)) if times else None,
+    }
+
+
+def table(rows: list[tuple[str, dict]]) -> str:
+    head = "| approach | " + " | ".join(c for _, c in COLUMNS) + " |"
+    sep = "|---" * (len(COLUMNS) + 1) + "|"
+    lines = [head, sep]
+    for name, report in rows:
+        cells = []
+        for key, _ in COLUMNS:
+            entry = report["metrics"].get(key, {})
+            value = entry.get("table_value")
+            cells.append("n/a" if value is None else f"{value:.3f}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def consistency(rows: list[tuple[str, dict]]) -> str:
+    lines = [
+        "| approach | observed rooms preserved | mean partial area covered | "
+        "partial rooms >= 99% covered | overlap with observed rooms |",
+        "|---|---|---|---|---|",
+    ]
+    for name, report in rows:
+        p = report.get("partial") or {}
+        lines.append(f"| {name} | " + " | ".join(_consistency_cells(p)) + " |")
+    return "\n".join(lines)
+
+
+def _consistency_cells(p: dict) -> list[str]:
+    def fmt(key: str, pct: bool = True) -> str:
+        v = p.get(key)
+        if isinstance(v, dict):
+            v = v.get("value")
+        if v is None:
+            return "n/a"
+        return f"{100 * v:.2f}%" if pct else f"{v:.4f}"
+
+    return [
+        fmt("observed_rooms_preserved"),
+        fmt("partial_coverage_mean"),
+        fmt("partial_rooms_covered_99"),
+        fmt("overlap_with_observed_mean"),
+    ]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("setting", choices=["synthetic", "real"])
+    parser.add_argument("--n", type=int, default=1024, help="synthetic: scenes to complete")
+    parser.add_argument("--patches", type=int, default=16, help="real: patches per house")
+    parser.add_argument("--methods", default="diffusion,retrieval")
+    parser.add_argument("--steps", type=int, default=None)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--no-fid", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    folder = RUNS / args.setting
+    folder.mkdir(parents=True, exist_ok=True)
+    manhattan: dict[str, bool] = {}
+    if args.setting == "synthetic":
+        source = REPO / "data" / "synth" / "test_masked"
+        full_dir, partial_dir = folder / "full", folder / "partial"
+        for d, src in ((full_dir, source / "full"), (partial_dir, source / "partial")):
+            shutil.rmtree(d, ignore_errors=True)
+            d.mkdir(parents=True)
+            for f in sorted(src.glob("*.json"))[: args.n]:
+                shutil.copyfile(f, d / f.name)
+    else:
+        if not SHARED.exists():
+            raise SystemExit(f"{SHARED} not found: the real-data experiment needs it")
+        full_dir, partial_dir = prepare_real(folder, args.patches, args.seed)
+        manhattan = json.loads((folder / "manhattan.json").read_text())
+    options = EvaluateOptions(fid=not args.no_fid, seed=args.seed)
+    rows: list[tuple[str, dict]] = []
+    runs: dict[str, dict] = {}
+    for method in args.methods.split(","):
+        gen_dir = folder / method
+        runs[method] = run_method(method, partial_dir, gen_dir, manhattan, args.steps)
+        print(
+            f"{method}: {runs[method]['completed']} completed, "
+            f"{len(runs[method]['failed'])} failed, "
+            f"{runs[method]['seconds_per_scene']} s/scene (median)",
+            file=sys.stderr,
+        )
+        report = evaluate(str(full_dir), str(gen_dir), options, partial_path=str(partial_dir))
+        rows.append((method, report))
+    rows.append(
+        ("GT", evaluate(str(full_dir), str(full_dir), options, partial_path=str(partial_dir)))
+    )
+    (folder / "reports.json").write_text(
+        json.dumps({"runs": runs, "reports": dict(rows)}, indent=1) + "\n"
+    )
+    print(f"\n### {args.setting}: {len(list(partial_dir.glob('*.json')))} partial inputs\n")
+    print(table(rows))
+    print()
+    print(consistency(rows))
+
+
+if __name__ == "__main__":
+    main()
