@@ -52,6 +52,14 @@ class PostprocessSettings:
     """Stage parameters (metres unless said otherwise).
 
     ``outlier_radius``: tau_out, nearest-neighbour distance above which a point is dropped.
+    ``adaptive_outlier_radius``: raise tau_out to 3x the cloud's median nearest-neighbour
+    distance, at most ``max_outlier_radius`` (a sparse cloud of a large room has its boundary
+    points farther apart than 0.5 m, and the paper's fixed radius would drop the boundary).
+    ``tangent_weight``: stretch of tour edges that cross the local boundary direction (see
+    :func:`sgpredict.geometry.tour.tangent_cost`; 0 = the paper's Euclidean TSP).
+    ``first_solution``: OR-Tools first-solution strategy of the tour.
+    ``or_opt``: Or-opt moves besides 2-opt. ``prune_spikes``: drop out-and-back detours of the
+    tour (outlier pairs, see :func:`sgpredict.geometry.tour.prune_spikes`).
     ``grid``: downsampling cell before the tour (well above the noise; 0 = none).
     ``rdp_tolerance``: tau_rdp. ``manhattan_solver``: "dp" (exact dynamic programme, fast) or
     "miqp" (the paper's MIQP with GSCIP). ``corner_penalty``: lambda, m^2 per corner.
@@ -73,7 +81,22 @@ class PostprocessSettings:
     or_opt: bool = True
     corner_slots: bool = False
     first_solution: str = "CHRISTOFIDES"
+    tangent_weight: float = 1.0
+    adaptive_outlier_radius: bool = True
+    max_outlier_radius: float = 1.5
     prune_spikes: bool = True
+
+    @classmethod
+    def paper(cls) -> PostprocessSettings:
+        """The paper's pipeline as written: fixed 0.5 m outlier radius, Euclidean TSP, RDP at
+        0.5 m, Manhattan projection of the RDP vertices, no spike pruning and no refit."""
+        return cls(
+            rdp_tolerance=0.5,
+            refit=False,
+            tangent_weight=0.0,
+            adaptive_outlier_radius=False,
+            prune_spikes=False,
+        )
 
 
 @dataclass
@@ -85,7 +108,7 @@ class PostprocessResult:
     points_after_downsample, tour_length (m), two_opt_moves, tour_solver, simplified_vertices,
     corners, objective (Manhattan objective of the chosen assignment), optimum (best objective),
     assignments_tried, solver, manhattan (bool), time_ms: {stage: wall-clock milliseconds} and
-    cpu_ms: {stage: CPU milliseconds of this thread} (stages: outliers, order, spikes, simplify,
+    cpu_ms: {stage: CPU milliseconds of the process} (stages: outliers, order, spikes, simplify,
     manhattan, refit, total).
     """
 
@@ -109,6 +132,15 @@ def remove_outliers(points: np.ndarray, radius: float = 0.5) -> tuple[np.ndarray
     idx = np.flatnonzero(keep)
     keep[idx[~near]] = False
     return pts[keep], keep
+
+
+def _median_spacing(points: np.ndarray) -> float:
+    """Median nearest-neighbour distance of the finite points (0 when fewer than 2)."""
+    pts = points[np.all(np.isfinite(points), axis=1)]
+    if len(pts) < 2:
+        return 0.0
+    dist, _ = cKDTree(pts).query(pts, k=2)
+    return float(np.median(dist[:, 1]))
 
 
 def _rdp_closed(ring: np.ndarray, tolerance: float) -> np.ndarray:
@@ -218,8 +250,8 @@ def refit_walls(
 
 
 def _now() -> tuple[float, float]:
-    """Wall-clock and this thread's CPU time, in seconds."""
-    return time.perf_counter(), time.thread_time()
+    """Wall-clock and process CPU time (all threads, so solver threads count), in seconds."""
+    return time.perf_counter(), time.process_time()
 
 
 def _lap(diag: dict[str, Any], stage: str, start: tuple[float, float]) -> None:
@@ -319,7 +351,11 @@ def points_to_polygon(
 
     # 1. Outlier removal.
     t = _now()
-    kept, _ = remove_outliers(pts, s.outlier_radius)
+    radius = s.outlier_radius
+    if s.adaptive_outlier_radius:
+        radius = max(radius, min(s.max_outlier_radius, 3.0 * _median_spacing(pts)))
+        diag["outlier_radius_used"] = radius
+    kept, _ = remove_outliers(pts, radius)
     _lap(diag, "outliers", t)
     diag["points_dropped"] = len(pts) - len(kept)
     if len(kept) < 3:
@@ -333,7 +369,11 @@ def points_to_polygon(
     t = _now()
     try:
         tour: Tour = order_boundary(
-            kept, grid=s.grid, or_opt_moves=s.or_opt, first_solution=s.first_solution
+            kept,
+            grid=s.grid,
+            or_opt_moves=s.or_opt,
+            first_solution=s.first_solution,
+            tangent_weight=s.tangent_weight,
         )
     except ValueError as e:
         _lap(diag, "order", t)

@@ -335,6 +335,30 @@ def prune_spikes(
     return pts
 
 
+def tangent_cost(points: np.ndarray, dist: np.ndarray, weight: float, k: int = 2) -> np.ndarray:
+    """Distances (T, T) stretched for edges that run across the local boundary direction.
+
+    Each point's tangent is the principal direction of itself and its ``k`` nearest
+    neighbours; an edge i-j costs d_ij * (1 + weight * (|sin a_i| + |sin a_j|) / 2), a_i the
+    angle between the edge and the tangent at i. A jump between two parallel walls is then
+    dearer than walking along a wall, which keeps sparse tours from zig-zagging across narrow
+    gaps. ``weight = 0`` gives the plain Euclidean TSP of the paper.
+    """
+    if weight <= 0 or len(points) < k + 1:
+        return dist
+    nn = _knn(dist, k)  # (T, k)
+    nb = np.concatenate([points[:, None, :], points[nn]], axis=1)  # (T, k+1, 2)
+    nb = nb - nb.mean(axis=1, keepdims=True)
+    cov = np.einsum("tki,tkj->tij", nb, nb)  # (T, 2, 2)
+    _, vecs = np.linalg.eigh(cov)
+    tangent = vecs[:, :, 1]  # (T, 2) principal direction
+    diff = points[None, :, :] - points[:, None, :]  # (T, T, 2) edge i -> j
+    unit = diff / np.maximum(dist, 1e-12)[..., None]
+    sin_i = np.abs(unit[..., 0] * tangent[:, None, 1] - unit[..., 1] * tangent[:, None, 0])
+    sin_both = 0.5 * (sin_i + sin_i.T)  # (T, T), symmetric
+    return dist * (1.0 + weight * sin_both)
+
+
 def order_boundary(
     points: np.ndarray,
     grid: float = 0.2,
@@ -342,6 +366,7 @@ def order_boundary(
     time_limit_s: float = 2.0,
     or_opt_moves: bool = True,
     first_solution: str = "CHRISTOFIDES",
+    tangent_weight: float = 0.0,
 ) -> Tour:
     """Order boundary points (N, 2) into a closed tour (see the module doc).
 
@@ -356,7 +381,8 @@ def order_boundary(
     if len(pts) < 3:
         raise ValueError(f"only {len(pts)} distinct point(s) after downsampling to {grid} m")
     t1 = time.perf_counter()
-    dist = _distance_matrix(pts)  # (T, T)
+    euclid = _distance_matrix(pts)  # (T, T)
+    dist = tangent_cost(pts, euclid, tangent_weight)  # (T, T), = euclid when weight is 0
     order = None
     solver = "nearest-neighbour"
     if use_ortools and len(pts) >= 4:
@@ -372,7 +398,7 @@ def order_boundary(
     return Tour(
         points=pts,
         order=order,
-        length=_tour_length(dist, order),
+        length=_tour_length(euclid, order),
         moves=moves,
         solver=solver + "+2opt",
         time_ms=timings,
