@@ -73,6 +73,13 @@ def test_bad_completion_is_caught():
     assert r["generated_rooms_overlapping_1pct"] == pytest.approx(1 / 3)
 
 
+def test_unknown_input_label_may_be_predicted():
+    inp = partial_input()
+    inp.rooms[0].label = None
+    r = evaluate_partial([("in/s1.json", inp)], [("out/s1.json", good_completion())])
+    assert r["observed_rooms_preserved"] == 1.0
+
+
 def test_missing_room_and_unmatched_scenes():
     out = good_completion()
     out.rooms = [r for r in out.rooms if r.id != "B"]

@@ -83,7 +83,7 @@ def register(app: typer.Typer) -> None:
             print_report(report)
         for key in ("fid", "kid"):
             entry = report["metrics"].get(key)
-            if entry and not entry["available"] and not no_fid:
+            if as_json and entry and not entry["available"] and not no_fid:
                 err_console.print(
                     f"note: {key.upper()} unavailable: {entry['reason']}",
                     markup=False,

@@ -4,7 +4,8 @@ Each generated scene is matched to the partial input it was completed from, and 
 matched by id (a completed partial room keeps its id; its status becomes ``predicted``):
 
 * observed rooms preserved: share of the input's ``observed`` rooms that reappear with the same
-  label and a polygon of IoU >= 0.99 with the input polygon (a missing room is not preserved);
+  label (when the input gives one) and a polygon of IoU >= 0.99 with the input polygon (a
+  missing room is not preserved);
 * partial-room coverage: for each input ``partial`` room, the share of its observed area (the
   input polygon) covered by the generated room of the same id,
   ``area(P_seen & P_pred) / area(P_seen)`` (0 when the room is missing); reported as the mean and
@@ -88,7 +89,7 @@ def evaluate_partial(
                 n_obs += 1
                 if (
                     got is not None
-                    and got.label == room.label
+                    and (room.label is None or got.label == room.label)
                     and iou(room.polygon, got.polygon) >= PRESERVED_IOU
                 ):
                     n_preserved += 1
@@ -123,7 +124,7 @@ def evaluate_partial(
         "unmatched_generated_scenes": unmatched_g,
         "observed_rooms": n_obs,
         "observed_rooms_preserved": share(n_preserved, n_obs),
-        "preserved_rule": f"same id and label, polygon IoU >= {PRESERVED_IOU}",
+        "preserved_rule": f"same id, same label (if known), polygon IoU >= {PRESERVED_IOU}",
         "partial_rooms": len(coverages),
         "partial_coverage_mean": mean(coverages),
         "partial_rooms_covered_99": share(sum(c >= COVERED for c in coverages), len(coverages)),

@@ -16,6 +16,15 @@ def _fmt(v: float | None, digits: int = 4) -> str:
     return f"{v:.{digits}f}"
 
 
+def _fmt_table(v: float | None) -> str:
+    """Table units: 3 decimals, or 3 significant digits for small non-zero values."""
+    if v is None:
+        return "n/a"
+    if v == 0 or abs(v) >= 0.01:
+        return f"{v:.3f}"
+    return f"{v:.3g}"
+
+
 def protocol_lines(report: dict[str, Any]) -> list[str]:
     """The protocol header as lines of text."""
     p = report["protocol"]
@@ -66,13 +75,13 @@ def metrics_table(report: dict[str, Any]) -> Table:
     table.add_column("raw", justify="right")
     table.add_column("reference set", justify="right")
     for entry in report["metrics"].values():
-        tv = _fmt(entry["table_value"], 3)
+        tv = _fmt_table(entry["table_value"])
         if entry.get("table_std") is not None:
-            tv += f" ± {entry['table_std']:.3f}"
+            tv += f" ± {_fmt_table(entry['table_std'])}"
         ref = ""
         if "reference_table_value" in entry:
-            ref = _fmt(entry["reference_table_value"], 3)
-        raw = _fmt(entry["value"], 6) if entry["available"] else f"n/a: {entry['reason']}"
+            ref = _fmt_table(entry["reference_table_value"])
+        raw = _fmt(entry["value"], 6)
         table.add_row(entry["name"], tv, entry["table_unit"], raw, ref)
     return table
 
@@ -92,6 +101,14 @@ def print_report(report: dict[str, Any], console: Console | None = None) -> None
     for line in protocol_lines(report):
         console.print(line, markup=False, highlight=False, soft_wrap=True)
     console.print(metrics_table(report))
+    for entry in report["metrics"].values():
+        if not entry["available"]:
+            console.print(
+                f"{entry['name']}: n/a: {entry['reason']}",
+                markup=False,
+                highlight=False,
+                soft_wrap=True,
+            )
     if "partial" in report:
         console.print(partial_table(report["partial"]))
     t = report.get("timings_s", {})
