@@ -60,6 +60,7 @@ MIN_OPEN_LENGTH = 0.5  # shared boundary length for an open passage
 POCKET_MAX_SILL = 0.15  # a Pocket (opening reveal) reaching this close to the floor is a doorway
 PORTAL_MESH_TYPES = ("Door", "Hole", "Pocket")
 MAX_ROOM_LENGTH = 12.0  # the paper's filter: no room longer than this (axis-aligned extent)
+MAX_COORD = 1e4  # |coordinate| beyond 10 km is treated as corrupt, like NaN
 
 FAILED_PREFIX = "error: "
 FILTERED_PREFIX = "filtered: "
@@ -182,7 +183,7 @@ def _mesh_points(mesh: dict, where: str) -> tuple[np.ndarray, np.ndarray]:
     try:
         v = np.asarray(xyz, dtype=float)
         f = np.asarray(faces, dtype=np.int64)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise ValueError(f"{where}: non-numeric vertices or faces") from exc
     if v.size % 3 or f.size % 3:
         raise ValueError(f"{where}: 'xyz' or 'faces' length is not a multiple of 3")
@@ -202,7 +203,7 @@ def _floor_triangles(mesh: dict, where: str, warnings: list[str]) -> tuple[list,
         warnings.append(f"{where}: floor mesh has no triangles")
         return [], None
     tri = v[f]  # (F, 3 corners, 3 coords)
-    finite = np.isfinite(tri).all(axis=(1, 2))  # (F,)
+    finite = (np.isfinite(tri) & (np.abs(tri) < MAX_COORD)).all(axis=(1, 2))  # (F,)
     if not finite.all():
         warnings.append(
             f"{where}: skipped {int((~finite).sum())} of {len(f)} floor triangles with "
@@ -226,12 +227,12 @@ def _box(cx: float, cy: float, width: float, depth: float, yaw: float):
     return Polygon([(cx + c * x - s * y, cy + s * x + c * y) for x, y in corners])
 
 
-def _is_door_text(text: str | None) -> bool:
-    return bool(text) and "door" in text.lower() and "cabinet" not in text.lower()
+def _is_door_text(text: Any) -> bool:
+    return isinstance(text, str) and "door" in text.lower() and "cabinet" not in text.lower()
 
 
-def _is_window_text(text: str | None) -> bool:
-    return bool(text) and "window" in text.lower()
+def _is_window_text(text: Any) -> bool:
+    return isinstance(text, str) and "window" in text.lower()
 
 
 def _triple(value: Any) -> tuple[float, float, float] | None:
@@ -268,13 +269,22 @@ def _model_size(furn: dict, child: dict) -> tuple[float, float, float] | None:
     return bbox
 
 
+def _ref(child: Any) -> str | None:
+    """The ``ref`` of a room child (None when the child or its ref is malformed)."""
+    ref = child.get("ref") if isinstance(child, dict) else None
+    return ref if isinstance(ref, str) else None
+
+
 def _vec(child: dict, key: str, n: int, default: list[float]) -> list[float]:
     value = child.get(key, default)
     if not isinstance(value, list) or len(value) != n:
         raise ValueError(f"'{key}' should be a list of {n} numbers")
-    out = [float(v) for v in value]
-    if not all(math.isfinite(v) for v in out):
-        raise ValueError(f"'{key}' has a non-finite number")
+    try:
+        out = [float(v) for v in value]
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"'{key}' has an entry that is not a number") from exc
+    if not all(math.isfinite(v) and abs(v) < MAX_COORD for v in out):
+        raise ValueError(f"'{key}' has a non-finite or absurd number")
     return out
 
 
@@ -324,6 +334,11 @@ def parse_front3d(
         if not msg.startswith(f"{name}:"):
             raise InputError(f"{name}: {msg}") from exc
         raise
+    except (TypeError, ValueError, AttributeError, KeyError, IndexError, OverflowError) as exc:
+        # A structure none of the checks above foresaw: still one line, never a traceback.
+        raise InputError(
+            f"{name}: unexpected 3D-FRONT content ({type(exc).__name__}: {exc})"
+        ) from exc
 
 
 def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
@@ -338,8 +353,12 @@ def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
     if not isinstance(furniture, list):
         raise InputError(f"house.furniture should be list, got {type(furniture).__name__}")
     warnings: list[str] = []
-    mesh_by_uid = {m["uid"]: m for m in meshes if isinstance(m, dict) and "uid" in m}
-    furn_by_uid = {f["uid"]: f for f in furniture if isinstance(f, dict) and "uid" in f}
+    mesh_by_uid = {
+        m["uid"]: m for m in meshes if isinstance(m, dict) and isinstance(m.get("uid"), str)
+    }
+    furn_by_uid = {
+        f["uid"]: f for f in furniture if isinstance(f, dict) and isinstance(f.get("uid"), str)
+    }
 
     door_refs: set[str] = set()
     ext = raw.get("extension")
@@ -360,7 +379,7 @@ def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
         if not isinstance(room_raw, dict):
             warnings.append(f"{where}: not an object, skipped")
             continue
-        rtype = room_raw.get("type")
+        rtype = room_raw.get("type") if isinstance(room_raw.get("type"), str) else None
         rinst = room_raw.get("instanceid", f"room{ri}")
         children = room_raw.get("children", [])
         if not isinstance(children, list):
@@ -371,7 +390,7 @@ def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
         ceilings: list[float] = []
         n_floor_meshes = 0
         for child in children:
-            mesh = mesh_by_uid.get(child.get("ref")) if isinstance(child, dict) else None
+            mesh = mesh_by_uid.get(_ref(child))
             if mesh is None:
                 continue
             mwhere = f"{where} ({rinst}) mesh {mesh.get('uid')!r}"
@@ -390,7 +409,7 @@ def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
                     v, _ = _mesh_points(mesh, mwhere)
                 except ValueError:
                     continue
-                ys = v[:, 1][np.isfinite(v[:, 1])]
+                ys = v[:, 1][np.isfinite(v[:, 1]) & (np.abs(v[:, 1]) < MAX_COORD)]
                 if ys.size:
                     ceilings.append(float(np.median(ys)))
         if not tris:
@@ -443,7 +462,7 @@ def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
         except ValueError:
             bad_portals += 1
             continue
-        v = v[np.isfinite(v).all(axis=1)]
+        v = v[(np.isfinite(v) & (np.abs(v) < MAX_COORD)).all(axis=1)]
         if len(v) == 0:
             bad_portals += 1
             continue
@@ -457,11 +476,11 @@ def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
         for child in room_raw["children"]:
             if not isinstance(child, dict):
                 continue
-            furn = furn_by_uid.get(child.get("ref"))
+            furn = furn_by_uid.get(_ref(child))
             if furn is None:
                 continue
             if not (
-                child.get("ref") in door_refs
+                _ref(child) in door_refs
                 or _is_door_text(furn.get("title"))
                 or _is_door_text(furn.get("category"))
             ):
@@ -538,7 +557,7 @@ def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
         for child in room_raw["children"]:
             if not isinstance(child, dict):
                 continue
-            ref = child.get("ref")
+            ref = _ref(child)
             furn = furn_by_uid.get(ref)
             if furn is None:
                 continue
