@@ -199,8 +199,13 @@ def _clean(geom) -> Polygon:
 
 def _thin(poly: Polygon, half_width: float) -> bool:
     """True when part of ``poly`` is narrower than ``2 * half_width``."""
-    opened = poly.buffer(-half_width, join_style="mitre").buffer(half_width, join_style="mitre")
-    return opened.area < poly.area - 1e-6
+    with np.errstate(all="ignore"):  # GEOS mitre joins on exact right angles warn spuriously
+        inner = poly.buffer(-half_width, join_style="mitre")
+        if inner.is_empty:
+            return True
+        opened = inner.buffer(half_width, join_style="mitre")
+    area = opened.area
+    return not np.isfinite(area) or area < poly.area - 1e-6
 
 
 def shared_wall(a: Polygon, b: Polygon) -> tuple[float, tuple[float, float, float, float]]:

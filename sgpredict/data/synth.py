@@ -18,7 +18,7 @@ from ..schema import Building, Connection, Room, SceneGraph, SceneObject
 from .furniture import furnish_room
 from .layout import sample_plan
 
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"
 
 
 def scene_rng(seed: int, index: int) -> np.random.Generator:
