@@ -83,6 +83,23 @@ def test_predicted_rooms_stay_out_of_observed_space(predictor):
                     assert g.intersection(other).area <= 1e-6 * max(g.area, 1.0)
 
 
+def test_complete_many_batches_scenes_with_the_same_guarantees(predictor):
+    a, b = partial_scene(), partial_scene()
+    b.rooms = b.rooms[:2]  # a second scene without partial rooms
+    b.connections = []
+    outs = predictor.complete_many([a, b, a], seed=0, batch_size=2)
+    assert len(outs) == 3
+    for inp, out in zip([a, b, a], outs, strict=True):
+        by_id = out.room_by_id()
+        assert by_id["k"] == inp.rooms[0]
+        for room in inp.rooms:
+            if room.status == "partial":
+                seen = Polygon(room.polygon)
+                got = Polygon(by_id[room.id].polygon)
+                assert got.intersection(seen).area >= 0.99 * seen.area
+        assert not check_scene(out)
+
+
 def test_completion_is_seeded(predictor):
     a = predictor.complete(partial_scene(), num_samples=2, seed=5)
     b = predictor.complete(partial_scene(), num_samples=2, seed=5)

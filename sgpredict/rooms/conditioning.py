@@ -57,6 +57,35 @@ class Condition:
     rho: Callable[[Tensor, Tensor], Tensor] | None = None
     rho_steps: int = DEFAULT_RHO_STEPS
 
+    @staticmethod
+    def concat(conditions: list[Condition]) -> Condition:
+        """One batch from several conditions (e.g. of different scenes), in order."""
+        first = conditions[0]
+
+        def cat(name: str) -> Tensor:
+            return torch.cat([getattr(c, name) for c in conditions], dim=0)
+
+        rhos = [c.rho for c in conditions]
+        rho = None
+        if any(r is not None for r in rhos):
+            template = next(r for r in rhos if r is not None)
+            observed: list[dict[int, np.ndarray]] = []
+            for c, r in zip(conditions, rhos, strict=True):
+                b = c.known_rooms.shape[0]
+                observed.extend(r.observed if r is not None else [{} for _ in range(b)])
+            rho = UnionOperator(template.codec, observed, template.to_polygon)
+        return Condition(
+            known_rooms=cat("known_rooms"),
+            partial_rooms=cat("partial_rooms"),
+            known_labels=cat("known_labels"),
+            labels0=cat("labels0"),
+            geometry0=cat("geometry0"),
+            known_edges=cat("known_edges"),
+            edges0=cat("edges0"),
+            rho=rho,
+            rho_steps=first.rho_steps,
+        )
+
     def clean_state(self, model: RoomDiffusion) -> GraphState:
         v = model.variant
         labels = self.labels0.clamp_min(0)

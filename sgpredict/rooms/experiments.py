@@ -52,9 +52,9 @@ def main(argv: list[str] | None = None) -> None:
         p.add_argument("--threads", type=int, default=1)
         p.add_argument("--out", required=True)
         p.add_argument("--timing", default=None)
+        p.add_argument("--batch-size", type=int, default=64)
         if name == "generate":
             p.add_argument("--num", type=int, default=1024)
-            p.add_argument("--batch-size", type=int, default=64)
         else:
             p.add_argument("--inputs", required=True)
             p.add_argument("--limit", type=int, default=0)
@@ -72,15 +72,16 @@ def main(argv: list[str] | None = None) -> None:
     else:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        count = rooms = 0
-        for name, scene in load_scenes(args.inputs):
-            if args.limit and count >= args.limit:
-                break
-            result = pred.complete(scene, num_samples=1, seed=args.seed, steps=args.steps)[0]
+        named = sorted(load_scenes(args.inputs), key=lambda item: item[0])
+        if args.limit:
+            named = named[: args.limit]
+        results = pred.complete_many([sc for _, sc in named], seed=args.seed, steps=args.steps,
+                                     batch_size=args.batch_size)  # fmt: skip
+        for (name, _), result in zip(named, results, strict=True):
             stem = Path(name.split(":")[0]).stem
             atomic_write_text(out / f"{stem}.json", dumps_scene(result))
-            count += 1
-            rooms += len(result.rooms)
+        count = len(results)
+        rooms = sum(len(r.rooms) for r in results)
     wall = time.perf_counter() - t0
     timing = {
         "cmd": args.cmd,

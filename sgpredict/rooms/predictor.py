@@ -91,7 +91,7 @@ def load_shape_codec(shape_ae: Any = None, device: str = "cpu") -> ShapeCodecLik
     """A shape codec from an object (returned as is), a checkpoint path, or None (bundled)."""
     if shape_ae is not None and hasattr(shape_ae, "encode_polygons"):
         return shape_ae
-    from ..models.shape_ae import ShapeCodec
+    from .shape_codec import ShapeCodec
 
     path = Path(shape_ae) if shape_ae is not None else bundled_checkpoint("shape_ae.pt")
     return ShapeCodec.from_checkpoint(path, device=device)
@@ -226,6 +226,40 @@ class RoomPredictor:
             for k in range(b):
                 results.append(self._decode_completion(scene, prepared, out, k, steps, seed,
                                                        start + k, sample_s / b))  # fmt: skip
+        return results
+
+    def complete_many(
+        self,
+        scenes: list[SceneGraph],
+        seed: int = 0,
+        steps: int | None = None,
+        batch_size: int = 64,
+    ) -> list[SceneGraph]:
+        """One completion of each of ``scenes``, several scenes per batch (evaluation runs).
+
+        Same guarantees as :meth:`complete`; the samples differ from ``complete(scene,
+        seed=seed)`` because the random streams are shared across the batch.
+        """
+        for i, scene in enumerate(scenes):
+            if len(scene.rooms) > self.max_rooms:
+                raise InputError(
+                    f"scene {i} has {len(scene.rooms)} rooms; the room model handles at most "
+                    f"{self.max_rooms}"
+                )
+        steps = self._steps(steps)
+        gen = torch.Generator().manual_seed(int(seed))
+        results: list[SceneGraph] = []
+        for start in range(0, len(scenes), batch_size):
+            chunk = scenes[start : start + batch_size]
+            preps = [self._prepare_condition(sc) for sc in chunk]
+            cond = Condition.concat([p.condition(1, self) for p in preps])
+            t0 = time.perf_counter()
+            out = self.model.sample(
+                len(chunk), steps=steps, generator=gen, condition=cond, device=self.device
+            )
+            per = (time.perf_counter() - t0) / len(chunk)
+            for k, (sc, prep) in enumerate(zip(chunk, preps, strict=True)):
+                results.append(self._decode_completion(sc, prep, out, k, steps, seed, 0, per))
         return results
 
     # ------------------------------------------------------------------ internals
