@@ -1,0 +1,153 @@
+"""Room polygons <-> latent shape codes, through the bundled shape autoencoder.
+
+This is the API the room predictor uses (all coordinates in metres)::
+
+    codec = ShapeCodec.from_checkpoint()          # bundled checkpoints/shape_ae.pt, verified
+    codes, centres = codec.encode_polygons(polys)  # polys: list of (V, 2) arrays, world frame
+    # codes: Tensor (R, codec.latent_dim) in [-1, 1]; centres: Tensor (R, 2) polygon centroids
+    pts = codec.decode(codes)                      # Tensor (R, P, 2), room-centred
+    polys = codec.decode_polygons(codes, centres)  # list of (V, 2) arrays (or None), world frame
+
+Polygons passed to :meth:`ShapeCodec.encode_polygons` may be anywhere: each is centred at its
+own area centroid (:func:`polygon_centre`) before encoding and the centre is returned, so the
+room model diffuses (centre, code) and :meth:`ShapeCodec.decode_polygons` adds the centre back.
+Pass ``centred=True`` when the polygons are already room-centred (centres are then zeros).
+Decoding to polygons runs the post-processing
+:func:`sgpredict.geometry.postprocess.points_to_polygon` (outliers, tour, RDP, Manhattan).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ..checkpoints import Checkpoint, bundled_checkpoint, load_checkpoint
+from ..errors import InputError
+from ..geometry.sampling import sample_boundary
+from ..models.shape_ae import ShapeAEConfig, ShapeAutoencoder
+
+BUNDLED_NAME = "shape_ae.pt"
+CHECKPOINT_KIND = "shape_ae"
+
+
+def polygon_centre(polygon: np.ndarray) -> np.ndarray:
+    """Area centroid (2,) of a simple polygon (V, 2) (the vertex mean if the area is ~0)."""
+    p = np.asarray(polygon, dtype=np.float64)  # (V, 2)
+    q = np.roll(p, -1, axis=0)
+    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]  # (V,)
+    a = cross.sum() / 2.0
+    if abs(a) < 1e-12:
+        return p.mean(axis=0)
+    cx = ((p[:, 0] + q[:, 0]) * cross).sum() / (6.0 * a)
+    cy = ((p[:, 1] + q[:, 1]) * cross).sum() / (6.0 * a)
+    return np.array([cx, cy])
+
+
+class ShapeCodec:
+    """A trained :class:`ShapeAutoencoder` with polygon-level encode/decode (eval mode, CPU)."""
+
+    def __init__(
+        self,
+        model: ShapeAutoencoder,
+        num_input_points: int = 256,
+        checkpoint: Checkpoint | None = None,
+    ) -> None:
+        self.model = model.eval()
+        self.num_input_points = num_input_points
+        self.checkpoint = checkpoint
+
+    # ----------------------------------------------------------------- construction
+    @classmethod
+    def from_checkpoint(
+        cls, path: str | Path | None = None, expected_sha256: str | None = None
+    ) -> ShapeCodec:
+        """Load a shape-AE checkpoint (default: the bundled one), verified by SHA-256."""
+        p = bundled_checkpoint(BUNDLED_NAME) if path is None else Path(path)
+        ck = load_checkpoint(p, expected_sha256)
+        if ck.config.get("kind") != CHECKPOINT_KIND:
+            raise InputError(f"{p}: not a shape autoencoder checkpoint")
+        cfg = ShapeAEConfig.from_dict(ck.config.get("model", {}))
+        model = ShapeAutoencoder(cfg)
+        try:
+            model.load_state_dict(ck.state_dict)
+        except RuntimeError as exc:
+            raise InputError(f"{p}: weights do not match the stored config") from exc
+        n_in = int(ck.config.get("num_input_points", 256))
+        return cls(model, num_input_points=n_in, checkpoint=ck)
+
+    @property
+    def latent_dim(self) -> int:
+        return self.model.latent_dim
+
+    @property
+    def num_output_points(self) -> int:
+        return self.model.cfg.num_output_points
+
+    # ----------------------------------------------------------------- encoding
+    @torch.no_grad()
+    def encode_points(self, points: Tensor | np.ndarray, mask: Tensor | None = None) -> Tensor:
+        """Codes (R, latent_dim) of room-centred boundary point clouds (R, N, 2) in metres."""
+        pts = torch.as_tensor(np.asarray(points), dtype=torch.float32)
+        if pts.dim() != 3 or pts.shape[-1] != 2:
+            raise ValueError(f"points must have shape (R, N, 2), got {tuple(pts.shape)}")
+        if pts.shape[0] == 0:
+            return torch.zeros(0, self.latent_dim)
+        return self.model.encode(pts, mask)
+
+    def sample_points(self, polygon: np.ndarray, rng: np.random.Generator | None = None):
+        """``num_input_points`` boundary points (N, 2) of one polygon (even spacing w/o rng)."""
+        return sample_boundary(polygon, self.num_input_points, rng=rng)
+
+    def encode_polygons(
+        self,
+        polygons: Sequence[np.ndarray],
+        centred: bool = False,
+    ) -> tuple[Tensor, Tensor]:
+        """Codes (R, latent_dim) and centres (R, 2) of room polygons (each (V, 2), metres).
+
+        Boundary points are evenly spaced along each polygon (deterministic).
+        """
+        centres = np.zeros((len(polygons), 2))
+        clouds = np.zeros((len(polygons), self.num_input_points, 2))
+        for i, poly in enumerate(polygons):
+            p = np.asarray(poly, dtype=np.float64)
+            if not centred:
+                centres[i] = polygon_centre(p)
+            clouds[i] = self.sample_points(p - centres[i])
+        codes = self.encode_points(clouds)
+        return codes, torch.as_tensor(centres, dtype=torch.float32)
+
+    # ----------------------------------------------------------------- decoding
+    @torch.no_grad()
+    def decode(self, codes: Tensor) -> Tensor:
+        """Room-centred boundary points (R, P, 2), metres, of codes (R, latent_dim)."""
+        codes = torch.as_tensor(codes, dtype=torch.float32)
+        if codes.dim() != 2 or codes.shape[1] != self.latent_dim:
+            raise ValueError(f"codes must have shape (R, {self.latent_dim})")
+        return self.model.decode(codes)
+
+    def decode_polygons(
+        self,
+        codes: Tensor,
+        centres: Tensor | np.ndarray | None = None,
+        manhattan: bool = True,
+        settings=None,
+    ) -> list[np.ndarray | None]:
+        """Polygons (V, 2) in the world frame (centre added), None where post-processing failed.
+
+        Post-processing: :func:`sgpredict.geometry.postprocess.points_to_polygon` with
+        ``manhattan`` and optional ``settings`` (a ``PostprocessSettings``).
+        """
+        from ..geometry.postprocess import points_to_polygon
+
+        pts = self.decode(codes).double().numpy()  # (R, P, 2)
+        c = np.zeros((len(pts), 2)) if centres is None else np.asarray(centres, dtype=np.float64)
+        out: list[np.ndarray | None] = []
+        for i in range(len(pts)):
+            res = points_to_polygon(pts[i], manhattan=manhattan, settings=settings)
+            out.append(None if not res.ok or res.polygon is None else res.polygon + c[i])
+        return out
