@@ -94,7 +94,7 @@ def load_shape_codec(shape_ae: Any = None, device: str = "cpu") -> ShapeCodecLik
     from .shape_codec import ShapeCodec
 
     path = Path(shape_ae) if shape_ae is not None else bundled_checkpoint("shape_ae.pt")
-    return ShapeCodec.from_checkpoint(path, device=device)
+    return ShapeCodec.from_checkpoint(path)
 
 
 class RoomPredictor:
@@ -150,6 +150,13 @@ class RoomPredictor:
         except RuntimeError as exc:
             raise InputError(f"{p}: weights do not fit the recorded configuration") from exc
         codec = load_shape_codec(shape_ae, device=device)
+        trained_with = cfg.get("shape_ae_sha256")
+        ckpt_ae = getattr(getattr(codec, "checkpoint", None), "sha256", None)
+        if trained_with and ckpt_ae and trained_with != ckpt_ae:
+            raise InputError(
+                f"{p}: the room model was trained with shape autoencoder {trained_with[:12]}..., "
+                f"not {ckpt_ae[:12]}... (pass the matching --shape-ae)"
+            )
         return cls(
             model,
             codec,
