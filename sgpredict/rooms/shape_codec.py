@@ -151,3 +151,63 @@ class ShapeCodec:
             res = points_to_polygon(pts[i], manhattan=manhattan, settings=settings)
             out.append(None if not res.ok or res.polygon is None else res.polygon + c[i])
         return out
+
+
+def evaluate_reconstruction(
+    codec: ShapeCodec,
+    polygons: Sequence[np.ndarray],
+    manhattan: bool = True,
+    settings=None,
+    batch_size: int = 256,
+) -> dict:
+    """Round-trip room polygons through encode -> decode -> post-processing; compare by IoU.
+
+    Returns a JSON-like report: ``rooms``, ``ok`` (fraction post-processed successfully),
+    ``iou_median``, ``iou_mean``, ``iou_p10``, ``frac_iou_ge_0.9`` (failures count as IoU 0),
+    ``chamfer_m`` (mean symmetric Chamfer, metres, between decoded points and evenly spaced
+    true boundary points), ``by_vertices`` (the same IoU figures per true vertex count), and
+    ``ious`` (one per room, in input order).
+    """
+    from ..geometry.polygons import iou as polygon_iou
+    from ..models.shape_ae import chamfer_distance
+
+    ious: list[float] = []
+    chamfers: list[float] = []
+    oks: list[bool] = []
+    for start in range(0, len(polygons), batch_size):
+        chunk = [np.asarray(p, dtype=np.float64) for p in polygons[start : start + batch_size]]
+        codes, centres = codec.encode_polygons(chunk)
+        truth = np.stack(
+            [
+                sample_boundary(p - c, codec.num_output_points)
+                for p, c in zip(chunk, centres.double().numpy(), strict=True)
+            ]
+        )  # (R, P, 2) room-centred, evenly spaced
+        decoded = codec.decode(codes)  # (R, P, 2)
+        chamfers.extend(
+            chamfer_distance(decoded, torch.as_tensor(truth, dtype=torch.float32), squared=False)
+            .div(2.0)
+            .tolist()
+        )
+        polys = codec.decode_polygons(codes, centres, manhattan=manhattan, settings=settings)
+        for true, pred in zip(chunk, polys, strict=True):
+            oks.append(pred is not None)
+            ious.append(0.0 if pred is None else float(polygon_iou(true, pred)))
+    arr = np.asarray(ious)
+    verts = np.asarray([len(p) for p in polygons])
+
+    def stats(values: np.ndarray) -> dict:
+        return {
+            "rooms": int(len(values)),
+            "iou_median": float(np.median(values)),
+            "iou_mean": float(values.mean()),
+            "iou_p10": float(np.percentile(values, 10)),
+            "frac_iou_ge_0.9": float((values >= 0.9).mean()),
+        }
+
+    report = stats(arr)
+    report["ok"] = float(np.mean(oks))
+    report["chamfer_m"] = float(np.mean(chamfers))
+    report["by_vertices"] = {str(int(v)): stats(arr[verts == v]) for v in np.unique(verts)}
+    report["ious"] = [round(x, 5) for x in ious]
+    return report
