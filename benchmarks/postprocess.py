@@ -135,6 +135,38 @@ def run(
     return out
 
 
+def equivalence(instances: int, seed: int) -> dict:
+    """DP vs MIQP optimum on random small instances (5-9 vertices): the largest relative
+    objective difference and the time per instance of each solver (ms, median / p95 / p99)."""
+    from sgpredict.geometry.manhattan import solve_dp, solve_miqp
+
+    rng = np.random.default_rng(seed)
+    worst, t_dp, t_miqp = 0.0, [], []
+    solve_miqp(rng.uniform(0, 3, (5, 2)), 0.05)  # warm-up
+    for _ in range(instances):
+        m = int(rng.integers(5, 10))
+        p = rng.uniform(-3, 3, (m, 2)) if rng.random() < 0.5 else _noisy_ring(rng, m)
+        t = time.process_time()
+        a = solve_dp(p, 0.05)[0].objective
+        t_dp.append((time.process_time() - t) * 1e3)
+        t = time.process_time()
+        b = solve_miqp(p, 0.05)[0].objective
+        t_miqp.append((time.process_time() - t) * 1e3)
+        worst = max(worst, abs(a - b) / max(1.0, abs(a)))
+    return {
+        "instances": instances,
+        "max_rel_diff": worst,
+        "dp_cpu": _pct(t_dp),
+        "miqp_cpu": _pct(t_miqp),
+    }
+
+
+def _noisy_ring(rng: np.random.Generator, m: int) -> np.ndarray:
+    t = np.sort(rng.uniform(0, 2 * np.pi, size=m))
+    ring = np.stack([3 * np.sign(np.cos(t)) * np.abs(np.cos(t)) ** 0.3, 2 * np.sin(t)], axis=1)
+    return ring + rng.normal(0, 0.2, size=ring.shape)
+
+
 def _print(out: dict) -> None:
     print(
         f"post-processing benchmark: {out['cases']} cases, seed {out['seed']}, "
@@ -175,6 +207,14 @@ def _print(out: dict) -> None:
                 f"cpu {c[0]:8.2f} {c[1]:8.2f} {c[2]:8.2f}"
             )
         print(f"  max relative objective difference dp vs miqp: {s['max_rel_objective_diff']:.2e}")
+    if "equivalence" in out:
+        e = out["equivalence"]
+        print(
+            f"equivalence on {e['instances']} random 5-9 vertex instances: max relative "
+            f"objective difference {e['max_rel_diff']:.2e}; cpu ms per instance (median / p95 "
+            f"/ p99): dp {e['dp_cpu'][0]:.2f} {e['dp_cpu'][1]:.2f} {e['dp_cpu'][2]:.2f}, "
+            f"miqp {e['miqp_cpu'][0]:.2f} {e['miqp_cpu'][1]:.2f} {e['miqp_cpu'][2]:.2f}"
+        )
 
 
 def main() -> None:
@@ -188,6 +228,9 @@ def main() -> None:
         help="boundary sampling: one point per equal perimeter piece, or independent uniform",
     )
     ap.add_argument("--miqp-cases", type=int, default=100, help="cases also solved by MIQP")
+    ap.add_argument(
+        "--equivalence", type=int, default=0, help="random instances for the DP = MIQP check"
+    )
     ap.add_argument(
         "--rdp-tolerance", type=float, default=None, help="override (the paper uses 0.5 m)"
     )
@@ -203,6 +246,8 @@ def main() -> None:
     if args.rdp_tolerance is not None:
         settings = replace(settings, rdp_tolerance=args.rdp_tolerance)
     out = run(args.cases, args.seed, args.sampling == "stratified", args.miqp_cases, settings)
+    if args.equivalence:
+        out["equivalence"] = equivalence(args.equivalence, args.seed)
     if args.json:
         print(json.dumps(out, indent=2))
     else:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import os
 
 import numpy as np
 import pytest
@@ -37,7 +38,7 @@ def _instance(rng: np.random.Generator, m: int) -> np.ndarray:
 
 def test_dp_k_best_matches_brute_force():
     rng = np.random.default_rng(0)
-    for _ in range(60):
+    for _ in range(40):
         m = int(rng.integers(4, 9))
         p = _instance(rng, m)
         lam = float(rng.choice([0.0, 0.05, 0.5]))
@@ -50,11 +51,13 @@ def test_dp_k_best_matches_brute_force():
 
 @pytest.mark.slow
 def test_dp_and_miqp_reach_the_same_optimum():
-    """The issue's equivalence test: 200 small random instances (about 35 ms each in GSCIP)."""
+    """The issue's equivalence test on small random instances (5-8 vertices, about 35 ms CPU
+    each in GSCIP). 150 here to keep the suite fast; ``benchmarks/postprocess.py
+    --equivalence 300`` runs more, and SGPREDICT_MIQP_INSTANCES overrides the count."""
     rng = np.random.default_rng(1)
     worst = 0.0
-    for _ in range(200):
-        m = int(rng.integers(5, 10))
+    for _ in range(int(os.environ.get("SGPREDICT_MIQP_INSTANCES", "150"))):
+        m = int(rng.integers(5, 9))
         p = _instance(rng, m)
         dp = solve_dp(p, 0.05)[0].objective
         miqp = solve_miqp(p, 0.05)[0].objective

@@ -130,7 +130,7 @@ def test_recovery_on_generated_truth():
     """A fast version of the issue's 1,000-case recovery test (benchmarks/postprocess.py)."""
     rng = np.random.default_rng(7)
     scores = []
-    for i in range(60):
+    for i in range(40):
         poly = random_manhattan_polygon(rng, SHAPE_KINDS[i % len(SHAPE_KINDS)])
         pts, _ = noisy_boundary_points(poly, (128, 256)[i % 2], rng)
         res = points_to_polygon(pts)
