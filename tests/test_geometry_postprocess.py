@@ -142,3 +142,22 @@ def test_recovery_on_generated_truth():
             scores.append(0.0)
     assert np.mean(np.array(scores) >= 0.95) >= 0.95
     assert np.median(scores) > 0.98
+
+
+def test_arbitrary_clouds_never_raise():
+    rng = np.random.default_rng(8)
+    clouds = [
+        rng.uniform(0, 10, (1000, 2)),  # a filled blob, not a boundary
+        np.concatenate([rng.normal(0, 0.1, (50, 2)), rng.normal(5, 0.1, (50, 2))]),
+        np.repeat(rng.uniform(0, 5, (4, 2)), 20, axis=0),  # heavy duplicates
+        np.stack([np.linspace(0, 5, 100), 0.001 * rng.normal(size=100)], axis=1),
+        rng.normal(0, 1e6, (100, 2)),
+        np.array([[0, 0], [1, 0], [0, 1]], dtype=float),
+    ]
+    for pts in clouds:
+        for manhattan in (True, False):
+            res = points_to_polygon(pts, manhattan=manhattan)
+            if res.ok:
+                assert is_valid_polygon(res.polygon) and signed_area(res.polygon) > 0
+            else:
+                assert res.polygon is None and res.reason

@@ -68,6 +68,8 @@ class PostprocessSettings:
     fit per edge otherwise).
     ``refit_band``: a point counts for a wall when it is this close to it.
     ``corner_slots``: offer a free vertex on diagonal edges (see :func:`insert_corner_slots`).
+    ``max_vertices``: the RDP tolerance grows (x1.5 steps) until at most this many vertices
+    remain (room boundaries have far fewer; a filled blob would make the projection slow).
     """
 
     outlier_radius: float = 0.5
@@ -85,6 +87,7 @@ class PostprocessSettings:
     adaptive_outlier_radius: bool = True
     max_outlier_radius: float = 1.5
     prune_spikes: bool = True
+    max_vertices: int = 48
 
     @classmethod
     def paper(cls) -> PostprocessSettings:
@@ -362,7 +365,7 @@ def points_to_polygon(
         return finish(
             None,
             f"only {len(kept)} of {len(pts)} points left after outlier removal "
-            f"(radius {s.outlier_radius} m)",
+            f"(radius {radius:.2f} m)",
         )
 
     # 2. Ordering.
@@ -401,6 +404,9 @@ def points_to_polygon(
     simple = simplify(ring, tol)
     while len(simple) < need and tol > s.rdp_tolerance / 8:
         tol /= 2
+        simple = simplify(ring, tol)
+    while len(simple) > s.max_vertices:  # not a room boundary; keep the O(M^3) DP affordable
+        tol *= 1.5
         simple = simplify(ring, tol)
     _lap(diag, "simplify", t)
     diag["simplified_vertices"] = len(simple)

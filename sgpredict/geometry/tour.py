@@ -367,16 +367,22 @@ def order_boundary(
     or_opt_moves: bool = True,
     first_solution: str = "CHRISTOFIDES",
     tangent_weight: float = 0.0,
+    max_points: int = 300,
 ) -> Tour:
     """Order boundary points (N, 2) into a closed tour (see the module doc).
 
     ``grid``: downsampling cell size in metres (0 = no downsampling). ``use_ortools``: find the
-    first tour with OR-Tools (else greedy nearest neighbour). Raises ValueError when fewer than
-    3 distinct cells remain.
+    first tour with OR-Tools (else greedy nearest neighbour). The grid is coarsened while more
+    than ``max_points`` cells remain (the tour costs O(T^2) memory). Raises ValueError when
+    fewer than 3 distinct cells remain.
     """
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     pts = grid_downsample(points, grid)  # (T, 2)
+    cell = grid
+    while len(pts) > max_points:  # a filled blob, not a boundary: keep the tour affordable
+        cell = max(cell, 0.05) * 1.5
+        pts = grid_downsample(points, cell)
     timings["downsample"] = (time.perf_counter() - t0) * 1e3
     if len(pts) < 3:
         raise ValueError(f"only {len(pts)} distinct point(s) after downsampling to {grid} m")
