@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import typer
@@ -49,7 +50,7 @@ def synth(
         raise InputError("give an output folder (-o DIR) and/or --jsonl FILE")
     if out is not None and out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
-    writer = AtomicLineWriter(jsonl, defer=True) if jsonl is not None else None
+    writer = AtomicLineWriter(jsonl) if jsonl is not None else None
     rooms = objects = 0
     try:
         with progress() as bar:
@@ -150,6 +151,52 @@ def mask(
             markup=False,
             highlight=False,
         )
+
+
+@data_app.command(
+    "stats",
+    help="Statistics of a scene set (rooms per scene, room categories, areas, degrees, objects "
+    "per room, shapes), optionally next to 3D-FRONT houses or another scene set.\n\n"
+    "Example: sgpredict data stats data/synth/val.jsonl --front3d ../shared/data/3dfront",
+)
+def stats(
+    src: Path = typer.Argument(..., help="folder of scene JSON files, or a .jsonl file"),
+    front3d: list[Path] = typer.Option(
+        None, "--front3d", help="3D-FRONT house JSON files, or a folder of them, to compare with"
+    ),
+    against: Path = typer.Option(None, "--against", help="another scene set to compare with"),
+    as_json: bool = typer.Option(False, "--json", help="print the summaries as JSON"),
+) -> None:
+    from ..data.stats import dataset_stats, stats_table
+    from ..io.json import load_scenes
+
+    if not src.exists():
+        raise InputError(f"{src}: no such file or folder")
+    columns = [(src.name, dataset_stats(scene for _, scene in load_scenes(src)))]
+    if against is not None:
+        if not against.exists():
+            raise InputError(f"{against}: no such file or folder")
+        columns.append((against.name, dataset_stats(s for _, s in load_scenes(against))))
+    if front3d:
+        from ..io.front3d import load_front3d
+
+        houses: list[Path] = []
+        for p in front3d:
+            if p.is_dir():
+                houses += sorted(p.glob("*.json"))
+            elif p.exists():
+                houses.append(p)
+            else:
+                raise InputError(f"{p}: no such file or folder")
+        if not houses:
+            raise InputError("--front3d: no house JSON files found")
+        columns.append(
+            (f"3D-FRONT ({len(houses)} houses)", dataset_stats(load_front3d(h) for h in houses))
+        )
+    if as_json:
+        print_json({name: st for name, st in columns})
+    else:
+        sys.stdout.write(stats_table(columns))
 
 
 def register(app: typer.Typer) -> None:

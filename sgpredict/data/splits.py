@@ -44,14 +44,16 @@ def split_names(names: Iterable[str], seed: int) -> dict[str, list[str]]:
 class AtomicLineWriter:
     """Write a text file line by line into a temporary file, renamed into place on success."""
 
-    def __init__(self, path: str | Path, defer: bool = False) -> None:
+    def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, self.tmp = tempfile.mkstemp(
             prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent
         )
         self.handle = os.fdopen(fd, "w", encoding="utf-8")
-        self.defer = defer
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(self.tmp, 0o666 & ~umask)  # like an ordinary new file, not mkstemp's 0600
 
     def write(self, text: str) -> None:
         self.handle.write(text)
@@ -105,7 +107,7 @@ def write_splits(
     out_dir = Path(out) if out is not None else Path(folder)
     by_name = {f.name: f for f in files}
     split = split_names(by_name, seed)
-    writers = {name: AtomicLineWriter(out_dir / f"{name}.jsonl", defer=True) for name in SPLITS}
+    writers = {name: AtomicLineWriter(out_dir / f"{name}.jsonl") for name in SPLITS}
     try:
         for name in SPLITS:
             for fname in split[name]:

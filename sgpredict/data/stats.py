@@ -33,6 +33,7 @@ def dataset_stats(scenes: Iterable[SceneGraph]) -> dict:
     vertices: list[int] = []
     extents: list[float] = []
     object_labels: Counter[str] = Counter()
+    furnished: list[int] = []  # objects per room, in scenes that have any object at all
     for scene in scenes:
         n_scenes += 1
         rooms_per_scene.append(len(scene.rooms))
@@ -57,6 +58,8 @@ def dataset_stats(scenes: Iterable[SceneGraph]) -> dict:
             xs += [p[0] for p in r.polygon]
             ys += [p[1] for p in r.polygon]
         scenes_with.update(labels_here)
+        if scene.objects:
+            furnished += [per_room[r.id] for r in scene.rooms]
         if xs:
             extents.append(max(max(xs) - min(xs), max(ys) - min(ys)))
     n_rooms = sum(rooms_per_scene)
@@ -81,6 +84,7 @@ def dataset_stats(scenes: Iterable[SceneGraph]) -> dict:
         "degree_mean_by_label": {k: float(np.mean(v)) for k, v in degree.items()},
         "objects_per_room": float(np.mean(all_objects)) if all_objects else 0.0,
         "objects_max": int(max(all_objects)) if all_objects else 0,
+        "objects_per_room_furnished": float(np.mean(furnished)) if furnished else 0.0,
         "objects_by_label": {k: float(np.mean(v)) for k, v in objects.items()},
         "shape_vertices": {
             "4": sum(v == 4 for v in vertices) / max(1, n_rooms),
@@ -105,85 +109,60 @@ def _fmt(v: float | None, digits: int = 2, pct: bool = False) -> str:
 
 def comparison_table(a: dict, b: dict, name_a: str = "synthetic", name_b: str = "3D-FRONT") -> str:
     """Markdown table of two :func:`dataset_stats` summaries side by side."""
-    rows: list[tuple[str, str, str]] = []
-    rows.append(("scenes", str(a["scenes"]), str(b["scenes"])))
-    rows.append(("rooms", str(a["rooms"]), str(b["rooms"])))
+    return stats_table([(name_a, a), (name_b, b)])
+
+
+def stats_table(columns: list[tuple[str, dict]]) -> str:
+    """Markdown table of any number of :func:`dataset_stats` summaries, one column each."""
+    stats = [c[1] for c in columns]
+    rows: list[tuple[str, list[str]]] = []
+
+    def row(name: str, fn) -> None:
+        rows.append((name, [fn(st) for st in stats]))
+
+    row("scenes", lambda st: str(st["scenes"]))
+    row("rooms", lambda st: str(st["rooms"]))
     for key in ("mean", "std", "min", "max"):
-        rows.append(
-            (
-                f"rooms per scene: {key}",
-                _fmt(a["rooms_per_scene"][key]),
-                _fmt(b["rooms_per_scene"][key]),
-            )
-        )
-    labels = [
-        lab for lab in ROOM_LABELS if lab in a["label_frequency"] or lab in b["label_frequency"]
-    ]
+        row(f"rooms per scene: {key}", lambda st, key=key: _fmt(st["rooms_per_scene"][key]))
+    labels = [lab for lab in ROOM_LABELS if any(lab in st["label_frequency"] for st in stats)]
     for lab in labels:
-        rows.append(
-            (
-                f"share of rooms: {lab}",
-                _fmt(a["label_frequency"].get(lab, 0.0), pct=True),
-                _fmt(b["label_frequency"].get(lab, 0.0), pct=True),
-            )
+        row(
+            f"share of rooms: {lab}",
+            lambda st, lab=lab: _fmt(st["label_frequency"].get(lab, 0.0), pct=True),
         )
     for lab in labels:
-        rows.append(
-            (
-                f"mean area m²: {lab}",
-                _fmt(a["area_mean"].get(lab), 1),
-                _fmt(b["area_mean"].get(lab), 1),
-            )
-        )
+        row(f"mean area m²: {lab}", lambda st, lab=lab: _fmt(st["area_mean"].get(lab), 1))
     for bin_ in DEGREE_BINS:
-        rows.append(
-            (
-                f"rooms with degree {bin_}",
-                _fmt(a["degree_hist"][bin_], pct=True),
-                _fmt(b["degree_hist"][bin_], pct=True),
-            )
+        row(
+            f"rooms with degree {bin_}",
+            lambda st, bin_=bin_: _fmt(st["degree_hist"][bin_], pct=True),
         )
-    rows.append(("mean degree", _fmt(a["degree_mean"]), _fmt(b["degree_mean"])))
+    row("mean degree", lambda st: _fmt(st["degree_mean"]))
     for lab in ("hallway", "living_dining_room", "living_room", "dining_room"):
-        if lab in a["degree_mean_by_label"] or lab in b["degree_mean_by_label"]:
-            rows.append(
-                (
-                    f"mean degree: {lab}",
-                    _fmt(a["degree_mean_by_label"].get(lab)),
-                    _fmt(b["degree_mean_by_label"].get(lab)),
-                )
+        if any(lab in st["degree_mean_by_label"] for st in stats):
+            row(
+                f"mean degree: {lab}",
+                lambda st, lab=lab: _fmt(st["degree_mean_by_label"].get(lab)),
             )
-    rows.append(
-        ("objects per room: mean", _fmt(a["objects_per_room"]), _fmt(b["objects_per_room"]))
+    row("objects per room: mean", lambda st: _fmt(st["objects_per_room"]))
+    row(
+        "objects per room: mean over furnished scenes",
+        lambda st: _fmt(st.get("objects_per_room_furnished")),
     )
-    rows.append(("objects per room: max", str(a["objects_max"]), str(b["objects_max"])))
+    row("objects per room: max", lambda st: str(st["objects_max"]))
     for lab in labels:
-        rows.append(
-            (
-                f"objects per room: {lab}",
-                _fmt(a["objects_by_label"].get(lab), 1),
-                _fmt(b["objects_by_label"].get(lab), 1),
-            )
+        row(
+            f"objects per room: {lab}",
+            lambda st, lab=lab: _fmt(st["objects_by_label"].get(lab), 1),
         )
     for key, name in (
         ("4", "rectangles (4 vertices)"),
         ("6", "L shapes (6)"),
         ("8+", "8+ vertices"),
     ):
-        rows.append(
-            (
-                f"room shapes: {name}",
-                _fmt(a["shape_vertices"][key], pct=True),
-                _fmt(b["shape_vertices"][key], pct=True),
-            )
-        )
-    rows.append(
-        (
-            "footprint fits 12 m x 12 m",
-            _fmt(a["footprint_fits_12m"], pct=True),
-            _fmt(b["footprint_fits_12m"], pct=True),
-        )
-    )
-    out = [f"| statistic | {name_a} | {name_b} |", "|---|---:|---:|"]
-    out += [f"| {r} | {x} | {y} |" for r, x, y in rows]
+        row(f"room shapes: {name}", lambda st, key=key: _fmt(st["shape_vertices"][key], pct=True))
+    row("footprint fits 12 m x 12 m", lambda st: _fmt(st["footprint_fits_12m"], pct=True))
+    head = "| statistic | " + " | ".join(c[0] for c in columns) + " |"
+    sep = "|---|" + "---:|" * len(columns)
+    out = [head, sep] + [f"| {name} | " + " | ".join(vals) + " |" for name, vals in rows]
     return "\n".join(out) + "\n"
