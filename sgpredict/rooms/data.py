@@ -47,7 +47,7 @@ def encode_dataset(
     codec: ShapeCodecLike,
     rotations: tuple[int, ...] = ROTATIONS,
     max_rooms: int = MAX_ROOMS,
-    chunk: int = 2048,
+    chunk: int = 256,
 ) -> tuple[list[EncodedScene], dict]:
     """Encode ``scenes`` (skipping those with no room, a null label, or more than
     ``max_rooms`` rooms); returns the encoded scenes and counts of what was skipped."""
