@@ -55,6 +55,31 @@ def show(phase: str, report: dict, wall: float) -> dict:
     return {"wall_s": round(wall, 2), "timings_s": t}
 
 
+def per_image(path: Path, k: int, threads: int | None, batch_size: int) -> int:
+    """Seconds per image of render + Inception on the first ``k`` scenes of ``path``."""
+    from sgpredict.render.layout import render_layout
+
+    weights = fidlib.locate_weights()
+    if not weights.available:
+        print(f"no weights: {weights.reason}")
+        return 1
+    scenes = []
+    for _, scene in load_scenes(path):
+        scenes.append(scene)
+        if len(scenes) == k:
+            break
+    ex = fidlib.InceptionExtractor(weights, batch_size=min(batch_size, k), threads=threads)
+    t = time.perf_counter()
+    ex.features(lambda i: render_layout(scenes[i]), len(scenes))
+    wall = time.perf_counter() - t
+    print(
+        f"{len(scenes)} images, threads {threads}, batch {ex.batch_size}: {wall:.2f} s, "
+        f"{wall / len(scenes):.3f} s/image (render {ex.render_s:.2f} s, "
+        f"inception {ex.network_s:.2f} s); load average {os.getloadavg()[0]:.2f}"
+    )
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ref", default=str(REPO / "data/synth/train.jsonl"))
@@ -65,8 +90,17 @@ def main() -> int:
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--batch-size", type=int, default=32)
     ap.add_argument("--skip-fid", action="store_true", help="phase 1 only")
+    ap.add_argument(
+        "--per-image",
+        type=int,
+        default=0,
+        metavar="K",
+        help="only time the Inception pass on K layout renders (seconds per image) and exit",
+    )
     args = ap.parse_args()
 
+    if args.per_image:
+        return per_image(Path(args.ref), args.per_image, args.threads, args.batch_size)
     with tempfile.TemporaryDirectory(prefix="sgpredict-bench-") as tmp:
         tmp = Path(tmp)
         n_ref = first_n(Path(args.ref), args.n, tmp / "ref.jsonl", args.ref_skip)

@@ -77,3 +77,24 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path):
     assert res.returncode == 2 and "not found" in res.stderr.decode()
     res = run_cli("evaluate", str(ref), str(ref), "--layer", "walls")
     assert res.returncode == 2 and "unknown layer" in res.stderr.decode()
+
+
+def test_cli_objects_layer(tmp_path):
+    from tests.test_metrics_objects import furnished
+
+    ref = write_jsonl(tmp_path / "ref.jsonl", [furnished(k) for k in range(3)])
+    res = run_cli("evaluate", str(ref), str(ref), "--layer", "objects", "--no-fid", "--json")
+    assert res.returncode == 0, res.stderr.decode()
+    report = json.loads(res.stdout)
+    assert report["layer"] == "objects"
+    assert list(report["metrics"]) == [
+        "fid",
+        "kid",
+        "category_kl",
+        "objects_per_room",
+        "objects_per_room_kl",
+        "outside_share",
+        "object_iou",
+    ]
+    assert report["metrics"]["category_kl"]["value"] == 0.0
+    assert report["protocol"]["render"]["style"] == "room_objects"
