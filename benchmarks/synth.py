@@ -22,6 +22,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description="synthetic generator speed")
     ap.add_argument("-n", type=int, default=300)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=1, help="processes for the scene timing")
     args = ap.parse_args()
     load = os.getloadavg()[0]
     t0 = time.perf_counter()
@@ -30,7 +31,7 @@ def main() -> int:
     t_plan = time.perf_counter() - t0
     t0 = time.perf_counter()
     n_bytes = 0
-    for scene in generate_scenes(args.n, args.seed):
+    for scene in generate_scenes(args.n, args.seed, workers=args.workers):
         n_bytes += len(dumps_scene(scene))
     t_scene = time.perf_counter() - t0
     per_scene = t_scene / args.n
@@ -39,9 +40,7 @@ def main() -> int:
     print(
         f"complete scenes + JSON: {1 / per_scene:7.1f} scenes/s ({1000 * per_scene:.1f} ms/scene)"
     )
-    print(
-        f"5,000 scenes: {5000 * per_scene / 60:.1f} min; {n_bytes / args.n / 1024:.1f} KiB each"
-    )
+    print(f"5,000 scenes: {5000 * per_scene / 60:.1f} min; {n_bytes / args.n / 1024:.1f} KiB each")
     return 0
 
 

@@ -38,6 +38,8 @@ def test_same_seed_same_scenes_and_scene_depends_only_on_seed_and_index():
     assert dumps_scene(generate_scene(scene_rng(3, 4), index=4, seed=3)) == a[4]
     # resuming from index 2 gives the same scenes 2..5
     assert [dumps_scene(s) for s in generate_scenes(4, seed=3, start=2)] == a[2:]
+    # two worker processes give the same scenes in the same order
+    assert [dumps_scene(s) for s in generate_scenes(6, seed=3, workers=2)] == a
     other = [dumps_scene(s) for s in generate_scenes(6, seed=4)]
     assert other != a
 

@@ -40,6 +40,9 @@ def synth(
     jsonl: Path = typer.Option(
         None, "--jsonl", help="also (or only) write all scenes to this JSONL file"
     ),
+    workers: int = typer.Option(
+        1, "--workers", min=1, help="processes (same scenes for any count)"
+    ),
     as_json: bool = typer.Option(False, "--json", help="print a summary as JSON on stdout"),
 ) -> None:
     from ..data.splits import AtomicLineWriter
@@ -55,7 +58,7 @@ def synth(
     try:
         with progress() as bar:
             task = bar.add_task("generating", total=n)
-            for scene in generate_scenes(n, seed, start=start):
+            for scene in generate_scenes(n, seed, start=start, workers=workers):
                 if out is not None:
                     dump_scene(scene, out / f"{scene_name(scene.metadata['index'])}.json")
                 if writer is not None:

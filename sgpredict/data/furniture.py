@@ -117,8 +117,22 @@ class RoomFurnisher:
     ) -> None:
         self.rng = rng
         self.poly = poly
-        self.inside = poly.buffer(1e-6)
-        shapely.prepare(self.inside)
+        # axis-aligned edges of the (Manhattan) outline, for the exact box-in-room test
+        ring = list(poly.exterior.coords)
+        self._vedges: list[tuple[float, float, float]] = []  # (x, y_lo, y_hi)
+        self._hedges: list[tuple[float, float, float]] = []  # (y, x_lo, x_hi)
+        self._manhattan = True
+        for (ax, ay), (bx, by) in zip(ring[:-1], ring[1:], strict=True):
+            if abs(ax - bx) < 1e-12:
+                self._vedges.append((ax, min(ay, by), max(ay, by)))
+            elif abs(ay - by) < 1e-12:
+                self._hedges.append((ay, min(ax, bx), max(ax, bx)))
+            else:
+                self._manhattan = False
+        self.inside = None
+        if not self._manhattan:
+            self.inside = poly.buffer(1e-6)
+            shapely.prepare(self.inside)
         self.ceiling = ceiling
         self.placed: list[Placed] = []
         self.keepouts: list[tuple[float, float, float, float]] = []
@@ -142,8 +156,29 @@ class RoomFurnisher:
         self.used_walls: set[int] = set()
 
     # -- tests ---------------------------------------------------------------------------------
+    def contains_box(self, aabb: tuple, eps: float = 1e-6) -> bool:
+        """Whether the axis-aligned box lies in the room (touching walls allowed).
+
+        Exact for Manhattan rooms: no wall may pass through the box's interior, and then the
+        box is inside when its centre is (ray casting). Other rooms use shapely."""
+        if not self._manhattan:
+            return bool(self.inside.contains(box(*aabb)))
+        x0, y0, x1, y1 = aabb
+        for x, lo, hi in self._vedges:
+            if x0 + eps < x < x1 - eps and lo < y1 - eps and hi > y0 + eps:
+                return False
+        for y, lo, hi in self._hedges:
+            if y0 + eps < y < y1 - eps and lo < x1 - eps and hi > x0 + eps:
+                return False
+        cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+        crossings = 0
+        for x, lo, hi in self._vedges:
+            if x > cx and lo <= cy < hi:
+                crossings += 1
+        return crossings % 2 == 1
+
     def fits(self, aabb: tuple, ignore: tuple = ()) -> bool:
-        if not self.inside.contains(box(*aabb)):
+        if not self.contains_box(aabb):
             return False
         for k in self.keepouts:
             if _overlap(aabb, k):
@@ -224,7 +259,7 @@ class RoomFurnisher:
             if not self.fits(own):
                 continue
             margin = (x - hx, y - hy, x + hx, y + hy)
-            if not self.inside.contains(box(*margin)):
+            if not self.contains_box(margin):
                 continue
             if any(_overlap(margin, p.aabb) for p in self.placed if p.label != "ceiling_lamp"):
                 continue
@@ -288,7 +323,7 @@ class RoomFurnisher:
             pt = self.poly.representative_point()
         w = size[0] / 2
         a = (pt.x - w, pt.y - size[1] / 2, pt.x + w, pt.y + size[1] / 2)
-        if self.inside.contains(box(*a)):
+        if self.contains_box(a):
             self.add("ceiling_lamp", round(pt.x, 3), round(pt.y, 3), size, 0.0)
 
     def maybe(self, p: float) -> bool:

@@ -85,7 +85,23 @@ def generate_scene(rng: np.random.Generator, index: int = 0, seed: int | None = 
     )
 
 
-def generate_scenes(n: int, seed: int, start: int = 0) -> Iterator[SceneGraph]:
-    """Scenes ``start .. start + n - 1`` of the run with ``seed`` (each from ``(seed, i)``)."""
-    for i in range(start, start + n):
-        yield generate_scene(scene_rng(seed, i), index=i, seed=seed)
+def _scene_at(job: tuple[int, int]) -> SceneGraph:
+    seed, index = job
+    return generate_scene(scene_rng(seed, index), index=index, seed=seed)
+
+
+def generate_scenes(n: int, seed: int, start: int = 0, workers: int = 1) -> Iterator[SceneGraph]:
+    """Scenes ``start .. start + n - 1`` of the run with ``seed`` (each from ``(seed, i)``).
+
+    ``workers > 1`` draws them in that many processes; the scenes (and their order) are the
+    same as with one.
+    """
+    jobs = [(int(seed), i) for i in range(start, start + n)]
+    if workers <= 1 or n < 2:
+        for job in jobs:
+            yield _scene_at(job)
+        return
+    import multiprocessing
+
+    with multiprocessing.get_context("fork").Pool(workers) as pool:
+        yield from pool.imap(_scene_at, jobs, chunksize=8)
