@@ -38,7 +38,7 @@ def main() -> int:
     print(f"scenes: {args.n} (seed {args.seed}), load average {load:.1f} on {os.cpu_count()} CPUs")
     print(f"floor plans only      : {args.n / t_plan:7.1f} plans/s")
     print(
-        f"complete scenes + JSON: {1 / per_scene:7.1f} scenes/s ({1000 * per_scene:.1f} ms/scene)"
+        f"complete scenes + JSON, {args.workers} worker(s): {1 / per_scene:7.1f} scenes/s"
     )
     print(f"5,000 scenes: {5000 * per_scene / 60:.1f} min; {n_bytes / args.n / 1024:.1f} KiB each")
     return 0
