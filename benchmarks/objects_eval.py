@@ -26,6 +26,7 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from sgpredict.io.json import dumps_scene, load_scenes
@@ -67,6 +68,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=None, help="reverse steps (default: ckpt)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument(
+        "--completion-scenes", type=int, default=50, help="test scenes for the completion check"
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -123,7 +127,40 @@ def main() -> None:
             "baseline_seconds": round(t_base, 2),
         }
         print(f"{name}: {json.dumps(summary['sets'][name])}", flush=True)
+    summary["completion"] = completion_check(
+        predictor, sets["synth"][: args.completion_scenes], args.seed, args.steps
+    )
+    print(f"completion: {json.dumps(summary['completion'])}", flush=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+
+
+def completion_check(predictor, scenes: list[SceneGraph], seed: int, steps) -> dict:
+    """Observe a random half of each room's objects, furnish, and count the rooms whose
+    observed objects come back unchanged (field by field) and in front of the new ones."""
+    rng = np.random.default_rng(seed)
+    partial = []
+    for scene in scenes:
+        keep = [o for o in scene.objects if rng.random() < 0.5]
+        partial.append(scene.model_copy(update={"objects": keep}, deep=True))
+    outs = predictor.furnish_many(partial, seed=seed, steps=steps)
+    rooms = unchanged = observed = added = 0
+    for inp, out in zip(partial, outs, strict=True):
+        for room in inp.rooms:
+            if room.label is None:
+                continue
+            before = [o.model_dump() for o in inp.objects_in(room.id)]
+            after = [o.model_dump() for o in out.objects_in(room.id)]
+            rooms += 1
+            observed += len(before)
+            added += len(after) - len(before)
+            unchanged += after[: len(before)] == before
+    return {
+        "rooms": rooms,
+        "observed_objects": observed,
+        "predicted_objects": added,
+        "rooms_with_observed_unchanged": unchanged,
+        "share_unchanged": unchanged / rooms if rooms else None,
+    }
 
 
 if __name__ == "__main__":
