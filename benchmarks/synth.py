@@ -3,8 +3,9 @@
     .venv/bin/python benchmarks/synth.py            # 300 scenes, seed 0
     .venv/bin/python benchmarks/synth.py -n 1000
 
-Prints scenes/s for the whole scene, the floor plan alone, and the time 5,000 scenes would take
-(single process). The machine is shared: the load average is printed next to the figures.
+Prints scenes/s for the whole scene and for the floor plan alone, the CPU time per scene (single
+process) and the wall time 5,000 scenes would take. The machine is shared: the load average is
+printed next to the figures.
 """
 
 from __future__ import annotations
@@ -30,16 +31,18 @@ def main() -> int:
         sample_plan(scene_rng(args.seed, i))
     t_plan = time.perf_counter() - t0
     t0 = time.perf_counter()
+    c0 = time.process_time()
     n_bytes = 0
     for scene in generate_scenes(args.n, args.seed, workers=args.workers):
         n_bytes += len(dumps_scene(scene))
     t_scene = time.perf_counter() - t0
+    cpu = time.process_time() - c0  # this process only (not worker processes)
     per_scene = t_scene / args.n
     print(f"scenes: {args.n} (seed {args.seed}), load average {load:.1f} on {os.cpu_count()} CPUs")
     print(f"floor plans only      : {args.n / t_plan:7.1f} plans/s")
-    print(
-        f"complete scenes + JSON, {args.workers} worker(s): {1 / per_scene:7.1f} scenes/s"
-    )
+    print(f"complete scenes + JSON, {args.workers} worker(s): {1 / per_scene:7.1f} scenes/s")
+    if args.workers <= 1:
+        print(f"CPU time per scene    : {1000 * cpu / args.n:.1f} ms (unaffected by other load)")
     print(f"5,000 scenes: {5000 * per_scene / 60:.1f} min; {n_bytes / args.n / 1024:.1f} KiB each")
     return 0
 
