@@ -7,7 +7,7 @@ recovered polygon has IoU >= 0.95 with the truth; every result must be a valid s
 or an explicit failure.
 
 Prints the recovery figures, the median / p95 / p99 time per stage (wall clock and the
-process's CPU time, milliseconds) for 128 and 256 points, and the Manhattan stage per solver
+calling thread's CPU time, milliseconds) for 128 and 256 points, and the Manhattan stage per solver
 (exact DP vs the paper's MIQP with GSCIP) on the first ``--miqp-cases`` cases.
 
     .venv/bin/python benchmarks/postprocess.py --cases 1000
@@ -146,12 +146,12 @@ def equivalence(instances: int, seed: int) -> dict:
     for _ in range(instances):
         m = int(rng.integers(5, 10))
         p = rng.uniform(-3, 3, (m, 2)) if rng.random() < 0.5 else _noisy_ring(rng, m)
-        t = time.process_time()
+        t = time.thread_time()
         a = solve_dp(p, 0.05)[0].objective
-        t_dp.append((time.process_time() - t) * 1e3)
-        t = time.process_time()
+        t_dp.append((time.thread_time() - t) * 1e3)
+        t = time.thread_time()
         b = solve_miqp(p, 0.05)[0].objective
-        t_miqp.append((time.process_time() - t) * 1e3)
+        t_miqp.append((time.thread_time() - t) * 1e3)
         worst = max(worst, abs(a - b) / max(1.0, abs(a)))
     return {
         "instances": instances,

@@ -111,8 +111,8 @@ class PostprocessResult:
     points_after_downsample, tour_length (m), two_opt_moves, tour_solver, simplified_vertices,
     corners, objective (Manhattan objective of the chosen assignment), optimum (best objective),
     assignments_tried, solver, manhattan (bool), time_ms: {stage: wall-clock milliseconds} and
-    cpu_ms: {stage: CPU milliseconds of the process} (stages: outliers, order, spikes, simplify,
-    manhattan, refit, total).
+    cpu_ms: {stage: CPU milliseconds of the calling thread} (stages: outliers, order, spikes,
+    simplify, manhattan, refit, total).
     """
 
     polygon: np.ndarray | None
@@ -253,8 +253,10 @@ def refit_walls(
 
 
 def _now() -> tuple[float, float]:
-    """Wall-clock and process CPU time (all threads, so solver threads count), in seconds."""
-    return time.perf_counter(), time.process_time()
+    """Wall-clock and this thread's CPU time, in seconds. The solvers run in the calling
+    thread (OR-Tools routing is single-threaded, GSCIP is given threads=1). ``thread_time``
+    costs 0.5 us per call here, ``process_time`` 34 us (measured with the solvers loaded)."""
+    return time.perf_counter(), time.thread_time()
 
 
 def _lap(diag: dict[str, Any], stage: str, start: tuple[float, float]) -> None:
