@@ -10,7 +10,9 @@ known part re-noised to the current level (discrete parts by replacement only, n
 
 * observed (fully explored) rooms: label, centre and shape code are known (``m``);
 * partial rooms: during most steps only the centre is conditioned (the centre of the seen part);
-  in the last :attr:`Condition.rho_steps` steps their whole geometry is replaced by ``rho``:
+  in the last :attr:`Condition.rho_steps` steps of the 1,000-step chain (the noise levels of
+  training timesteps below ``rho_steps * T / 1000``; with a respaced chain, the steps that fall
+  in that range, at least the final one) their whole geometry is replaced by ``rho``:
   decode the sampled boundary, take the union with the observed partial polygon and re-encode
   (see :class:`UnionOperator`);
 * labels are known for observed and partial rooms whose label is not null; null labels are

@@ -311,8 +311,10 @@ class RoomDiffusion(nn.Module):
                 edges = g.p_sample(state.edges, t, out_edge[..., 0], generator, clip_x0=1.0)
             state = GraphState(labels, geom, edges)
             if condition is not None:
+                # rho in the last rho_steps of a 1000-step chain, by noise level (paper: 10).
+                late = int(model_t[0]) < condition.rho_steps * self.num_steps / 1000.0
                 state = condition.mix(
-                    self, state, i - 1, procs, generator, final_steps=i < condition.rho_steps
+                    self, state, i - 1, procs, generator, final_steps=late or i == 0
                 )
         if self.variant.discrete_labels:
             labels = state.labels.clamp_max(NUM_LABEL_CLASSES - 1)  # MASK never survives t = 0
