@@ -61,6 +61,11 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--steps", type=int, nargs="+", default=[1000, 100, 50])
     ap.add_argument("--train-steps", type=int, default=10)
+    ap.add_argument("--batches", type=int, nargs="+", default=[1, 64])
+    ap.add_argument(
+        "--max-work", type=int, default=10**9,
+        help="skip (steps x batch) combinations above this many slot-graphs x steps",
+    )  # fmt: skip
     ap.add_argument("--fresh", action="store_true")
     ap.add_argument("--variant", default="cont-label-disc-edge")
     ap.add_argument("--latent-dim", type=int, default=32)
@@ -96,7 +101,10 @@ def main() -> None:
     # Sampling (network + noise processes only).
     model.eval()
     for steps in args.steps:
-        for B in (1, 64):
+        for B in args.batches:
+            if steps * B > args.max_work:
+                print(f"sampling {steps:4d} steps, batch {B:2d}: skipped (--max-work)")
+                continue
             gen = torch.Generator().manual_seed(0)
             t0 = time.perf_counter()
             model.sample(B, steps=steps, generator=gen)
