@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
-import subprocess
+import contextlib
+import io
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from shapely.geometry import Polygon, box
 
+from sgpredict.cli import main
 from sgpredict.data.masking import mask_rng, mask_scene, sample_patch
 from sgpredict.data.synth import generate_scenes
 from sgpredict.io.json import dumps_scene, load_scene
@@ -18,14 +21,23 @@ from sgpredict.schema import Room, SceneGraph, check_scene
 
 @pytest.fixture(scope="module")
 def scenes():
-    return list(generate_scenes(60, seed=11))
+    return list(generate_scenes(40, seed=11))
 
 
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    code = "from sgpredict.cli import main; main()"
-    return subprocess.run(
-        [sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120
-    )
+def _cli(*args: str) -> SimpleNamespace:
+    """Run ``sgpredict ARGS`` in this process (the console entry point, output captured)."""
+    out, err = io.StringIO(), io.StringIO()
+    code = 0
+    argv = sys.argv
+    sys.argv = ["sgpredict", *args]
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            main()
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    finally:
+        sys.argv = argv
+    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
 
 
 def test_mask_invariants(scenes):

@@ -2,25 +2,36 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
+from sgpredict.cli import main
 from sgpredict.data.splits import split_names, write_splits
 from sgpredict.errors import InputError
 from sgpredict.io.json import load_scenes
 
-SGPREDICT = [sys.executable, "-m", "sgpredict.cli.__init__"]
 
-
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    code = "from sgpredict.cli import main; main()"
-    return subprocess.run(
-        [sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120
-    )
+def _cli(*args: str) -> SimpleNamespace:
+    """Run ``sgpredict ARGS`` in this process (the console entry point, output captured)."""
+    out, err = io.StringIO(), io.StringIO()
+    code = 0
+    argv = sys.argv
+    sys.argv = ["sgpredict", *args]
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            main()
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    finally:
+        sys.argv = argv
+    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
 
 
 def test_split_proportions_disjoint_and_complete():
@@ -79,7 +90,20 @@ def test_synth_and_split_commands(tmp_path: Path):
 def test_split_bad_input_one_line_and_nothing_written(tmp_path: Path):
     empty = tmp_path / "empty"
     empty.mkdir()
-    r = _cli("data", "split", str(empty))
+    # the real console entry point, in its own process
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "from sgpredict.cli import main; main()",
+            "data",
+            "split",
+            str(empty),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and r.stderr.strip().count("\n") == 0
     assert "no *.json scene files" in r.stderr and "Traceback" not in r.stderr
 
