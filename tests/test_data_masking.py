@@ -140,3 +140,15 @@ def test_mask_bad_input(tmp_path: Path):
     bad.write_text('{"rooms": 3}\n')
     r = _cli("data", "mask", str(bad), "-o", str(tmp_path / "o"))
     assert r.returncode == 2 and "bad.jsonl:1" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_mask_empty_folder_and_output_that_is_a_file(tmp_path: Path):
+    (tmp_path / "empty").mkdir()
+    r = _cli("data", "mask", str(tmp_path / "empty"), "-o", str(tmp_path / "o"))
+    assert r.returncode == 2 and "no scenes to mask" in r.stderr
+    src = tmp_path / "s.jsonl"
+    assert _cli("data", "synth", "-n", "2", "--jsonl", str(src)).returncode == 0
+    (tmp_path / "afile").write_text("keep me")
+    r = _cli("data", "mask", str(src), "-o", str(tmp_path / "afile"))
+    assert r.returncode == 2 and "not a folder" in r.stderr
+    assert (tmp_path / "afile").read_text() == "keep me"

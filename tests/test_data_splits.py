@@ -121,3 +121,16 @@ def test_split_bad_input_one_line_and_nothing_written(tmp_path: Path):
 def test_synth_help_has_example():
     r = _cli("data", "synth", "--help")
     assert r.returncode == 0 and "Example:" in r.stdout
+
+
+def test_synth_and_split_refuse_unwritable_outputs(tmp_path: Path):
+    (tmp_path / "afile").write_text("keep me")
+    r = _cli("data", "synth", "-n", "2", "--jsonl", str(tmp_path / "afile" / "x.jsonl"))
+    assert r.returncode == 2 and "cannot write" in r.stderr
+    r = _cli("data", "synth", "-n", "2")
+    assert r.returncode == 2 and "-o DIR" in r.stderr
+    scenes = tmp_path / "scenes"
+    assert _cli("data", "synth", "-n", "3", "-o", str(scenes)).returncode == 0
+    r = _cli("data", "split", str(scenes), "-o", str(tmp_path / "afile"))
+    assert r.returncode == 2 and "not a folder" in r.stderr
+    assert (tmp_path / "afile").read_text() == "keep me"

@@ -176,6 +176,8 @@ def stats(
     if not src.exists():
         raise InputError(f"{src}: no such file or folder")
     columns = [(src.name, dataset_stats(scene for _, scene in load_scenes(src)))]
+    if columns[0][1]["scenes"] == 0:
+        raise InputError(f"{src}: no scenes")
     if against is not None:
         if not against.exists():
             raise InputError(f"{against}: no such file or folder")

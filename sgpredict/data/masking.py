@@ -205,6 +205,8 @@ def mask_dataset(
 ) -> dict[str, int]:
     """Write OUT/partial/NAME.json and OUT/full/NAME.json for every scene of ``src``."""
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder")
     totals = {"scenes": 0, "observed": 0, "partial": 0, "removed": 0}
     for name, partial, full in iter_masked(src, seed):
         dump_scene(full, out / "full" / f"{name}.json")
@@ -216,4 +218,6 @@ def mask_dataset(
         totals["removed"] += m["rooms_removed"]
         if progress is not None:
             progress()
+    if totals["scenes"] == 0:
+        raise InputError(f"{src}: no scenes to mask")
     return totals

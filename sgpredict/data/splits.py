@@ -46,10 +46,15 @@ class AtomicLineWriter:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, self.tmp = tempfile.mkstemp(
-            prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent
-        )
+        if self.path.is_dir():
+            raise InputError(f"{self.path}: is a folder, expected a file path")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd, self.tmp = tempfile.mkstemp(
+                prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent
+            )
+        except OSError as exc:
+            raise InputError(f"{self.path}: cannot write ({exc.strerror})") from exc
         self.handle = os.fdopen(fd, "w", encoding="utf-8")
         umask = os.umask(0)
         os.umask(umask)
@@ -105,6 +110,8 @@ def write_splits(
     """
     files = scene_files(folder)
     out_dir = Path(out) if out is not None else Path(folder)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"{out_dir}: exists and is not a folder")
     by_name = {f.name: f for f in files}
     split = split_names(by_name, seed)
     writers = {name: AtomicLineWriter(out_dir / f"{name}.jsonl") for name in SPLITS}
