@@ -43,6 +43,8 @@ __all__ = [
     "manhattan_project",
     "refit_walls",
     "refit_edges",
+    "insert_corner_slots",
+    "prune_spikes",
     "points_to_polygon",
 ]
 

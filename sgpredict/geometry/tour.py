@@ -1,18 +1,21 @@
 """Boundary ordering by a travelling-salesman tour (paper: "Optimization 1").
 
 The decoded boundary points are unordered. We look for the cyclic order of minimum perimeter
-(the paper's sigma minimising sum_i ||p_sigma(i+1) - p_sigma(i)||), in three steps:
+(the paper's sigma minimising sum_i ||p_sigma(i+1) - p_sigma(i)||), in these steps:
 
 1. Downsample: snap the points to a square grid of ``grid`` metres and average each occupied
    cell. Tours double back when neighbouring points are about as far apart as the noise, so
    the spacing must stay well above the noise (3 cm in the synthetic data: a 0.2 m grid).
-2. First solution: OR-Tools' routing solver (one vehicle) with the PATH_CHEAPEST_ARC strategy
+2. Costs: Euclidean distances, optionally stretched for edges that cross the local boundary
+   direction (:func:`tangent_cost`; keeps sparse tours from zig-zagging between facing walls).
+3. First solution: OR-Tools' routing solver (one vehicle), CHRISTOFIDES strategy by default,
    on integer costs (metres scaled to 0.1 mm), the matrix registered with
    ``RegisterTransitMatrix`` and the search stopped at the first solution. OR-Tools' own local
-   search was measured 15-30x slower than step 3 for the same result.
-3. 2-opt: best-improvement 2-opt moves (vectorised over all edge pairs) until none shortens
-   the tour. A 2-opt optimum has no two crossing edges, so the tour is a simple ring unless
+   search was measured 10-20x slower than step 4 for the same tours.
+4. Local search (:func:`local_search`): neighbour-list 2-opt and Or-opt, then an exhaustive
+   2-opt pass. A 2-opt optimum has no two crossing edges, so the tour is a simple ring unless
    points coincide.
+5. :func:`prune_spikes` (called by the pipeline): drop short out-and-back detours.
 """
 
 from __future__ import annotations
