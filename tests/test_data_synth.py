@@ -214,3 +214,23 @@ def test_wet_rooms_and_kitchens_have_their_fixtures(scenes):
             total += 1
             ok += all(have & group for group in need[r.label])
     assert ok >= 0.8 * total
+
+
+# SHA-256 of scenes 0-2 of seed 0 as in the shared dataset data/synth (generator version 2).
+# If a change to the generator alters them, bump GENERATOR_VERSION, regenerate and update these.
+GOLDEN_V2 = {
+    0: "83897f27fed786e096430e0bb29879ca3e2175ebb77ecc901c4a279e49d74c24",
+    1: "b8d80e6908323bed7c5ad179e8895ec6774ccae65760450f30c6de604f3b294e",
+    2: "7b05e4e578dee5b1be07e336dbad5b0e883d4beabf4a28b1122d7a394042c505",
+}
+
+
+def test_generator_output_is_stable():
+    import hashlib
+
+    from sgpredict.data.synth import GENERATOR_VERSION
+
+    assert GENERATOR_VERSION == "2"
+    for s in generate_scenes(3, seed=0):
+        digest = hashlib.sha256(dumps_scene(s).encode()).hexdigest()
+        assert digest == GOLDEN_V2[s.metadata["index"]]
