@@ -48,9 +48,11 @@ def train_shape_ae_cmd(
         sets.append(f'train.device="{device}"')
     cfg = load_config(config, ShapeAETrainConfig, sets)
     summary = train_shape_ae(data, out, cfg, resume=resume)
+    if summary.get("rank", 0) != 0:
+        return  # under torchrun only rank 0 reports
     if json_out:
         print_json(summary)
-    elif summary.get("rank", 0) == 0:
+    else:
         err_console.print(
             f"trained {summary['steps']} steps in {summary['wall_seconds']:.0f} s; "
             f"val Chamfer {summary['val_loss']:.4f}; model -> {summary['model']}",
