@@ -84,6 +84,15 @@ class ShapeCodec:
         return self.model.latent_dim
 
     @property
+    def device(self) -> torch.device:
+        return next(self.model.parameters()).device
+
+    def to(self, device: str | torch.device) -> ShapeCodec:
+        """Move the network (encode returns codes there; decode accepts codes anywhere)."""
+        self.model.to(device)
+        return self
+
+    @property
     def num_output_points(self) -> int:
         return self.model.cfg.num_output_points
 
@@ -91,11 +100,16 @@ class ShapeCodec:
     @torch.no_grad()
     def encode_points(self, points: Tensor | np.ndarray, mask: Tensor | None = None) -> Tensor:
         """Codes (R, latent_dim) of room-centred boundary point clouds (R, N, 2) in metres."""
-        pts = torch.as_tensor(np.asarray(points), dtype=torch.float32)
+        if isinstance(points, Tensor):
+            pts = points.to(device=self.device, dtype=torch.float32)
+        else:
+            pts = torch.as_tensor(np.asarray(points), dtype=torch.float32, device=self.device)
+        if mask is not None:
+            mask = mask.to(self.device)
         if pts.dim() != 3 or pts.shape[-1] != 2:
             raise ValueError(f"points must have shape (R, N, 2), got {tuple(pts.shape)}")
         if pts.shape[0] == 0:
-            return torch.zeros(0, self.latent_dim)
+            return torch.zeros(0, self.latent_dim, device=self.device)
         return self.model.encode(pts, mask)
 
     def sample_points(self, polygon: np.ndarray, rng: np.random.Generator | None = None):
@@ -118,17 +132,19 @@ class ShapeCodec:
             if not centred:
                 centres[i] = polygon_centre(p)
             clouds[i] = self.sample_points(p - centres[i])
-        codes = self.encode_points(clouds)
-        return codes, torch.as_tensor(centres, dtype=torch.float32)
+        codes = self.encode_points(clouds)  # (R, latent_dim) on self.device
+        return codes, torch.as_tensor(centres, dtype=torch.float32, device=codes.device)
 
     # ----------------------------------------------------------------- decoding
     @torch.no_grad()
     def decode(self, codes: Tensor) -> Tensor:
-        """Room-centred boundary points (R, P, 2), metres, of codes (R, latent_dim)."""
-        codes = torch.as_tensor(codes, dtype=torch.float32)
+        """Room-centred boundary points (R, P, 2), metres, of codes (R, latent_dim), returned on
+        the codes' device."""
+        codes = torch.as_tensor(codes)
         if codes.dim() != 2 or codes.shape[1] != self.latent_dim:
             raise ValueError(f"codes must have shape (R, {self.latent_dim})")
-        return self.model.decode(codes)
+        out = self.model.decode(codes.to(device=self.device, dtype=torch.float32))
+        return out.to(codes.device)
 
     def decode_polygons(
         self,
@@ -144,7 +160,9 @@ class ShapeCodec:
         """
         from ..geometry.postprocess import points_to_polygon
 
-        pts = self.decode(codes).double().numpy()  # (R, P, 2)
+        pts = self.decode(codes).detach().cpu().double().numpy()  # (R, P, 2)
+        if isinstance(centres, Tensor):
+            centres = centres.detach().cpu().numpy()
         c = np.zeros((len(pts), 2)) if centres is None else np.asarray(centres, dtype=np.float64)
         out: list[np.ndarray | None] = []
         for i in range(len(pts)):
@@ -180,12 +198,14 @@ def evaluate_reconstruction(
         truth = np.stack(
             [
                 sample_boundary(p - c, codec.num_output_points)
-                for p, c in zip(chunk, centres.double().numpy(), strict=True)
+                for p, c in zip(chunk, centres.cpu().double().numpy(), strict=True)
             ]
         )  # (R, P, 2) room-centred, evenly spaced
         decoded = codec.decode(codes)  # (R, P, 2)
         chamfers.extend(
-            chamfer_distance(decoded, torch.as_tensor(truth, dtype=torch.float32), squared=False)
+            chamfer_distance(
+                decoded.cpu(), torch.as_tensor(truth, dtype=torch.float32), squared=False
+            )
             .div(2.0)
             .tolist()
         )
