@@ -1,15 +1,17 @@
 """Procedural apartment floor plans: Manhattan rooms tiling a footprint, and their doors.
 
-The plan is built on a 5 cm grid in three stages:
+The plan is built on a 5 cm grid in stages (docs/data.md has the numbers):
 
 1. a *program* (which rooms, with a target area each, :func:`sample_program`);
 2. a *tiling* of a rectangular footprint (at most 12 m x 12 m) by zones: a public zone
-   (living / dining / kitchen), an optional hallway strip and one or two rows of private rooms
-   (bedrooms, bathrooms, study, storage), sliced proportionally to the target areas;
-3. *carves* that turn rectangles into L, U and T shapes: an ensuite bathroom cut from a
-   bedroom corner, a storage room cut from a corner of the living room or the hallway, a
-   balcony cut from the exterior side of a living room or bedroom, the end of the hallway band
-   given to the living room.
+   (living / dining / kitchen), an optional hallway over part of a strip (the rest of the strip
+   joins the living area) and one or two rows of private rooms (bedrooms, bathrooms, study),
+   sliced proportionally to the target areas (double-loaded corridor for large homes);
+3. *shapes*: over-long rectangles shortened into their neighbours, corner blocks moved between
+   neighbours, a footprint corner removed (an L-shaped flat), an ensuite bathroom and storage
+   rooms cut from room corners, balconies cut from (or added outside) an outside wall: rooms
+   become rectangles, L, U and T shapes;
+4. checks (room count, simple Manhattan polygons, length, width, aspect); a failure redraws.
 
 Doors (:func:`assign_doors`) are placed only between rooms that share a straight wall segment of
 at least :data:`DOOR_MIN_WALL` metres, with per-category preferences (hubs first), and every
@@ -34,8 +36,6 @@ MIN_WIDTH = {"bathroom": 1.5, "toilet": 1.2, "laundry": 1.4, "storage": 1.2, "ot
 MAX_ASPECT = 2.8  # longest / shortest side of a room's bounding box (not hallways, balconies)
 
 HUBS = ("hallway", "living_room", "living_dining_room", "dining_room", "lounge")
-PUBLIC = ("living_room", "living_dining_room", "dining_room", "lounge", "kitchen")
-BEDROOMS = ("master_bedroom", "bedroom", "kids_room", "study")
 SMALL = ("bathroom", "toilet", "laundry", "storage", "other_room")
 
 # Target floor area ranges per category, square metres (tuned against 3D-FRONT, docs/data.md).
@@ -702,52 +702,6 @@ def _transfers(rng: np.random.Generator, rooms: list[PlanRoom]) -> None:
         if len(new_b.exterior.coords) > 11 or len(new_a.exterior.coords) > 11:
             continue
         a.poly, b.poly = new_a, new_b
-
-
-def _hall_end_to_living(rng: np.random.Generator, rooms: list[PlanRoom]) -> None:
-    """Give one end of the hallway band to an adjacent living area (an L-shaped living room)."""
-    halls = [i for i, r in enumerate(rooms) if r.label == "hallway"]
-    if not halls:
-        return
-    h = halls[0]
-    hp = rooms[h].poly
-    minx, miny, maxx, maxy = hp.bounds
-    horizontal = (maxx - minx) >= (maxy - miny)
-    for i, r in enumerate(rooms):
-        if r.label not in ("living_room", "living_dining_room"):
-            continue
-        length, _ = shared_wall(r.poly, hp)
-        if length < 1.0:
-            continue
-        rb = r.poly.bounds
-        if horizontal:
-            at_low = abs(rb[0] - minx) < 1e-6
-            at_high = abs(rb[2] - maxx) < 1e-6
-            cut = snap(float(rng.uniform(1.2, 3.0)))
-            if at_low and maxx - minx - cut > 3.0:
-                piece = box(minx, miny, minx + cut, maxy)
-            elif at_high and maxx - minx - cut > 3.0:
-                piece = box(maxx - cut, miny, maxx, maxy)
-            else:
-                continue
-        else:
-            at_low = abs(rb[1] - miny) < 1e-6
-            at_high = abs(rb[3] - maxy) < 1e-6
-            cut = snap(float(rng.uniform(1.2, 3.0)))
-            if at_low and maxy - miny - cut > 3.0:
-                piece = box(minx, miny, maxx, miny + cut)
-            elif at_high and maxy - miny - cut > 3.0:
-                piece = box(minx, maxy - cut, maxx, maxy)
-            else:
-                continue
-        try:
-            merged = _clean(r.poly.union(piece))
-            rest = _clean(hp.difference(piece))
-        except PlanRejected:
-            continue
-        rooms[i].poly = merged
-        rooms[h].poly = rest
-        return
 
 
 # ---------------------------------------------------------------------------------------------
