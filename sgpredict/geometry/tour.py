@@ -24,6 +24,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.distance import cdist
 
 #: Routing costs are integers: metres times this factor (0.1 mm resolution).
 COST_SCALE = 1e4
@@ -68,8 +69,7 @@ def grid_downsample(points: np.ndarray, grid: float) -> np.ndarray:
 
 
 def _distance_matrix(points: np.ndarray) -> np.ndarray:
-    diff = points[:, None, :] - points[None, :, :]  # (T, T, 2)
-    return np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))  # (T, T)
+    return cdist(points, points)  # (T, T) Euclidean
 
 
 def _tour_length(dist: np.ndarray, order: np.ndarray) -> float:
@@ -355,11 +355,12 @@ def tangent_cost(points: np.ndarray, dist: np.ndarray, weight: float, k: int = 2
     cov = np.einsum("tki,tkj->tij", nb, nb)  # (T, 2, 2)
     _, vecs = np.linalg.eigh(cov)
     tangent = vecs[:, :, 1]  # (T, 2) principal direction
-    diff = points[None, :, :] - points[:, None, :]  # (T, T, 2) edge i -> j
-    unit = diff / np.maximum(dist, 1e-12)[..., None]
-    sin_i = np.abs(unit[..., 0] * tangent[:, None, 1] - unit[..., 1] * tangent[:, None, 0])
-    sin_both = 0.5 * (sin_i + sin_i.T)  # (T, T), symmetric
-    return dist * (1.0 + weight * sin_both)
+    dx = points[None, :, 0] - points[:, None, 0]  # (T, T) edge i -> j
+    dy = points[None, :, 1] - points[:, None, 1]
+    # |sin| of the angle between edge i -> j and the tangent at i: |cross(edge, t_i)| / |edge|.
+    sin_i = np.abs(dx * tangent[:, None, 1] - dy * tangent[:, None, 0])  # (T, T), times d_ij
+    # d_ij * (1 + w * (|sin a_i| + |sin a_j|) / 2) = d_ij + w * (cross_i + cross_j) / 2
+    return dist + (0.5 * weight) * (sin_i + sin_i.T)
 
 
 def order_boundary(
