@@ -161,3 +161,17 @@ def test_arbitrary_clouds_never_raise():
                 assert is_valid_polygon(res.polygon) and signed_area(res.polygon) > 0
             else:
                 assert res.polygon is None and res.reason
+
+
+def test_unexpected_stage_error_becomes_a_failure(monkeypatch):
+    import sgpredict.geometry.postprocess as pp
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("solver exploded")
+
+    monkeypatch.setattr(pp, "manhattan_project", broken)
+    rng = np.random.default_rng(9)
+    pts = sample_boundary(RECT, 128, rng=rng) + rng.normal(0, 0.03, (128, 2))
+    res = points_to_polygon(pts)
+    assert not res.ok and res.polygon is None
+    assert "simplify" in res.reason and "solver exploded" in res.reason

@@ -331,13 +331,36 @@ def points_to_polygon(
     """The room polygon of a decoded boundary point cloud (N, 2), by the stages above.
 
     ``manhattan=False`` (real scans: Matterport3D, Hydra) stops after simplification.
-    Never raises for bad points: returns ``ok=False`` with ``reason``.
+    Never raises for bad points: returns ``ok=False`` with ``reason``. An unexpected error
+    inside a stage (a solver or library failure) is also returned as a failure whose reason
+    names the stage and the error. Raises ValueError only for an unknown solver name.
     """
     s = settings or PostprocessSettings()
     if s.manhattan_solver not in SOLVERS:
         raise ValueError(f"unknown Manhattan solver {s.manhattan_solver!r}; choose from {SOLVERS}")
     t_all = _now()
     diag: dict[str, Any] = {"manhattan": manhattan, "solver": None, "time_ms": {}, "cpu_ms": {}}
+    try:
+        return _stages(points, manhattan, s, diag, t_all)
+    except Exception as e:  # noqa: BLE001 - the contract is a failure result, never a raise
+        stage = next(reversed(diag["time_ms"]), "input")  # the last stage that finished
+        _lap(diag, "total", t_all)
+        return PostprocessResult(
+            polygon=None,
+            ok=False,
+            reason=f"internal error after stage {stage!r}: {type(e).__name__}: {e}",
+            diagnostics=diag,
+        )
+
+
+def _stages(
+    points: np.ndarray,
+    manhattan: bool,
+    s: PostprocessSettings,
+    diag: dict[str, Any],
+    t_all: tuple[float, float],
+) -> PostprocessResult:
+    """The body of :func:`points_to_polygon` (which guards it)."""
 
     def finish(polygon: np.ndarray | None, reason: str | None) -> PostprocessResult:
         _lap(diag, "total", t_all)
