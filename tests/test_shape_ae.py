@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -155,13 +154,22 @@ def test_tiny_training_run_improves_and_exports(tmp_path: Path) -> None:
     assert codes.shape == (1, 4)
 
 
-def test_cli_bad_input_is_one_line(tmp_path: Path) -> None:
-    exe = Path(sys.executable).parent / "sgpredict"
-    proc = subprocess.run(
-        [str(exe), "train", "shape-ae", "--data", str(tmp_path / "nope"), "--out",
-         str(tmp_path / "o"), "--set", "train.stepz=3"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert proc.returncode == 2
-    assert proc.stderr.strip().startswith("error:") and "train.stepz" in proc.stderr
-    assert "Traceback" not in proc.stderr
+def test_cli_bad_input_is_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    from sgpredict.cli import main
+
+    argv = ["sgpredict", "train", "shape-ae", "--data", str(tmp_path / "nope"), "--out",
+            str(tmp_path / "o"), "--set", "train.stepz=3"]  # fmt: skip
+    monkeypatch.setattr(sys, "argv", argv)
+    with pytest.raises(SystemExit) as exc:
+        main()
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.strip().startswith("error:") and "train.stepz" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    monkeypatch.setattr(sys, "argv", argv[:-2])  # valid config, missing data folder
+    with pytest.raises(SystemExit) as exc:
+        main()
+    assert exc.value.code == 2 and "no such folder" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

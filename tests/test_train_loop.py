@@ -121,6 +121,7 @@ def _ddp_worker(rank: int, world: int, port: int, out: str) -> None:
     torch.save({"state": model.state_dict(), "world": res.world_size}, Path(out) / f"r{rank}.pt")
 
 
+@pytest.mark.slow
 def test_two_process_ddp_ends_with_identical_weights(tmp_path: Path) -> None:
     mp.spawn(_ddp_worker, args=(2, _free_port(), str(tmp_path)), nprocs=2, join=True)
     r0 = torch.load(tmp_path / "r0.pt", weights_only=True)
