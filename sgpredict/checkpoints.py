@@ -125,6 +125,24 @@ def _manifest_entry(path: Path) -> dict[str, Any] | None:
     return entry if isinstance(entry, dict) else None
 
 
+def verify_file(path: str | Path, expected_sha256: str | None = None) -> str:
+    """SHA-256 of a bundled file, checked against ``expected_sha256`` or the ``manifest.json``
+    next to it (when it lists the file). Raises :class:`InputError` on a mismatch."""
+    p = Path(path)
+    digest = sha256_file(p)
+    expected, source = expected_sha256, "expected"
+    if expected is None:
+        entry = _manifest_entry(p)
+        if entry is not None and "sha256" in entry:
+            expected, source = str(entry["sha256"]), MANIFEST
+    if expected is not None and digest.lower() != expected.lower():
+        raise InputError(
+            f"{p}: SHA-256 mismatch (file {digest[:12]}..., {source} {expected[:12]}...): "
+            "the file is corrupt or was replaced"
+        )
+    return digest
+
+
 def load_checkpoint(path: str | Path, expected_sha256: str | None = None) -> Checkpoint:
     """Load and verify a checkpoint written by :func:`save_checkpoint` (on the CPU).
 
@@ -170,19 +188,21 @@ def load_checkpoint(path: str | Path, expected_sha256: str | None = None) -> Che
     )
 
 
-def write_manifest(folder: str | Path, pattern: str = "*.pt") -> dict[str, Any]:
-    """(Re)write ``folder/manifest.json`` with the SHA-256 and size of every ``pattern`` file.
+def write_manifest(
+    folder: str | Path, patterns: str | tuple[str, ...] = ("*.pt", "*.jsonl.gz")
+) -> dict[str, Any]:
+    """(Re)write ``folder/manifest.json`` with the SHA-256 and size of every file matching
+    ``patterns`` (checkpoints and the retrieval index by default).
 
     Returns the manifest written. Files are listed in name order.
     """
     root = Path(folder)
     if not root.is_dir():
         raise InputError(f"{root}: no such folder")
-    files = {
-        f.name: {"sha256": sha256_file(f), "bytes": f.stat().st_size}
-        for f in sorted(root.glob(pattern))
-        if f.is_file()
-    }
+    if isinstance(patterns, str):
+        patterns = (patterns,)
+    found = sorted({f for pattern in patterns for f in root.glob(pattern) if f.is_file()})
+    files = {f.name: {"sha256": sha256_file(f), "bytes": f.stat().st_size} for f in found}
     manifest = {"files": files}
     atomic_write_text(root / MANIFEST, json.dumps(manifest, indent=2) + "\n")
     return manifest

@@ -181,3 +181,15 @@ def test_cli_complete_stdin_to_jsonl_stdout(tmp_path, apartment):
     assert result.returncode == 0, result.stderr
     scene = json.loads(result.stdout)
     assert len(scene["rooms"]) == 8
+
+
+def test_retrieval_index_is_verified_against_the_manifest(tmp_path, apartment):
+    from sgpredict.checkpoints import write_manifest
+
+    path = tmp_path / "retrieval_index.jsonl.gz"
+    RetrievalIndex([apartment]).save(path)
+    write_manifest(tmp_path)
+    assert len(RetrievalIndex.load(path)) == 1
+    RetrievalIndex([apartment, apartment]).save(path)  # replaced after the manifest was written
+    with pytest.raises(InputError, match="SHA-256 mismatch"):
+        RetrievalIndex.load(path)

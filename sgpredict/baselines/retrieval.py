@@ -104,9 +104,12 @@ class RetrievalIndex:
 
     @classmethod
     def load(cls, path: str | Path) -> RetrievalIndex:
+        from ..checkpoints import verify_file
+
         path = Path(path)
-        if not path.exists():
+        if not path.is_file():
             raise InputError(f"{path}: retrieval index not found")
+        verify_file(path)
         try:
             text = gzip.decompress(path.read_bytes()).decode()
         except (OSError, EOFError) as exc:
