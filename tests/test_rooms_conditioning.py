@@ -160,3 +160,28 @@ def test_empty_input_completes_like_generation(predictor):
     out = predictor.complete(SceneGraph(), num_samples=1, seed=0)[0]
     assert not check_scene(out)
     assert all(r.status == "predicted" for r in out.rooms)
+
+
+def test_works_with_the_shape_autoencoder_codec():
+    # Interface check with the real codec class (an untrained tiny autoencoder, box outlines).
+    from sgpredict.models.shape_ae import ShapeAEConfig, ShapeAutoencoder
+    from sgpredict.rooms.shape_codec import ShapeCodec
+
+    torch.manual_seed(0)
+    ae = ShapeAutoencoder(
+        ShapeAEConfig(
+            latent_dim=4,
+            num_output_points=32,
+            point_widths=[8, 16],
+            encoder_head=16,
+            decoder_widths=[16],
+        )  # fmt: skip
+    )
+    codec = ShapeCodec(ae, num_input_points=32)
+    pred = RoomPredictor(tiny_model("disc-label-disc-edge"), codec, default_steps=4)
+    pred.to_polygon = box_points_to_polygon  # keep the test fast: no MIQP on random shapes
+    out = pred.complete(partial_scene(), num_samples=1, seed=0)[0]
+    by_id = out.room_by_id()
+    assert by_id["k"] == partial_scene().rooms[0]
+    seen = Polygon(partial_scene().rooms[2].polygon)
+    assert Polygon(by_id["h"].polygon).intersection(seen).area >= 0.99 * seen.area
