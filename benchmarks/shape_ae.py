@@ -80,6 +80,11 @@ def main() -> None:
         f"{report['frac_iou_ge_0.9']:.1%}  post-processing ok: {report['ok']:.1%}"
     )
     print(f"  Chamfer (decoded points vs true boundary): {report['chamfer_m'] * 100:.1f} cm")
+    cs = report["code_std"]
+    print(
+        f"  codes: per-dimension std {cs['min']:.3f} / {cs['median']:.3f} / {cs['max']:.3f} "
+        f"(min / median / max), max |s| {report['code_abs_max']:.3f}"
+    )
     for v, s in report["by_vertices"].items():
         print(
             f"  {v:>2} vertices: {s['rooms']:5d} rooms  median IoU {s['iou_median']:.4f}  "

@@ -183,8 +183,9 @@ def evaluate_reconstruction(
     Returns a JSON-like report: ``rooms``, ``ok`` (fraction post-processed successfully),
     ``iou_median``, ``iou_mean``, ``iou_p10``, ``frac_iou_ge_0.9`` (failures count as IoU 0),
     ``chamfer_m`` (mean symmetric Chamfer, metres, between decoded points and evenly spaced
-    true boundary points), ``by_vertices`` (the same IoU figures per true vertex count), and
-    ``ious`` (one per room, in input order).
+    true boundary points), ``code_std`` (min / median / max over the code dimensions of the
+    per-dimension standard deviation) and ``code_abs_max``, ``by_vertices`` (the same IoU
+    figures per true vertex count), and ``ious`` (one per room, in input order).
     """
     from ..geometry.polygons import iou as polygon_iou
     from ..models.shape_ae import chamfer_distance
@@ -192,9 +193,11 @@ def evaluate_reconstruction(
     ious: list[float] = []
     chamfers: list[float] = []
     oks: list[bool] = []
+    all_codes: list[Tensor] = []
     for start in range(0, len(polygons), batch_size):
         chunk = [np.asarray(p, dtype=np.float64) for p in polygons[start : start + batch_size]]
         codes, centres = codec.encode_polygons(chunk)
+        all_codes.append(codes.cpu())
         truth = np.stack(
             [
                 sample_boundary(p - c, codec.num_output_points)
@@ -228,6 +231,11 @@ def evaluate_reconstruction(
     report = stats(arr)
     report["ok"] = float(np.mean(oks))
     report["chamfer_m"] = float(np.mean(chamfers))
+    codes_all = torch.cat(all_codes)  # (R, latent_dim)
+    std = codes_all.std(dim=0) if len(codes_all) > 1 else torch.zeros(codec.latent_dim)
+    report["code_std"] = {"min": float(std.min()), "median": float(std.median()),
+                          "max": float(std.max())}  # fmt: skip
+    report["code_abs_max"] = float(codes_all.abs().max())
     report["by_vertices"] = {str(int(v)): stats(arr[verts == v]) for v in np.unique(verts)}
     report["ious"] = [round(x, 5) for x in ious]
     return report
