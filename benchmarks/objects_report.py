@@ -16,7 +16,7 @@ from pathlib import Path
 
 COLUMNS = (
     ("fid", "FID", 1.0, "{:.1f}"),
-    ("kid", "KID x1e-3", 1e-3, "{:.1f}"),
+    ("kid", "KID x1e-3", 1e-3, "{:.2f}"),
     ("category_kl", "category KL", 1.0, "{:.3f}"),
     ("objects_per_room", "objects/room", 1.0, "{:.2f}"),
     ("objects_per_room_kl", "objects/room KL", 1.0, "{:.3f}"),
@@ -74,7 +74,10 @@ def main() -> None:
         if not rows:
             continue
         print(f"### {title}\n")
-        print(f"rooms: {rooms}; rooms rendered for FID/KID: {rendered or 'none (--no-fid)'}\n")
+        print(
+            f"reference rooms: {rooms.get('reference')}; rooms rendered per set for FID/KID: "
+            f"{rendered.get('reference', 'none (--no-fid)') if rendered else 'none (--no-fid)'}\n"
+        )
         print("| method | " + " | ".join(c[1] for c in COLUMNS) + " |")
         print("|---" * (len(COLUMNS) + 1) + "|")
         print(ref_row)
