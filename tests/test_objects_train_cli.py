@@ -1,13 +1,18 @@
-"""Tests of ``sgpredict train objects`` (tiny config, a few steps) and its resume."""
+"""Tests of ``sgpredict train objects`` (tiny config, a few steps), its resume and its errors.
+
+Run in-process through the console entry point (``sgpredict.cli.main``) to keep them fast.
+"""
 
 from __future__ import annotations
 
 import json
+import sys
+
+import pytest
 
 from sgpredict.io.json import dumps_scene
 from sgpredict.objects.predictor import ObjectPredictor
 from sgpredict.objects.toy import toy_scene, toy_scenes
-from tests.conftest import run_cli
 
 TINY_SETS = [
     "--set", "model.width=16", "--set", "model.cond_width=8", "--set", "model.layers=1",
@@ -23,19 +28,26 @@ def _write_data(folder):
         (folder / f"{split}.jsonl").write_text(lines)
 
 
-def test_train_objects_writes_a_loadable_checkpoint_and_resumes(tmp_path):
+def _run(monkeypatch, args: list[str]) -> int:
+    from sgpredict.cli import main
+
+    monkeypatch.setattr(sys, "argv", ["sgpredict", *args])
+    with pytest.raises(SystemExit) as exc:
+        main()
+    return int(exc.value.code or 0)
+
+
+def test_train_objects_writes_a_loadable_checkpoint_and_resumes(tmp_path, monkeypatch, capsys):
     data = tmp_path / "data"
     data.mkdir()
     _write_data(data)
     out = tmp_path / "run"
     args = ["train", "objects", "--data", str(data), "--out", str(out), *TINY_SETS, "--json"]
-    res = run_cli(*args, "--set", "train.steps=3")
-    assert res.returncode == 0, res.stderr.decode()
-    summary = json.loads(res.stdout)
+    assert _run(monkeypatch, [*args, "--set", "train.steps=3"]) == 0
+    summary = json.loads(capsys.readouterr().out)
     assert summary["steps"] == 3 and summary["train_rooms"] == 12
-    res = run_cli(*args, "--set", "train.steps=5", "--resume")
-    assert res.returncode == 0, res.stderr.decode()
-    assert json.loads(res.stdout)["steps"] == 5
+    assert _run(monkeypatch, [*args, "--set", "train.steps=5", "--resume"]) == 0
+    assert json.loads(capsys.readouterr().out)["steps"] == 5
     log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert [row["step"] for row in log if "loss" in row] == [1, 2, 3, 4, 5]
     predictor = ObjectPredictor.from_checkpoint(out / "objects.pt")
@@ -44,13 +56,12 @@ def test_train_objects_writes_a_loadable_checkpoint_and_resumes(tmp_path):
     assert all(o.status == "predicted" for o in furnished.objects)
 
 
-def test_train_objects_bad_input_is_one_line(tmp_path):
-    res = run_cli("train", "objects", "--data", str(tmp_path), "--out", str(tmp_path / "o"))
-    assert res.returncode == 2
-    err = res.stderr.decode().strip().splitlines()
-    assert len(err) == 1 and "train.jsonl" in err[0]
-    res = run_cli(
-        "train", "objects", "--data", str(tmp_path), "--out", str(tmp_path / "o"),
-        "--set", "model.widht=3",
-    )  # fmt: skip
-    assert res.returncode == 2 and "widht" in res.stderr.decode()
+def test_train_objects_bad_input_is_one_line(tmp_path, monkeypatch, capsys):
+    base = ["train", "objects", "--data", str(tmp_path), "--out", str(tmp_path / "o")]
+    assert _run(monkeypatch, base) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "train.jsonl" in err[0] and err[0].startswith("error:")
+    assert _run(monkeypatch, [*base, "--set", "model.widht=3"]) == 2
+    err = capsys.readouterr().err
+    assert "widht" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
