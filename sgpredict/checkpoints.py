@@ -188,23 +188,31 @@ def load_checkpoint(path: str | Path, expected_sha256: str | None = None) -> Che
     )
 
 
-def write_manifest(
-    folder: str | Path, patterns: str | tuple[str, ...] = ("*.pt", "*.jsonl.gz")
-) -> dict[str, Any]:
-    """(Re)write ``folder/manifest.json`` with the SHA-256 and size of every file matching
-    ``patterns`` (checkpoints and the retrieval index by default).
+def write_manifest(folder: str | Path, pattern: str = "*.pt") -> dict[str, Any]:
+    """(Re)write ``folder/manifest.json`` with the SHA-256 and size of its checkpoint files.
 
-    Returns the manifest written. Files are listed in name order.
+    Listed: every ``pattern`` file, plus every file already in the manifest that still exists
+    (so other artefacts registered there, e.g. an index file, keep their entry); all hashes are
+    recomputed. Entries of files that no longer exist are dropped. Returns the manifest.
     """
     root = Path(folder)
     if not root.is_dir():
         raise InputError(f"{root}: no such folder")
-    if isinstance(patterns, str):
-        patterns = (patterns,)
-    found = sorted({f for pattern in patterns for f in root.glob(pattern) if f.is_file()})
-    files = {f.name: {"sha256": sha256_file(f), "bytes": f.stat().st_size} for f in found}
+    names = {f.name for f in root.glob(pattern) if f.is_file()}
+    manifest_path = root / MANIFEST
+    if manifest_path.is_file():
+        try:
+            old = json.loads(manifest_path.read_text(encoding="utf-8")).get("files", {})
+        except (OSError, ValueError, AttributeError) as exc:
+            raise InputError(f"{manifest_path}: unreadable checkpoint manifest ({exc})") from exc
+        if isinstance(old, dict):
+            names |= {n for n in old if isinstance(n, str) and (root / n).is_file()}
+    files = {
+        n: {"sha256": sha256_file(root / n), "bytes": (root / n).stat().st_size}
+        for n in sorted(names)
+    }
     manifest = {"files": files}
-    atomic_write_text(root / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+    atomic_write_text(manifest_path, json.dumps(manifest, indent=2) + "\n")
     return manifest
 
 

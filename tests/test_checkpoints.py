@@ -59,6 +59,17 @@ def test_manifest_verification(tmp_path: Path) -> None:
         load_checkpoint(path)
 
 
+def test_manifest_keeps_other_registered_files(tmp_path: Path) -> None:
+    save_checkpoint(tmp_path / "a.pt", _state(), {}, {})
+    (tmp_path / "index.jsonl.gz").write_bytes(b"data")
+    (tmp_path / "manifest.json").write_text(
+        json.dumps({"files": {"index.jsonl.gz": {"sha256": "x", "bytes": 4}, "gone.pt": {}}})
+    )
+    files = write_manifest(tmp_path)["files"]
+    assert set(files) == {"a.pt", "index.jsonl.gz"}  # kept, added, stale entry dropped
+    assert files["index.jsonl.gz"]["sha256"] == sha256_file(tmp_path / "index.jsonl.gz")
+
+
 def test_missing_and_corrupt_files(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="not found"):
         load_checkpoint(tmp_path / "nope.pt")
