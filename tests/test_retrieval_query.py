@@ -188,7 +188,7 @@ def test_retrieval_index_is_verified_against_the_manifest(tmp_path, apartment):
 
     path = tmp_path / "retrieval_index.jsonl.gz"
     RetrievalIndex([apartment]).save(path)
-    write_manifest(tmp_path)
+    write_manifest(tmp_path, pattern="*.jsonl.gz")
     assert len(RetrievalIndex.load(path)) == 1
     RetrievalIndex([apartment, apartment]).save(path)  # replaced after the manifest was written
     with pytest.raises(InputError, match="SHA-256 mismatch"):
