@@ -112,6 +112,7 @@ class RoomPredictor:
         info: dict | None = None,
         clip_observed: bool = True,
         min_clipped_fraction: float = 0.25,
+        resolve_overlaps: bool = True,
     ) -> None:
         if int(codec.latent_dim) != model.latent_dim:
             raise InputError(
@@ -131,6 +132,12 @@ class RoomPredictor:
         #: ours, not the paper's; ``False`` gives the raw decoded rooms.
         self.clip_observed = clip_observed
         self.min_clipped_fraction = min_clipped_fraction
+        #: Completion only (ours, not the paper's): rooms of a completion never overlap. The
+        #: completed partial rooms are clipped against each other in input order, then each new
+        #: room, largest first, against everything placed before it (pieces under
+        #: :attr:`min_clipped_fraction` of the room are dropped). The paper's own failure mode
+        #: was slight overlap (1.9 %); ``False`` gives the raw decoded rooms.
+        self.resolve_overlaps = resolve_overlaps
 
     # ------------------------------------------------------------------ loading / saving
     @classmethod
@@ -316,17 +323,25 @@ class RoomPredictor:
         slot_room: dict[int, str] = {}
         dropped: list[dict] = []
         counter = 0
+        decoded = []
         for j, i in enumerate(slots):
             poly = self.to_polygon(points[j])
             label = label_name(labels[i])
             if poly is None:
                 dropped.append({"slot": i, "label": label, "reason": "post-processing failed"})
                 continue
+            decoded.append((i, label, poly))
+        incremental = observed_space is not None and self.resolve_overlaps
+        if incremental:  # largest first: small rooms give way to large ones
+            decoded.sort(key=lambda item: -float(to_shapely(item[2]).buffer(0).area))
+        for i, label, poly in decoded:
             if observed_space is not None:
                 poly = self._clip(poly, observed_space)
                 if poly is None:
                     dropped.append({"slot": i, "label": label, "reason": "inside observed space"})
                     continue
+                if incremental:
+                    observed_space = observed_space.union(to_shapely(poly).buffer(0))
             while f"pred_{counter}" in taken_ids:
                 counter += 1
             rid = f"pred_{counter}"
@@ -459,6 +474,8 @@ class RoomPredictor:
                 merged = covering_union(poly, seen)
                 if self.clip_observed:
                     others = [g for j, g in enumerate(seen_geoms) if j != i]
+                    if self.resolve_overlaps:
+                        others += [to_shapely(np.asarray(q.polygon)).buffer(0) for q in rooms]
                     if others:
                         clipped = clean_polygon(
                             to_shapely(merged).buffer(0).difference(shapely.union_all(others))
@@ -471,6 +488,10 @@ class RoomPredictor:
                 room.observed_polygon = [tuple(map(float, p)) for p in r.polygon]
             rooms.append(room)
             slot_room[i] = r.id
+        if observed_space is not None and self.resolve_overlaps:
+            observed_space = shapely.union_all(
+                [to_shapely(np.asarray(q.polygon)).buffer(0) for q in rooms]
+            )
         new_rooms, new_slots, new_dropped = self._decode_free(
             out, k, prep.origin, taken, skip_slots=input_slots, observed_space=observed_space
         )

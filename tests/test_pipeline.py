@@ -1,0 +1,104 @@
+"""End-to-end completion with the bundled checkpoints (the command users run)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from shapely.geometry import Polygon
+
+from sgpredict.checkpoints import bundled_checkpoint_dir
+from sgpredict.errors import InputError
+from sgpredict.io.json import load_scene
+from sgpredict.pipeline import Completer
+from sgpredict.schema import Room, SceneGraph, check_scene
+
+from .conftest import EXAMPLES, run_cli
+
+pytestmark = pytest.mark.skipif(
+    not (bundled_checkpoint_dir() / "rooms.pt").exists(), reason="bundled checkpoints absent"
+)
+
+
+@pytest.fixture(scope="module")
+def completer():
+    return Completer(steps=5)
+
+
+@pytest.fixture(scope="module")
+def partial():
+    return load_scene(EXAMPLES / "apartment_partial.json")
+
+
+@pytest.fixture(scope="module")
+def samples(completer, partial):
+    return completer.complete(partial, num_samples=8, seed=3)
+
+
+def test_k_samples_are_valid_and_distinct(samples):
+    assert len(samples) == 8
+    for s in samples:
+        assert check_scene(s) == []
+    layouts = {json.dumps([r.model_dump(mode="json") for r in s.rooms]) for s in samples}
+    assert len(layouts) == 8
+
+
+def test_observed_part_is_respected(samples, partial):
+    observed_rooms = {r.id: r for r in partial.rooms if r.status == "observed"}
+    observed_objects = {o.id: o for o in partial.objects}
+    for s in samples:
+        rooms = {r.id: r for r in s.rooms}
+        for rid, room in observed_rooms.items():
+            assert rooms[rid] == room
+        objects = {o.id: o for o in s.objects}
+        for oid, obj in observed_objects.items():
+            assert objects[oid] == obj
+        for room in partial.rooms:
+            if room.status == "partial":
+                done = rooms[room.id]
+                seen = Polygon(room.polygon)
+                assert done.status == "predicted" and done.observed_polygon == room.polygon
+                assert done.label is not None
+                assert Polygon(done.polygon).intersection(seen).area >= 0.99 * seen.area
+        for o in s.objects:
+            assert o.room in rooms
+
+
+def test_completed_rooms_do_not_overlap(samples):
+    for s in samples:
+        polys = [Polygon(r.polygon) for r in s.rooms]
+        for i in range(len(polys)):
+            for j in range(i + 1, len(polys)):
+                assert polys[i].intersection(polys[j]).area < 1e-6
+
+
+def test_same_seed_same_result(completer, partial):
+    a = completer.complete(partial, num_samples=1, seed=11)[0]
+    b = completer.complete(partial, num_samples=1, seed=11)[0]
+    assert (a.rooms, a.connections, a.objects) == (b.rooms, b.connections, b.objects)
+
+
+def test_too_many_rooms_is_a_clear_error(completer):
+    rooms = [
+        Room(id=f"R{i}", label="bedroom", polygon=[(i, 0), (i + 1, 0), (i + 1, 1), (i, 1)])
+        for i in range(completer.max_rooms + 1)
+    ]
+    with pytest.raises(InputError, match="at most"):
+        completer.complete(SceneGraph(rooms=rooms))
+
+
+def test_cli_pipeline_import_hydra_complete_render(tmp_path):
+    dsg = EXAMPLES.parent / "tests" / "fixtures" / "hydra_apartment_dsg.json"
+    if not dsg.exists():
+        pytest.skip("Hydra fixture absent")
+    imported = run_cli("import", "hydra", str(dsg), "-o", "-", "--labelspace", "uhumans2_apartment")
+    assert imported.returncode == 0, imported.stderr
+    completed = run_cli(
+        "complete", "-", "-o", "-", "--steps", "5", "--no-objects", stdin=imported.stdout
+    )
+    assert completed.returncode == 0, completed.stderr
+    scene = json.loads(completed.stdout)
+    assert len(scene["rooms"]) >= 1 and scene["rooms"][0]["status"] == "predicted"
+    rendered = run_cli("render", "-", "-o", str(tmp_path / "g.png"), stdin=completed.stdout)
+    assert rendered.returncode == 0, rendered.stderr
+    assert (tmp_path / "g.png").read_bytes()[:4] == b"\x89PNG"
