@@ -38,7 +38,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from ..errors import InputError
-from ..geometry.polygons import clean_polygon, union_polygons
+from ..geometry.polygons import clean_polygon, hole_free_piece, union_polygons
 from ..schema import Connection, Room, SceneGraph
 from ..vocab import ROOM_LABELS
 
@@ -146,26 +146,6 @@ class _Hypothesis:
     rotation: int
     offset: np.ndarray  # (2,)
     matches: dict[int, int]  # conditioned room index -> candidate room index
-
-
-def _without_holes(geom):
-    """The largest hole-free piece of ``geom``: a room polygon cannot have holes, so a
-    retrieved room that encloses a conditioned room is cut through each hole."""
-    from shapely.geometry import LineString
-    from shapely.ops import split
-
-    pieces = [g for g in getattr(geom, "geoms", [geom]) if isinstance(g, Polygon) and g.area > 0]
-    out = []
-    while pieces:
-        piece = pieces.pop()
-        if not piece.interiors:
-            out.append(piece)
-            continue
-        x = piece.interiors[0].centroid.x
-        _, y0, _, y1 = piece.bounds
-        cut = split(piece, LineString([(x, y0 - 1.0), (x, y1 + 1.0)]))
-        pieces.extend(g for g in cut.geoms if isinstance(g, Polygon) and g.area > 0)
-    return max(out, key=lambda g: g.area) if out else Polygon()
 
 
 class RetrievalCompleter:
@@ -285,7 +265,7 @@ class RetrievalCompleter:
             others_geom = shapely.union_all(
                 [Polygon(r.polygon) for k, r in enumerate(cond_rooms) if k != i]
             )
-            grown = _without_holes(Polygon(cand_polys[j]).difference(others_geom))
+            grown = hole_free_piece(Polygon(cand_polys[j]).difference(others_geom))
             merged = union_polygons(room.polygon, grown) if not grown.is_empty else None
             label = room.label or entry.rooms[j][1]
             seen = Polygon(room.polygon)
@@ -312,7 +292,7 @@ class RetrievalCompleter:
         for j, (_, label, _) in enumerate(entry.rooms):
             if j in matched_cand:
                 continue
-            leftover = _without_holes(Polygon(cand_polys[j]).difference(taken))
+            leftover = hole_free_piece(Polygon(cand_polys[j]).difference(taken))
             cleaned = clean_polygon(leftover) if not leftover.is_empty else None
             if cleaned is None or Polygon(cleaned).area < MIN_PIECE_AREA:
                 continue

@@ -160,3 +160,28 @@ def is_valid_polygon(polygon: PolygonLike) -> bool:
     return bool(
         isinstance(geom, Polygon) and not geom.is_empty and geom.is_valid and geom.area > AREA_EPS
     )
+
+
+def hole_free_piece(geom: BaseGeometry) -> Polygon:
+    """The largest hole-free polygonal piece of ``geom``.
+
+    A room outline cannot have holes, so a region with holes (e.g. a room minus a room it
+    encloses) is cut by a vertical line through each hole, and the largest piece is kept.
+    Taking the exterior instead would cover the enclosed room again. Empty when ``geom`` has
+    no area.
+    """
+    from shapely.geometry import LineString
+    from shapely.ops import split
+
+    pieces = [g for g in _polygon_parts(_valid(geom)) if g.area > AREA_EPS]
+    out: list[Polygon] = []
+    while pieces:
+        piece = pieces.pop()
+        if not piece.interiors:
+            out.append(piece)
+            continue
+        x = piece.interiors[0].centroid.x
+        _, y0, _, y1 = piece.bounds
+        cut = split(piece, LineString([(x, y0 - 1.0), (x, y1 + 1.0)]))
+        pieces.extend(g for g in cut.geoms if isinstance(g, Polygon) and g.area > AREA_EPS)
+    return max(out, key=lambda g: g.area) if out else Polygon()

@@ -40,7 +40,7 @@ import torch
 
 from ..checkpoints import bundled_checkpoint, load_checkpoint, save_checkpoint
 from ..errors import InputError
-from ..geometry.polygons import clean_polygon, to_shapely
+from ..geometry.polygons import clean_polygon, hole_free_piece, to_shapely
 from ..schema import Connection, Room, SceneGraph
 from .conditioning import (
     DEFAULT_RHO_STEPS,
@@ -365,7 +365,7 @@ class RoomPredictor:
             return None
         if not geom.intersects(space):
             return polygon
-        rest = clean_polygon(geom.difference(space))
+        rest = clean_polygon(hole_free_piece(geom.difference(space)))
         if rest is None:
             return None
         area = float(to_shapely(rest).area)
@@ -477,10 +477,7 @@ class RoomPredictor:
                     if self.resolve_overlaps:
                         others += [to_shapely(np.asarray(q.polygon)).buffer(0) for q in rooms]
                     if others:
-                        clipped = clean_polygon(
-                            to_shapely(merged).buffer(0).difference(shapely.union_all(others))
-                        )
-                        merged = covering_union(clipped, seen)
+                        merged = _grow_within(merged, seen, shapely.union_all(others))
                 room = r.model_copy(deep=True)
                 room.label = label
                 room.polygon = [tuple(map(float, p)) for p in merged]
@@ -512,6 +509,33 @@ class RoomPredictor:
             objects=[o.model_copy(deep=True) for o in scene.objects],
             metadata=metadata,
         )
+
+
+def _grow_within(merged: np.ndarray, seen: np.ndarray, others) -> np.ndarray:
+    """The completed outline of a partial room, kept out of ``others`` (the other rooms).
+
+    ``merged`` (covering ``seen``) minus ``others``; of its pieces the one that holds most of
+    the seen part, cut free of holes (a room cannot enclose another), united with ``seen``.
+    Falls back to the seen polygon when that union is not one simple polygon.
+    """
+    seen_geom = to_shapely(np.asarray(seen, dtype=np.float64)).buffer(0)
+    rest = to_shapely(np.asarray(merged, dtype=np.float64)).buffer(0).difference(others)
+    pieces = list(getattr(rest, "geoms", [rest]))
+    pieces = [g for g in pieces if g.geom_type == "Polygon" and g.area > 0]
+    fallback = clean_polygon(np.asarray(seen, dtype=np.float64))
+    fallback = np.asarray(seen, dtype=np.float64) if fallback is None else fallback
+    if not pieces:
+        return fallback
+    best = max(pieces, key=lambda g: g.intersection(seen_geom).area)
+    grown = hole_free_piece(best).union(seen_geom)
+    if grown.geom_type != "Polygon" or grown.interiors:
+        return fallback
+    ring = clean_polygon(grown)
+    if ring is None:
+        return fallback
+    if to_shapely(ring).buffer(1e-9).intersection(seen_geom).area < (1 - 1e-6) * seen_geom.area:
+        return fallback
+    return ring
 
 
 class _Prepared:
