@@ -193,3 +193,16 @@ def test_retrieval_index_is_verified_against_the_manifest(tmp_path, apartment):
     RetrievalIndex([apartment, apartment]).save(path)  # replaced after the manifest was written
     with pytest.raises(InputError, match="SHA-256 mismatch"):
         RetrievalIndex.load(path)
+
+
+def test_hole_free_piece_never_covers_an_enclosed_room():
+    from shapely.geometry import box
+
+    from sgpredict.geometry.polygons import hole_free_piece
+
+    outer, inner = box(0, 0, 10, 10), box(4, 4, 6, 6)
+    piece = hole_free_piece(outer.difference(inner))
+    assert not piece.interiors
+    assert piece.intersection(inner).area < 1e-9
+    assert piece.area >= 0.5 * (100 - 4) - 1e-9  # the larger side of the cut
+    assert hole_free_piece(box(0, 0, 1, 1).difference(box(0, 0, 1, 1))).is_empty
