@@ -58,7 +58,8 @@ def test_good_completion_is_consistent():
     assert r["observed_rooms"] == 1 and r["observed_rooms_preserved"] == 1.0
     assert r["partial_rooms"] == 1 and r["partial_coverage_mean"] == pytest.approx(1.0)
     assert r["partial_rooms_covered_99"] == 1.0
-    assert r["generated_rooms"] == 3 and r["overlap_with_observed_mean"] == pytest.approx(0.0)
+    # Observed rooms are the input itself: only the 2 predicted rooms count.
+    assert r["generated_rooms"] == 2 and r["overlap_with_observed_mean"] == pytest.approx(0.0)
     assert r["generated_rooms_overlapping_1pct"] == 0.0
 
 
@@ -69,8 +70,8 @@ def test_bad_completion_is_caught():
     assert r["partial_rooms_covered_99"] == 0.0
     # A lies in no other room's seen space; B overlaps only its own seen strip (same id,
     # excluded); C has half of its 16 m^2 inside A.
-    assert r["overlap_with_observed_mean"] == pytest.approx((0.0 + 0.0 + 0.5) / 3)
-    assert r["generated_rooms_overlapping_1pct"] == pytest.approx(1 / 3)
+    assert r["overlap_with_observed_mean"] == pytest.approx((0.0 + 0.5) / 2)
+    assert r["generated_rooms_overlapping_1pct"] == pytest.approx(1 / 2)
 
 
 def test_unknown_input_label_may_be_predicted():

@@ -101,6 +101,8 @@ def evaluate_partial(
                 covered = a.intersection(_geom(got.polygon)).area
                 coverages.append(float(covered / a.area) if a.area > 0 else 0.0)
         for room in out.rooms:
+            if room.status != "predicted":  # observed rooms are the input itself
+                continue
             g = _geom(room.polygon)
             if g.area <= 0:
                 continue
