@@ -42,7 +42,7 @@ COLUMNS = [
     ("clustering_mmd", "Clust. x0.01"),
     ("iou", "IoU %"),
     ("dist_connected", "Dist conn."),
-    ("node_kl", "Node KL x0.01"),
+    ("label_kl", "Node KL x0.01"),
     ("edge_l1", "Edge L1"),
     ("edge_l2", "Edge L2"),
     ("room_count_kl", "Count KL x0.01"),
@@ -163,7 +163,20 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--no-fid", action="store_true")
+    parser.add_argument(
+        "--print",
+        dest="print_only",
+        action="store_true",
+        help="only print the tables of the last run (runs/exp_completion/SETTING/reports.json)",
+    )
     args = parser.parse_args()
+    if args.print_only:
+        saved = json.loads((RUNS / args.setting / "reports.json").read_text())
+        rows = list(saved["reports"].items())
+        print(table(rows))
+        print()
+        print(consistency(rows))
+        return
     torch.set_num_threads(args.threads)
     folder = RUNS / args.setting
     folder.mkdir(parents=True, exist_ok=True)
