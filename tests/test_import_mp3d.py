@@ -16,7 +16,7 @@ from sgpredict.schema import check_scene, signed_area
 from .conftest import run_cli
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
-TINY = FIXTURES / "mp3d_tiny_house.txt"
+TINY = FIXTURES / "mp3d_tiny.txt"
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
