@@ -56,3 +56,26 @@ def write_json(tmp_path):
         return path
 
     return _write
+
+
+def run_cli_inprocess(*args: str):
+    """Run ``sgpredict ARGS`` in this process (the console entry point, output captured):
+    faster than :func:`run_cli` when a test calls the CLI many times."""
+    import contextlib
+    import io
+    from types import SimpleNamespace
+
+    from sgpredict.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    code = 0
+    argv = sys.argv
+    sys.argv = ["sgpredict", *args]
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            main()
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    finally:
+        sys.argv = argv
+    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())

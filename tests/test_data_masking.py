@@ -2,21 +2,18 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
-import sys
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from shapely.geometry import Polygon, box
 
-from sgpredict.cli import main
 from sgpredict.data.masking import mask_rng, mask_scene, sample_patch
 from sgpredict.data.synth import generate_scenes
 from sgpredict.io.json import dumps_scene, load_scene
 from sgpredict.schema import Room, SceneGraph, check_scene
+
+from .conftest import run_cli_inprocess
 
 
 @pytest.fixture(scope="module")
@@ -24,20 +21,7 @@ def scenes():
     return list(generate_scenes(40, seed=11))
 
 
-def _cli(*args: str) -> SimpleNamespace:
-    """Run ``sgpredict ARGS`` in this process (the console entry point, output captured)."""
-    out, err = io.StringIO(), io.StringIO()
-    code = 0
-    argv = sys.argv
-    sys.argv = ["sgpredict", *args]
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            main()
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-    finally:
-        sys.argv = argv
-    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
+_cli = run_cli_inprocess
 
 
 def test_mask_invariants(scenes):

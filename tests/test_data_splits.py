@@ -2,36 +2,20 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import subprocess
 import sys
 from pathlib import Path
-from types import SimpleNamespace
 
 import pytest
 
-from sgpredict.cli import main
 from sgpredict.data.splits import split_names, write_splits
 from sgpredict.errors import InputError
 from sgpredict.io.json import load_scenes
 
+from .conftest import run_cli_inprocess
 
-def _cli(*args: str) -> SimpleNamespace:
-    """Run ``sgpredict ARGS`` in this process (the console entry point, output captured)."""
-    out, err = io.StringIO(), io.StringIO()
-    code = 0
-    argv = sys.argv
-    sys.argv = ["sgpredict", *args]
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            main()
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-    finally:
-        sys.argv = argv
-    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
+_cli = run_cli_inprocess
 
 
 def test_split_proportions_disjoint_and_complete():

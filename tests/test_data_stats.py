@@ -2,36 +2,20 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
-import sys
 from pathlib import Path
-from types import SimpleNamespace
 
 import pytest
 
-from sgpredict.cli import main
 from sgpredict.data.stats import comparison_table, dataset_stats
 from sgpredict.data.synth import generate_scenes
 from sgpredict.schema import Connection, Room, SceneGraph, SceneObject
 
+from .conftest import run_cli_inprocess
+
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
-def _cli(*args: str) -> SimpleNamespace:
-    """Run ``sgpredict ARGS`` in this process (the console entry point, output captured)."""
-    out, err = io.StringIO(), io.StringIO()
-    code = 0
-    argv = sys.argv
-    sys.argv = ["sgpredict", *args]
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            main()
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-    finally:
-        sys.argv = argv
-    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
+_cli = run_cli_inprocess
 
 
 def test_stats_of_a_hand_made_scene():
