@@ -1,0 +1,108 @@
+"""Placement clean-up of predicted objects: square them to the walls and keep them in the room.
+
+A post-processing step of ours, not MiDiffusion's or the paper's: the diffusion model's objects
+are decoded as they come out of the reverse process, and a small CPU-trained model leaves some
+of them slightly rotated or poking through a wall. For every *predicted* object of a room:
+
+1. yaw snapping: when the yaw is within ``yaw_tolerance`` of a wall direction of the room (its
+   dominant edge direction, modulo 90 degrees), it is set to that direction;
+2. keep inside: when more than ``inside_tolerance`` of the footprint's area lies outside the
+   room polygon, the object is moved to the nearest position where its whole footprint fits
+   (the room eroded by the footprint: the intersection of the room translated by each corner
+   offset, exact for a convex room, a close approximation otherwise); an object too large to fit
+   anywhere is dropped.
+
+Observed objects are never touched. Everything is deterministic (no randomness).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely import affinity
+from shapely.ops import nearest_points
+
+#: Default tolerance of yaw snapping (radians): 20 degrees.
+YAW_TOLERANCE = math.radians(20.0)
+#: Footprint share allowed outside the room before an object is moved (the metric's is 10 %).
+INSIDE_TOLERANCE = 0.02
+#: Clearance (m) kept from the walls when an object is moved.
+WALL_MARGIN = 0.01
+
+
+@dataclass(frozen=True)
+class Placement:
+    """The cleaned pose of one object; ``moved`` / ``snapped`` say what changed."""
+
+    position: tuple[float, float, float]
+    yaw: float
+    moved: bool
+    snapped: bool
+
+
+def wall_direction(polygon: np.ndarray) -> float:
+    """Dominant edge direction (radians, in (-pi/4, pi/4]) of a polygon (V, 2), length-weighted.
+
+    Directions are averaged on the circle of 4 x angle, so edges 90 degrees apart agree.
+    """
+    p = np.asarray(polygon, dtype=np.float64)  # (V, 2)
+    d = np.roll(p, -1, axis=0) - p  # (V, 2) edge vectors
+    length = np.hypot(d[:, 0], d[:, 1])  # (V,)
+    if length.sum() <= 0:
+        return 0.0
+    angle = np.arctan2(d[:, 1], d[:, 0])  # (V,)
+    c = float((length * np.cos(4 * angle)).sum())
+    s = float((length * np.sin(4 * angle)).sum())
+    return math.atan2(s, c) / 4.0
+
+
+def snap_yaw(yaw: float, wall: float, tolerance: float = YAW_TOLERANCE) -> tuple[float, bool]:
+    """``yaw`` set to the nearest wall direction ``wall + k pi/2`` when within ``tolerance``."""
+    k = round((yaw - wall) / (math.pi / 2))
+    target = wall + k * math.pi / 2
+    if abs(yaw - target) <= tolerance:
+        target = math.atan2(math.sin(target), math.cos(target))  # wrapped to (-pi, pi]
+        return target, abs(target - yaw) > 1e-12
+    return yaw, False
+
+
+def corner_offsets(size: tuple[float, float, float], yaw: float) -> np.ndarray:
+    """(4, 2) footprint corners relative to the object's centre (size = full extents)."""
+    hx, hy = size[0] / 2.0, size[1] / 2.0
+    local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])  # (4, 2)
+    c, s = math.cos(yaw), math.sin(yaw)
+    return local @ np.array([[c, -s], [s, c]]).T  # (4, 2)
+
+
+def place_inside(
+    room: shapely.Geometry,
+    position: tuple[float, float, float],
+    size: tuple[float, float, float],
+    yaw: float,
+    wall: float | None = None,
+    yaw_tolerance: float = YAW_TOLERANCE,
+    inside_tolerance: float = INSIDE_TOLERANCE,
+) -> Placement | None:
+    """The cleaned pose of one predicted object in ``room`` (a shapely polygon), or None when
+    its footprint fits nowhere in the room. ``wall``: the room's :func:`wall_direction`."""
+    snapped = False
+    if wall is not None:
+        yaw, snapped = snap_yaw(yaw, wall, yaw_tolerance)
+    offsets = corner_offsets(size, yaw)  # (4, 2)
+    x, y = float(position[0]), float(position[1])
+    foot = shapely.Polygon(offsets + np.array([x, y]))
+    if foot.area > 0 and foot.difference(room).area <= inside_tolerance * foot.area:
+        return Placement((x, y, float(position[2])), yaw, False, snapped)
+    inner = room.buffer(-WALL_MARGIN, join_style="mitre")
+    region = inner
+    for dx, dy in offsets:
+        region = region.intersection(affinity.translate(inner, -dx, -dy))
+        if region.is_empty:
+            return None
+    if region.area <= 0 and region.length <= 0:
+        return None
+    target = nearest_points(region, shapely.Point(x, y))[0]
+    return Placement((float(target.x), float(target.y), float(position[2])), yaw, True, snapped)

@@ -1,0 +1,70 @@
+"""Placement clean-up of predicted objects (sgpredict.objects.placement)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+
+from sgpredict.objects.placement import place_inside, snap_yaw, wall_direction
+from sgpredict.objects.predictor import fit_decoded
+from sgpredict.schema import Room
+
+L_ROOM = [(0, 0), (4, 0), (4, 2), (2, 2), (2, 4), (0, 4)]
+
+
+def test_wall_direction_of_axis_aligned_and_rotated_rooms():
+    square = np.array([(0, 0), (3, 0), (3, 2), (0, 2)], dtype=float)
+    assert wall_direction(square) == pytest.approx(0.0, abs=1e-9)
+    c, s = math.cos(0.3), math.sin(0.3)
+    turned = square @ np.array([[c, -s], [s, c]]).T
+    assert wall_direction(turned) == pytest.approx(0.3, abs=1e-9)
+
+
+def test_snap_yaw_within_tolerance_only():
+    assert snap_yaw(math.radians(85), 0.0) == (pytest.approx(math.pi / 2), True)
+    yaw = snap_yaw(math.radians(-178), 0.0)[0]
+    assert (math.cos(yaw), math.sin(yaw)) == (pytest.approx(-1.0), pytest.approx(0.0, abs=1e-9))
+    yaw, snapped = snap_yaw(math.radians(45), 0.0)
+    assert yaw == pytest.approx(math.radians(45)) and not snapped
+
+
+def test_object_inside_is_left_alone():
+    room = shapely.Polygon(L_ROOM)
+    p = place_inside(room, (1.0, 1.0, 0.4), (0.8, 0.6, 0.8), 0.0, wall=0.0)
+    assert p is not None and not p.moved and p.position == (1.0, 1.0, 0.4)
+
+
+def test_object_through_a_wall_is_moved_fully_inside():
+    room = shapely.Polygon(L_ROOM)
+    # a 1.0 x 0.6 box centred on the outer wall x = 4, and one in the missing quadrant
+    for pos in [(4.0, 1.0, 0.3), (3.0, 3.0, 0.3)]:
+        p = place_inside(room, pos, (1.0, 0.6, 0.6), math.radians(5), wall=0.0)
+        assert p is not None and p.moved and p.snapped
+        assert p.yaw == pytest.approx(0.0)
+        hx, hy = 0.5, 0.3
+        x, y, _ = p.position
+        foot = shapely.box(x - hx, y - hy, x + hx, y + hy)
+        assert foot.difference(room).area < 1e-9
+        assert math.hypot(x - pos[0], y - pos[1]) < 2.0  # moved to the nearest fit, not far
+
+
+def test_object_larger_than_room_is_dropped():
+    room = shapely.Polygon([(0, 0), (1, 0), (1, 1), (0, 1)])
+    assert place_inside(room, (0.5, 0.5, 0.5), (2.0, 0.5, 1.0), 0.0, wall=0.0) is None
+
+
+def test_fit_decoded_keeps_order_labels_and_sizes():
+    room = Room(id="r", label="bedroom", polygon=L_ROOM)
+    decoded = [
+        ("double_bed", (1.0, 1.0, 0.3), (1.6, 2.0, 0.6), 0.1),
+        ("wardrobe", (4.2, 0.5, 1.0), (1.0, 0.6, 2.0), 0.0),
+        ("desk", (0.5, 0.5, 0.4), (9.0, 9.0, 0.8), 0.0),  # fits nowhere: dropped
+    ]
+    out = fit_decoded(room, decoded)
+    assert [d[0] for d in out] == ["double_bed", "wardrobe"]
+    assert out[1][2] == (1.0, 0.6, 2.0)
+    assert out[0][3] == pytest.approx(0.0)  # snapped to the walls
+    assert out[1][1][0] <= 4.0 - 0.5 + 1e-6
