@@ -232,3 +232,20 @@ def bundled_checkpoint(name: str) -> Path:
             f"{p}: bundled checkpoint missing (set {ENV_CHECKPOINTS} or pass a checkpoint path)"
         )
     return p
+
+
+def find_by_sha256(folder: str | Path, sha256: str) -> Path | None:
+    """The file of ``folder`` whose manifest entry has this SHA-256 (None if there is none)."""
+    manifest = Path(folder) / MANIFEST
+    if not manifest.is_file():
+        return None
+    try:
+        files = json.loads(manifest.read_text(encoding="utf-8")).get("files", {})
+    except (OSError, ValueError, AttributeError) as exc:
+        raise InputError(f"{manifest}: unreadable checkpoint manifest ({exc})") from exc
+    for name, entry in sorted(files.items()) if isinstance(files, dict) else []:
+        if isinstance(entry, dict) and entry.get("sha256") == sha256:
+            path = Path(folder) / name
+            if path.is_file():
+                return path
+    return None

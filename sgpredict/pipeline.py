@@ -66,9 +66,8 @@ class Completer:
             if self.method == "diffusion":
                 from .rooms.predictor import RoomPredictor
 
-                predictor = RoomPredictor.from_checkpoint(
-                    folder / "rooms.pt", shape_ae=folder / "shape_ae.pt", device=self.device
-                )
+                # the shape autoencoder is found by the SHA-256 the room model records
+                predictor = RoomPredictor.from_checkpoint(folder / "rooms.pt", device=self.device)
                 if self.manhattan is not None and self.manhattan != predictor.manhattan:
                     from .rooms.predictor import postprocess_to_polygon
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+import shapely
 import torch
 
 from ..errors import InputError
@@ -24,6 +26,7 @@ from .encoding import (
     encode_room,
 )
 from .model import ObjectLayoutDiffusion, ObjectModelConfig
+from .placement import place_inside, wall_direction
 
 #: The bundled checkpoint (trained on the synthetic training split; see checkpoints/objects.md).
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "objects.pt"
@@ -36,9 +39,17 @@ class ObjectPredictor:
     """A trained object-layer model with the bounds it was trained with."""
 
     def __init__(
-        self, model: ObjectLayoutDiffusion, bounds: ObjectBounds, device: str | torch.device = "cpu"
+        self,
+        model: ObjectLayoutDiffusion,
+        bounds: ObjectBounds,
+        device: str | torch.device = "cpu",
+        fit_to_room: bool = True,
     ) -> None:
         self.device = torch.device(device)
+        #: Ours, not MiDiffusion's: square predicted objects to the walls and move those that
+        #: poke out of their room back inside (:mod:`sgpredict.objects.placement`); objects
+        #: that fit nowhere are dropped. ``False`` gives the raw decoded objects.
+        self.fit_to_room = fit_to_room
         self.model = model.to(self.device).eval()
         self.bounds = bounds
         self.meta: dict = {}  # provenance recorded in the checkpoint (data, steps, losses)
@@ -158,6 +169,8 @@ class ObjectPredictor:
             decoded = decode_slots(
                 probs[b][free], labels[b][free], geometry[b][free], room, self.bounds
             )
+            if self.fit_to_room:
+                decoded = fit_decoded(room, decoded)
             j = 0
             for label, position, size, yaw in decoded:
                 while f"{room.id}_p{j}" in taken[i]:
@@ -175,3 +188,19 @@ class ObjectPredictor:
                         status="predicted",
                     )
                 )
+
+
+def fit_decoded(room, decoded: list) -> list:
+    """Decoded (label, position, size, yaw) objects of ``room`` after placement clean-up."""
+    poly = shapely.Polygon(room.polygon)
+    if not poly.is_valid:
+        poly = shapely.make_valid(poly)
+    if poly.is_empty or poly.area <= 0:
+        return decoded
+    wall = wall_direction(np.asarray(room.polygon, dtype=np.float64))
+    out = []
+    for label, position, size, yaw in decoded:
+        placed = place_inside(poly, position, size, yaw, wall=wall)
+        if placed is not None:
+            out.append((label, placed.position, size, placed.yaw))
+    return out

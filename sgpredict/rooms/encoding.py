@@ -248,3 +248,50 @@ def symmetric_from_upper(values: Tensor, n: int) -> Tensor:
     out[:, rows, cols] = values
     out[:, cols, rows] = values
     return out
+
+
+class NormalisedCodec:
+    """A shape codec whose codes are standardised for diffusion: ``(code - mean) / scale``.
+
+    The shape autoencoder's codes use a small part of [-1, 1] (per-dimension standard deviation
+    about 0.04-0.12), so under unit-variance Gaussian noise their signal is gone long before the
+    centres' is and shapes are only decided in the last few reverse steps. Latent diffusion
+    models standardise their latents for this reason; the paper does not say whether it does.
+    ``mean`` (D,) is the per-dimension mean of the training codes and ``scale`` a single number
+    (twice their overall standard deviation), so normalised codes lie mostly in [-1, 1] and
+    :data:`sgpredict.rooms.model.GEOMETRY_CLIP` (1.5) sits at about 3 standard deviations.
+    Every other attribute (``latent_dim``, ``checkpoint``, ...) is the wrapped codec's.
+    """
+
+    def __init__(self, codec: ShapeCodecLike, mean: np.ndarray | list, scale: float) -> None:
+        self.codec = codec
+        self.mean = torch.as_tensor(np.asarray(mean, dtype=np.float32))  # (D,)
+        self.scale = float(scale)
+        if self.mean.shape != (int(codec.latent_dim),) or not self.scale > 0:
+            raise ValueError("code statistics do not match the shape autoencoder")
+
+    def __getattr__(self, name: str):
+        return getattr(self.codec, name)
+
+    def normalise(self, codes: Tensor) -> Tensor:
+        """Raw codes (..., D) -> normalised codes (..., D)."""
+        return (codes - self.mean.to(codes.device, codes.dtype)) / self.scale
+
+    def denormalise(self, codes: Tensor) -> Tensor:
+        """Normalised codes (..., D) -> raw codes (..., D)."""
+        return codes * self.scale + self.mean.to(codes.device, codes.dtype)
+
+    def encode_polygons(self, polygons: list[np.ndarray], **kwargs) -> tuple[Tensor, Tensor]:
+        codes, centres = self.codec.encode_polygons(polygons, **kwargs)
+        return self.normalise(torch.as_tensor(codes, dtype=torch.float32)), centres
+
+    def decode(self, codes: Tensor) -> Tensor:
+        return self.codec.decode(self.denormalise(torch.as_tensor(codes, dtype=torch.float32)))
+
+
+def code_statistics(codes: np.ndarray) -> tuple[np.ndarray, float]:
+    """Per-dimension mean (D,) and the single scale (2 x overall std) of raw codes (..., D)."""
+    flat = np.asarray(codes, dtype=np.float64).reshape(-1, codes.shape[-1])  # (M, D)
+    mean = flat.mean(axis=0)
+    scale = 2.0 * float(np.sqrt(((flat - mean) ** 2).mean()))
+    return mean.astype(np.float32), max(scale, 1e-6)

@@ -96,6 +96,7 @@ class RoomDiffusion(nn.Module):
         num_steps: int = 1000,
         net: dict | None = None,
         padding_geometry_weight: float = 1.0,
+        x0_loss_weight: float = 0.0,
     ) -> None:
         super().__init__()
         self.variant = variant
@@ -106,6 +107,12 @@ class RoomDiffusion(nn.Module):
         # Padding geometry (zeros) is part of the diffused graph as in the paper; this weight
         # scales its share of the geometry loss (1 = paper, 0 = real rooms only).
         self.padding_geometry_weight = padding_geometry_weight
+        # Ours, not the paper's (0 = the paper's variational loss only): weight of an extra
+        # cross-entropy -log p_theta(x_0 | G_t) on discrete labels and edges, added inside each
+        # domain's loss (so lambda_z / lambda_e still apply). The variational KL of
+        # mask-and-replace gives a weak signal per step; DiGress trains on this cross-entropy
+        # alone and D3PM's hybrid loss adds it, which makes a short CPU budget go much further.
+        self.x0_loss_weight = float(x0_loss_weight)
         K = NUM_LABEL_CLASSES
         label_in = K + 1 if variant.discrete_labels else K
         edge_in = EDGE_CLASSES + 1 if variant.discrete_edges else 1
@@ -203,10 +210,16 @@ class RoomDiffusion(nn.Module):
         loss_geom = (per_slot * w).sum(dim=1) / w.sum(dim=1).clamp_min(1e-8)  # (B,)
         if v.discrete_labels:
             loss_lab = self.label_process.training_loss(out_lab, x0.labels, xt_lab, t)  # (B,)
+            if self.x0_loss_weight > 0:
+                ce = F.cross_entropy(out_lab.transpose(1, 2), x0.labels, reduction="none")
+                loss_lab = loss_lab + self.x0_loss_weight * ce.mean(dim=1)  # (B, N) -> (B,)
         else:
             loss_lab = masked_mean((out_lab - noise_l).pow(2), None)
         if v.discrete_edges:
             loss_edge = self.edge_process.training_loss(out_edge, x0.edges, xt_edge, t)
+            if self.x0_loss_weight > 0:
+                ce = F.cross_entropy(out_edge.transpose(1, 2), x0.edges, reduction="none")
+                loss_edge = loss_edge + self.x0_loss_weight * ce.mean(dim=1)  # (B, P) -> (B,)
         else:
             loss_edge = masked_mean((out_edge[..., 0] - noise_e).pow(2), None)
         total = v.lambda_x * loss_geom + v.lambda_z * loss_lab + v.lambda_e * loss_edge  # (B,)

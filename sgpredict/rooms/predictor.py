@@ -38,7 +38,13 @@ import numpy as np
 import shapely
 import torch
 
-from ..checkpoints import bundled_checkpoint, load_checkpoint, save_checkpoint
+from ..checkpoints import (
+    bundled_checkpoint,
+    bundled_checkpoint_dir,
+    find_by_sha256,
+    load_checkpoint,
+    save_checkpoint,
+)
 from ..errors import InputError
 from ..geometry.polygons import clean_polygon, hole_free_piece, to_shapely
 from ..schema import Connection, Room, SceneGraph
@@ -55,6 +61,7 @@ from .encoding import (
     MAX_ROOMS,
     NUM_LABEL_CLASSES,
     UNKNOWN_LABEL,
+    NormalisedCodec,
     ShapeCodecLike,
     label_index,
     label_name,
@@ -132,7 +139,7 @@ class RoomPredictor:
         #: ours, not the paper's; ``False`` gives the raw decoded rooms.
         self.clip_observed = clip_observed
         self.min_clipped_fraction = min_clipped_fraction
-        #: Completion only (ours, not the paper's): rooms of a completion never overlap. The
+        #: Ours, not the paper's: rooms of a completion (or a generated scene) never overlap. The
         #: completed partial rooms are clipped against each other in input order, then each new
         #: room, largest first, against everything placed before it (pieces under
         #: :attr:`min_clipped_fraction` of the room are dropped). The paper's own failure mode
@@ -156,14 +163,26 @@ class RoomPredictor:
             model.load_state_dict(ckpt.state_dict)
         except RuntimeError as exc:
             raise InputError(f"{p}: weights do not fit the recorded configuration") from exc
-        codec = load_shape_codec(shape_ae, device=device)
         trained_with = cfg.get("shape_ae_sha256")
+        if shape_ae is None:
+            # the autoencoder it was trained with (by SHA-256, from the manifest next to it or
+            # the bundled one), else shape_ae.pt next to it, else the bundled shape_ae.pt
+            for folder in (p.parent, bundled_checkpoint_dir()) if trained_with else ():
+                found = find_by_sha256(folder, str(trained_with))
+                if found is not None:
+                    shape_ae = found
+                    break
+            if shape_ae is None and (p.parent / "shape_ae.pt").is_file():
+                shape_ae = p.parent / "shape_ae.pt"
+        codec = load_shape_codec(shape_ae, device=device)
         ckpt_ae = getattr(getattr(codec, "checkpoint", None), "sha256", None)
         if trained_with and ckpt_ae and trained_with != ckpt_ae:
             raise InputError(
                 f"{p}: the room model was trained with shape autoencoder {trained_with[:12]}..., "
                 f"not {ckpt_ae[:12]}... (pass the matching --shape-ae)"
             )
+        if cfg.get("code_mean") is not None:  # trained on standardised codes
+            codec = NormalisedCodec(codec, cfg["code_mean"], float(cfg["code_scale"]))
         return cls(
             model,
             codec,
@@ -196,7 +215,11 @@ class RoomPredictor:
             out = self.model.sample(b, steps=steps, generator=gen, device=self.device)
             sample_s = time.perf_counter() - t0
             for k in range(b):
-                rooms, slot_room, dropped = self._decode_free(out, k, np.zeros(2), set())
+                # resolve_overlaps: rooms placed largest first, each clipped by those before it
+                space = shapely.Polygon() if self.resolve_overlaps else None
+                rooms, slot_room, dropped = self._decode_free(
+                    out, k, np.zeros(2), set(), observed_space=space
+                )
                 conns = self._edges_between(out, k, slot_room, set())
                 scenes.append(
                     SceneGraph(
@@ -583,6 +606,7 @@ def model_config(model: RoomDiffusion, **extra: Any) -> dict[str, Any]:
         "max_rooms": model.max_rooms,
         "num_steps": model.num_steps,
         "padding_geometry_weight": model.padding_geometry_weight,
+        "x0_loss_weight": model.x0_loss_weight,
         "net": net,
         **extra,
     }
@@ -597,6 +621,7 @@ def model_from_config(cfg: dict[str, Any]) -> RoomDiffusion:
         num_steps=int(cfg.get("num_steps", 1000)),
         net=dict(cfg.get("net") or {}),
         padding_geometry_weight=float(cfg.get("padding_geometry_weight", 1.0)),
+        x0_loss_weight=float(cfg.get("x0_loss_weight", 0.0)),
     )
 
 

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from pydantic import Field
 
@@ -22,7 +23,7 @@ from ..errors import InputError
 from ..train.config import LoopConfig, StrictModel, config_to_dict
 from ..train.loop import seed_everything, setup_distributed, train_loop
 from .data import batch_from_dict, load_encoded, make_collate
-from .encoding import MAX_ROOMS
+from .encoding import MAX_ROOMS, code_statistics
 from .model import RoomDiffusion
 from .predictor import DEFAULT_SAMPLING_STEPS, load_shape_codec, save_room_checkpoint
 from .variants import DEFAULT_VARIANT, get_variant
@@ -53,6 +54,12 @@ class RoomModelConfig(StrictModel):
     num_steps: int = Field(1000, ge=2, description="T of the training noise processes")
     max_rooms: int = Field(MAX_ROOMS, ge=2)
     padding_geometry_weight: float = Field(1.0, ge=0)
+    x0_loss_weight: float = Field(
+        0.0, ge=0, description="extra x_0 cross-entropy on discrete parts (ours; paper 0)"
+    )
+    normalise_codes: bool = Field(
+        False, description="diffuse standardised shape codes (ours; see NormalisedCodec)"
+    )
     sampling_steps: int = Field(DEFAULT_SAMPLING_STEPS, ge=1, description="default reverse steps")
     manhattan: bool = Field(True, description="axis-aligned post-processing when decoding")
     net: RoomNetConfig = Field(default_factory=RoomNetConfig)
@@ -109,6 +116,12 @@ def train_rooms(
     encode_s = time.monotonic() - t0
     if not train_items:
         raise InputError(f"{data / 'train.jsonl'}: no usable training scenes")
+    code_stats: dict[str, Any] = {}
+    if cfg.model.normalise_codes:
+        mean, scale = code_statistics(np.concatenate([e.codes for e in train_items], axis=1))
+        for item in (*train_items, *val_items):
+            item.codes = ((item.codes - mean) / scale).astype(np.float32)
+        code_stats = {"code_mean": [float(v) for v in mean], "code_scale": scale}
     seed_everything(cfg.train.seed)
     m = cfg.model
     model = RoomDiffusion(
@@ -118,6 +131,7 @@ def train_rooms(
         num_steps=m.num_steps,
         net=m.net.model_dump(),
         padding_geometry_weight=m.padding_geometry_weight,
+        x0_loss_weight=m.x0_loss_weight,
     )
     result = train_loop(
         model,
@@ -162,6 +176,7 @@ def train_rooms(
             manhattan=m.manhattan,
             default_steps=m.sampling_steps,
             shape_ae_sha256=ae_sha,
+            **code_stats,
         )
         summary["model"] = str(out / MODEL_FILE)
         summary["sha256"] = sha
