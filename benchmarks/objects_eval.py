@@ -69,6 +69,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument(
+        "--raw", action="store_true", help="no placement clean-up (ObjectPredictor.fit_to_room)"
+    )
+    parser.add_argument(
         "--completion-scenes", type=int, default=50, help="test scenes for the completion check"
     )
     args = parser.parse_args()
@@ -77,6 +80,7 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     predictor = ObjectPredictor.from_checkpoint(args.checkpoint)
+    predictor.fit_to_room = not args.raw
     data = Path(args.data)
     train = [s for _, s in load_scenes(data / "train.jsonl")]
     baseline = FrequencyBaseline.fit(train)

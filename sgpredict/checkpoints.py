@@ -113,15 +113,20 @@ def save_checkpoint(
     return hashlib.sha256(data).hexdigest()
 
 
-def _manifest_entry(path: Path) -> dict[str, Any] | None:
-    manifest = path.parent / MANIFEST
+def _manifest_files(folder: Path) -> dict[str, Any]:
+    """The ``files`` table of ``folder``'s manifest ({} when there is none)."""
+    manifest = folder / MANIFEST
     if not manifest.is_file():
-        return None
+        return {}
     try:
         files = json.loads(manifest.read_text(encoding="utf-8")).get("files", {})
     except (OSError, ValueError, AttributeError) as exc:
         raise InputError(f"{manifest}: unreadable checkpoint manifest ({exc})") from exc
-    entry = files.get(path.name) if isinstance(files, dict) else None
+    return files if isinstance(files, dict) else {}
+
+
+def _manifest_entry(path: Path) -> dict[str, Any] | None:
+    entry = _manifest_files(path.parent).get(path.name)
     return entry if isinstance(entry, dict) else None
 
 
@@ -236,14 +241,7 @@ def bundled_checkpoint(name: str) -> Path:
 
 def find_by_sha256(folder: str | Path, sha256: str) -> Path | None:
     """The file of ``folder`` whose manifest entry has this SHA-256 (None if there is none)."""
-    manifest = Path(folder) / MANIFEST
-    if not manifest.is_file():
-        return None
-    try:
-        files = json.loads(manifest.read_text(encoding="utf-8")).get("files", {})
-    except (OSError, ValueError, AttributeError) as exc:
-        raise InputError(f"{manifest}: unreadable checkpoint manifest ({exc})") from exc
-    for name, entry in sorted(files.items()) if isinstance(files, dict) else []:
+    for name, entry in sorted(_manifest_files(Path(folder)).items()):
         if isinstance(entry, dict) and entry.get("sha256") == sha256:
             path = Path(folder) / name
             if path.is_file():

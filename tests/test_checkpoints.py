@@ -88,3 +88,16 @@ def test_bundled_dir_env_override(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     assert bundled_checkpoint_dir().name == "checkpoints"
     monkeypatch.setenv("SGPREDICT_CHECKPOINTS", str(tmp_path))
     assert bundled_checkpoint_dir() == tmp_path
+
+
+def test_find_by_sha256_uses_the_manifest(tmp_path):
+    from sgpredict.checkpoints import find_by_sha256, sha256_file, write_manifest
+
+    (tmp_path / "a.pt").write_bytes(b"first")
+    (tmp_path / "b.pt").write_bytes(b"second")
+    assert find_by_sha256(tmp_path, sha256_file(tmp_path / "b.pt")) is None  # no manifest yet
+    write_manifest(tmp_path)
+    assert find_by_sha256(tmp_path, sha256_file(tmp_path / "b.pt")) == tmp_path / "b.pt"
+    assert find_by_sha256(tmp_path, "0" * 64) is None
+    (tmp_path / "b.pt").unlink()  # listed but gone: not returned
+    assert find_by_sha256(tmp_path, sha256_file(tmp_path / "a.pt")) == tmp_path / "a.pt"

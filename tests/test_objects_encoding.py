@@ -122,3 +122,28 @@ def test_augment_batch_permutes_and_rotates_consistently(bounds):
         assert torch.allclose(out["geometry"][b][po][:, 6:8].norm(dim=1), torch.ones(int(po.sum())))
     # With 4 rooms and a fixed seed at least one room is turned: boundaries differ.
     assert not torch.allclose(out["boundary"], batch["boundary"])
+
+
+def test_room_scaling_spans_the_room_and_round_trips(bounds):
+    from sgpredict.objects.encoding import room_extent
+
+    per_room = bounds.with_xy_mode("room")
+    assert ObjectBounds.from_dict(per_room.to_dict()) == per_room
+    with pytest.raises(ValueError):
+        bounds.with_xy_mode("world")
+    scene = toy_scene(2, seed=3)
+    room = scene.rooms[0]
+    objs = scene.objects_in(room.id)
+    a = encode_room(room, objs, bounds)
+    b = encode_room(room, objs, per_room)
+    k = len(objs)
+    # floor positions are divided by the room's half-extent instead of the dataset's
+    ratio = bounds.xy_extent / room_extent(room)
+    assert ratio > 1.0
+    assert np.allclose(b.geometry[:k, :2], a.geometry[:k, :2] * ratio, atol=1e-4)
+    assert np.allclose(b.geometry[:k, 2:], a.geometry[:k, 2:], atol=1e-6)
+    assert np.allclose(b.boundary, a.boundary)  # the network still sees the room's size
+    assert np.abs(b.geometry[:k, :2]).max() <= 1.25
+    decoded = decode_slots(None, b.labels, b.geometry, room, per_room)
+    for (_, pos, _, _), obj in zip(decoded, objs, strict=True):
+        assert np.allclose(pos, obj.position, atol=1e-4)

@@ -8,7 +8,12 @@ Each slot holds
   ``EMPTY`` = 31 for a slot without an object (the mask-and-replace diffusion adds its own
   ``[MASK]`` state = 32 on top, which never appears in data);
 * a geometry x in R^8: translation (x, y, z) and size (sx, sy, sz), each min-max scaled to
-  [-1, 1] with training-set bounds, then yaw as (cos, sin). Empty slots hold zeros.
+  [-1, 1] with training-set bounds, then yaw as (cos, sin). Empty slots hold zeros. With
+  ``ObjectBounds.xy_mode == "room"`` (ours) the floor position (x, y) is instead divided by the
+  room's own half-extent (:func:`room_extent`), so every room's objects span [-1, 1]: with one
+  training-set bound a 3 m room used only +-0.22 of the range and the noise of the Gaussian
+  process drowned its placements until the last few reverse steps. The boundary points keep
+  the training-set scale, so the network still sees how large the room is.
 
 Coordinates are in the *room frame*: the centroid of the room polygon at the origin, heights
 measured from the room floor. The room itself is described by 256 points on its boundary with
@@ -38,8 +43,20 @@ EMPTY: int = NUM_OBJECT_LABELS  # 31: the class of an empty slot
 NUM_CLASSES: int = NUM_OBJECT_LABELS + 1  # 32 = K: object categories + empty (no [MASK])
 GEOMETRY_DIM: int = 8  # (tx, ty, tz, sx, sy, sz, cos yaw, sin yaw)
 NUM_BOUNDARY_POINTS: int = 256
+#: Clip of scaled floor positions when decoding with per-room scaling.
+XY_ROOM_LIMIT: float = 1.25
 UNKNOWN_ROOM: int = NUM_ROOM_LABELS  # room-category index used when a room has no label
 NUM_ROOM_CLASSES: int = NUM_ROOM_LABELS + 1
+
+
+def room_extent(room: Room) -> float:
+    """Half-extent (m) of ``room`` in its frame: the largest |x| or |y| of a vertex.
+
+    Shared by x and y and unchanged by quarter turns about the origin, so the 90-degree
+    augmentation stays exact with per-room scaling."""
+    ox, oy, _ = room_origin(room)
+    pts = np.asarray(room.polygon, dtype=np.float64) - [ox, oy]  # (V, 2)
+    return max(float(np.abs(pts).max()), 0.05)
 
 
 def room_origin(room: Room) -> tuple[float, float, float]:
@@ -63,6 +80,9 @@ class ObjectBounds:
     z_max: float
     size_min: tuple[float, float, float]
     size_max: tuple[float, float, float]
+    #: "dataset": floor positions scaled by ``xy_extent`` (MiDiffusion); "room": by the
+    #: room's own half-extent (:func:`room_extent`, ours).
+    xy_mode: str = "dataset"
 
     @classmethod
     def fit(cls, scenes: list[SceneGraph]) -> ObjectBounds:
@@ -106,24 +126,39 @@ class ObjectBounds:
             z_max=float(data["z_max"]),
             size_min=tuple(float(v) for v in data["size_min"]),  # type: ignore[arg-type]
             size_max=tuple(float(v) for v in data["size_max"]),  # type: ignore[arg-type]
+            xy_mode=str(data.get("xy_mode", "dataset")),
         )
 
+    def with_xy_mode(self, mode: str) -> ObjectBounds:
+        if mode not in ("dataset", "room"):
+            raise ValueError(f"unknown xy_mode {mode!r}; choose dataset or room")
+        return ObjectBounds(self.xy_extent, self.z_min, self.z_max, self.size_min,
+                            self.size_max, mode)  # fmt: skip
+
+    def xy_scale(self, room: Room) -> float:
+        """Metres per unit of scaled floor position for objects of ``room``."""
+        return room_extent(room) if self.xy_mode == "room" else self.xy_extent
+
     # Scaling ----------------------------------------------------------------------------------
-    def _lo_hi(self) -> tuple[np.ndarray, np.ndarray]:
-        e = self.xy_extent
+    def _lo_hi(self, xy_extent: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        e = self.xy_extent if xy_extent is None else xy_extent
         lo = np.array([-e, -e, self.z_min, *self.size_min], dtype=np.float64)  # (6,)
         hi = np.array([e, e, self.z_max, *self.size_max], dtype=np.float64)  # (6,)
         return lo, np.maximum(hi, lo + 1e-6)
 
-    def scale(self, trans_size: np.ndarray) -> np.ndarray:
-        """(..., 6) metres (room frame) -> (..., 6) in [-1, 1]."""
-        lo, hi = self._lo_hi()
+    def scale(self, trans_size: np.ndarray, xy_extent: float | None = None) -> np.ndarray:
+        """(..., 6) metres (room frame) -> (..., 6) in [-1, 1] (``xy_extent``: floor scale)."""
+        lo, hi = self._lo_hi(xy_extent)
         return 2.0 * (trans_size - lo) / (hi - lo) - 1.0
 
-    def unscale(self, scaled: np.ndarray) -> np.ndarray:
-        """(..., 6) in [-1, 1] -> (..., 6) metres; values are clipped to [-1, 1] first."""
-        lo, hi = self._lo_hi()
-        return lo + (np.clip(scaled, -1.0, 1.0) + 1.0) * 0.5 * (hi - lo)
+    def unscale(self, scaled: np.ndarray, xy_extent: float | None = None) -> np.ndarray:
+        """(..., 6) in [-1, 1] -> (..., 6) metres; values are clipped to [-1, 1] first (floor
+        positions to +-1.25 with per-room scaling: an object may stand past a wall's vertex)."""
+        lo, hi = self._lo_hi(xy_extent)
+        limit = np.ones(6)
+        if self.xy_mode == "room":
+            limit[:2] = XY_ROOM_LIMIT
+        return lo + (np.clip(scaled, -limit, limit) + 1.0) * 0.5 * (hi - lo)
 
 
 @dataclass
@@ -171,7 +206,7 @@ def encode_objects(
         )  # (k, 6)
         yaw = np.array([o.yaw for o in objs], dtype=np.float64)  # (k,)
         k = len(objs)
-        geometry[:k, :6] = bounds.scale(ts)
+        geometry[:k, :6] = bounds.scale(ts, bounds.xy_scale(room))
         geometry[:k, 6] = np.cos(yaw)
         geometry[:k, 7] = np.sin(yaw)
         labels[:k] = [OBJECT_INDEX[o.label] for o in objs]
@@ -260,7 +295,7 @@ def decode_slots(
     most probable object class. Sizes are clipped to at least 1 cm, yaw = atan2(sin, cos).
     """
     ox, oy, oz = room_origin(room)
-    metric = bounds.unscale(geometry[:, :6].astype(np.float64))  # (M, 6)
+    metric = bounds.unscale(geometry[:, :6].astype(np.float64), bounds.xy_scale(room))  # (M, 6)
     out = []
     for i in range(len(labels)):
         if class_probs is not None:

@@ -72,6 +72,11 @@ class ObjectDataSection(StrictModel):
     """Training-data options."""
 
     rotate: bool = Field(True, description="random 90-degree turns of each room")
+    xy_scaling: str = Field(
+        "dataset",
+        pattern="^(dataset|room)$",
+        description="floor positions scaled by the training-set bound or the room's own extent",
+    )
     max_train_scenes: int | None = Field(None, ge=1, description="use only the first N scenes")
 
 
@@ -125,7 +130,7 @@ def train_objects(
     train_scenes = _read_split(folder, "train", cfg.data.max_train_scenes)
     val_path = folder / "val.jsonl"
     val_scenes = _read_split(folder, "val") if val_path.is_file() else []
-    bounds = ObjectBounds.fit(train_scenes)
+    bounds = ObjectBounds.fit(train_scenes).with_xy_mode(cfg.data.xy_scaling)
     train_set = ObjectRoomDataset(train_scenes, bounds)
     val_set = ObjectRoomDataset(val_scenes, bounds) if val_scenes else None
     if len(train_set) == 0:
