@@ -185,3 +185,30 @@ def hole_free_piece(geom: BaseGeometry) -> Polygon:
         cut = split(piece, LineString([(x, y0 - 1.0), (x, y1 + 1.0)]))
         pieces.extend(g for g in cut.geoms if isinstance(g, Polygon) and g.area > AREA_EPS)
     return max(out, key=lambda g: g.area) if out else Polygon()
+
+
+def closed_outline(
+    geom: BaseGeometry, close_radius: float, simplify_tol: float
+) -> tuple[Polygon | None, list[float], list[float]]:
+    """One simple outline of a union of floor pieces: morphological closing by
+    ``close_radius`` (seals cracks), the largest piece, its holes filled, Douglas-Peucker
+    simplification by ``simplify_tol``.
+
+    Returns ``(outline | None, dropped piece areas, filled hole areas)`` (m^2, so callers can
+    say what was lost); None when nothing valid is left.
+    """
+    closed = geom.buffer(close_radius, join_style="mitre").buffer(
+        -close_radius, join_style="mitre"
+    )
+    if closed.is_empty:
+        return None, [], []
+    pieces = sorted(_polygon_parts(closed), key=lambda p: p.area, reverse=True)
+    if not pieces:
+        return None, [], []
+    main = pieces[0]
+    holes = [Polygon(r).area for r in main.interiors]
+    outline = Polygon(main.exterior).simplify(simplify_tol, preserve_topology=True)
+    dropped = [p.area for p in pieces[1:]]
+    if not outline.is_valid or outline.is_empty or outline.area <= 0:
+        return None, dropped, holes
+    return outline, dropped, holes

@@ -107,31 +107,20 @@ def clean_outline(geom, eps: float = CLOSE_EPS, tol: float = SIMPLIFY_TOL):
 
     Returns ``(polygon | None, notes)`` where ``notes`` lists what was dropped (pieces, holes).
     """
-    from shapely.geometry import MultiPolygon, Polygon
+    from ..geometry.polygons import closed_outline
 
+    outline, dropped, holes = closed_outline(geom, eps, tol)
     notes: list[str] = []
-    closed = geom.buffer(eps, join_style="mitre").buffer(-eps, join_style="mitre")
-    if closed.is_empty:
-        return None, notes
-    pieces = list(closed.geoms) if isinstance(closed, MultiPolygon) else [closed]
-    pieces = [p for p in pieces if isinstance(p, Polygon) and not p.is_empty]
-    if not pieces:
-        return None, notes
-    pieces.sort(key=lambda p: p.area, reverse=True)
-    main = pieces[0]
-    dropped = [p.area for p in pieces[1:] if p.area >= MIN_PIECE_AREA]
+    dropped = [a for a in dropped if a >= MIN_PIECE_AREA]
     if dropped:
+        kept = outline.area if outline is not None else 0.0
         notes.append(
-            f"kept the largest floor piece ({main.area:.2f} m^2), dropped "
+            f"kept the largest floor piece ({kept:.2f} m^2), dropped "
             f"{len(dropped)} separate piece(s) of {sum(dropped):.2f} m^2"
         )
-    holes = [Polygon(r).area for r in main.interiors]
     big_holes = [a for a in holes if a >= MIN_PIECE_AREA]
     if big_holes:
         notes.append(f"filled {len(big_holes)} hole(s) of {sum(big_holes):.2f} m^2 in the floor")
-    outline = Polygon(main.exterior).simplify(tol, preserve_topology=True)
-    if not outline.is_valid or outline.is_empty or outline.area <= 0:
-        return None, notes
     return outline, notes
 
 

@@ -259,29 +259,19 @@ def _place_footprint(attrs, dsg) -> Any:
 
 def places_outline(footprints: list) -> tuple[Any, list[str]]:
     """Room outline from place footprints: union, closing, largest piece, simplification."""
-    from shapely.geometry import MultiPolygon, Polygon
     from shapely.ops import unary_union
 
+    from ..geometry.polygons import closed_outline
+
+    outline, dropped, _ = closed_outline(unary_union(footprints), CLOSE_RADIUS, SIMPLIFY_TOL)
     notes: list[str] = []
-    union = unary_union(footprints)
-    closed = union.buffer(CLOSE_RADIUS, join_style="mitre").buffer(
-        -CLOSE_RADIUS, join_style="mitre"
-    )
-    pieces = list(closed.geoms) if isinstance(closed, MultiPolygon) else [closed]
-    pieces = [p for p in pieces if isinstance(p, Polygon) and not p.is_empty]
-    if not pieces:
-        return None, notes
-    pieces.sort(key=lambda p: p.area, reverse=True)
-    main = pieces[0]
-    dropped = [p.area for p in pieces[1:] if p.area >= MIN_PIECE_AREA]
+    dropped = [a for a in dropped if a >= MIN_PIECE_AREA]
     if dropped:
+        kept = outline.area if outline is not None else 0.0
         notes.append(
             f"its places form {len(dropped) + 1} separate areas: kept the largest "
-            f"({main.area:.2f} m^2), dropped {sum(dropped):.2f} m^2"
+            f"({kept:.2f} m^2), dropped {sum(dropped):.2f} m^2"
         )
-    outline = Polygon(main.exterior).simplify(SIMPLIFY_TOL, preserve_topology=True)
-    if outline.is_empty or not outline.is_valid or outline.area <= 0:
-        return None, notes
     return outline, notes
 
 
