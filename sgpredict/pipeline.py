@@ -43,6 +43,10 @@ class Completer:
     #: Post-processing of decoded rooms: Manhattan projection (axis-aligned data such as
     #: 3D-FRONT and the synthetic set) or not (real scans); None = the checkpoint's setting.
     manhattan: bool | None = None
+    #: Skip the clean-up steps of ours (not the paper's): overlapping new rooms are kept and
+    #: objects are left as decoded (not squared to the walls or moved back into their room).
+    #: Observed rooms and objects are kept exactly either way.
+    raw: bool = False
     _rooms: object | None = field(default=None, repr=False)
     _objects: object | None = field(default=None, repr=False)
 
@@ -68,6 +72,7 @@ class Completer:
 
                 # the shape autoencoder is found by the SHA-256 the room model records
                 predictor = RoomPredictor.from_checkpoint(folder / "rooms.pt", device=self.device)
+                predictor.resolve_overlaps = not self.raw
                 if self.manhattan is not None and self.manhattan != predictor.manhattan:
                     from .rooms.predictor import postprocess_to_polygon
 
@@ -91,6 +96,7 @@ class Completer:
             self._objects = ObjectPredictor.from_checkpoint(
                 self._folder() / "objects.pt", device=self.device
             )
+            self._objects.fit_to_room = not self.raw
         return self._objects
 
     @property

@@ -72,6 +72,29 @@ def test_completed_rooms_do_not_overlap(samples):
                 assert polys[i].intersection(polys[j]).area < 1e-6
 
 
+def test_generated_rooms_do_not_overlap_and_objects_stay_inside(completer):
+    import shapely
+
+    from sgpredict.render.room_objects import footprint
+
+    for s in completer.generate(3, seed=5):
+        polys = {r.id: Polygon(r.polygon) for r in s.rooms}
+        ids = list(polys)
+        for i in range(len(ids)):
+            for j in range(i + 1, len(ids)):
+                assert polys[ids[i]].intersection(polys[ids[j]]).area < 1e-6
+        for o in s.objects:
+            foot = shapely.Polygon(footprint(o))
+            assert foot.difference(polys[o.room]).area <= 0.021 * foot.area
+
+
+def test_raw_switches_off_our_clean_up():
+    raw = Completer(steps=5, raw=True)
+    assert raw.rooms.resolve_overlaps is False and raw.objects.fit_to_room is False
+    plain = Completer(steps=5)
+    assert plain.rooms.resolve_overlaps is True and plain.objects.fit_to_room is True
+
+
 def test_same_seed_same_result(completer, partial):
     a = completer.complete(partial, num_samples=1, seed=11)[0]
     b = completer.complete(partial, num_samples=1, seed=11)[0]

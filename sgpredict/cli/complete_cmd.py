@@ -49,6 +49,9 @@ def register(app: typer.Typer) -> None:
         hydra_out: Path = typer.Option(
             None, "--hydra-out", help="also write sample 0 as spark_dsg"
         ),
+        raw: bool = typer.Option(
+            False, "--raw", help="no clean-up of ours: keep overlapping rooms, objects as decoded"
+        ),
     ) -> None:
         if samples < 1:
             raise InputError(f"--samples must be at least 1, got {samples}")
@@ -60,6 +63,7 @@ def register(app: typer.Typer) -> None:
             with_objects=not no_objects,
             steps=steps,
             manhattan=default_manhattan(scene) if manhattan is None else manhattan,
+            raw=raw,
         )
         with err_console.status(f"completing {samples} sample(s) with {method}"):
             results = completer.complete(scene, num_samples=samples, seed=seed)

@@ -27,13 +27,20 @@ def register(app: typer.Typer) -> None:
         device: str = typer.Option("cpu", "--device"),
         checkpoints: Path = typer.Option(None, "--checkpoints", help="folder of checkpoints"),
         no_objects: bool = typer.Option(False, "--no-objects", help="room layer only"),
+        raw: bool = typer.Option(
+            False, "--raw", help="no clean-up of ours: keep overlapping rooms, objects as decoded"
+        ),
     ) -> None:
         from ..pipeline import Completer
 
         if count < 1:
             raise InputError(f"-n must be at least 1, got {count}")
         completer = Completer(
-            checkpoints=checkpoints, device=device, with_objects=not no_objects, steps=steps
+            checkpoints=checkpoints,
+            device=device,
+            with_objects=not no_objects,
+            steps=steps,
+            raw=raw,
         )
         with err_console.status(f"generating {count} scene(s)"):
             scenes = completer.generate(count, seed=seed, batch_size=batch_size)
