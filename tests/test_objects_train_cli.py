@@ -65,3 +65,19 @@ def test_train_objects_bad_input_is_one_line(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert "widht" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_train_objects_with_per_room_scaling(tmp_path, monkeypatch, capsys):
+    data = tmp_path / "data"
+    data.mkdir()
+    _write_data(data)
+    out = tmp_path / "run"
+    args = ["train", "objects", "--data", str(data), "--out", str(out), *TINY_SETS, "--json",
+            "--set", "train.steps=2", "--set", 'data.xy_scaling="room"']  # fmt: skip
+    assert _run(monkeypatch, args) == 0
+    capsys.readouterr()
+    predictor = ObjectPredictor.from_checkpoint(out / "objects.pt")
+    assert predictor.bounds.xy_mode == "room"
+    bad = [*args[:-1], 'data.xy_scaling="world"']
+    assert _run(monkeypatch, bad) == 2
+    assert "xy_scaling" in capsys.readouterr().err
