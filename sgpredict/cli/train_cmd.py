@@ -25,39 +25,68 @@ SET_HELP = "Override a config key, e.g. --set train.steps=500 (repeatable)."
 DEVICE_HELP = "cpu, cuda or auto (cuda when available)."
 
 
+DATA_OPTION = typer.Option(..., "--data", help="Folder with train.jsonl and val.jsonl.")
+CONFIG_OPTION = typer.Option(None, "--config", help=CONFIG_HELP)
+SET_OPTION = typer.Option([], "--set", help=SET_HELP)
+DEVICE_OPTION = typer.Option(None, "--device", help=DEVICE_HELP)
+RESUME_OPTION = typer.Option(False, "--resume", help="Continue from out/train_state.pt.")
+JSON_OPTION = typer.Option(False, "--json", help="Print the run summary as JSON.")
+
+
+def load_train_config(
+    config: Path | None, cls, overrides: list[str], device: str | None, extra: list[str] = ()
+):
+    """The trainer config: the TOML file, then ``--set`` overrides, then ``extra`` and
+    ``--device`` (which win)."""
+    from ..train.config import load_config
+
+    sets = [*overrides, *extra]
+    if device is not None:
+        sets.append(f'train.device="{device}"')
+    return load_config(config, cls, sets)
+
+
+def report_run(summary: dict, json_out: bool, line) -> None:
+    """Rank 0 only (under torchrun): the summary as JSON, or ``line(summary)`` on stderr."""
+    if summary.get("rank", 0) != 0:
+        return
+    if json_out:
+        print_json(summary)
+    else:
+        err_console.print(line(summary), highlight=False)
+
+
+def loss_text(value: float | None) -> str:
+    return "-" if value is None else f"{value:.4f}"
+
+
 @train_app.command("shape-ae")
 def train_shape_ae_cmd(
-    data: Path = typer.Option(..., "--data", help="Folder with train.jsonl and val.jsonl."),
+    data: Path = DATA_OPTION,
     out: Path = typer.Option(..., "--out", help="Output folder (model.pt, log, state)."),
-    config: Path | None = typer.Option(None, "--config", help=CONFIG_HELP),
-    overrides: list[str] = typer.Option([], "--set", help=SET_HELP),
-    device: str | None = typer.Option(None, "--device", help=DEVICE_HELP),
-    resume: bool = typer.Option(False, "--resume", help="Continue from out/train_state.pt."),
-    json_out: bool = typer.Option(False, "--json", help="Print the run summary as JSON."),
+    config: Path | None = CONFIG_OPTION,
+    overrides: list[str] = SET_OPTION,
+    device: str | None = DEVICE_OPTION,
+    resume: bool = RESUME_OPTION,
+    json_out: bool = JSON_OPTION,
 ) -> None:
     """Train the room-shape point-cloud autoencoder (Chamfer loss) on the rooms of --data.
 
     Example: sgpredict train shape-ae --data data/synth --out runs/shape_ae
     --config configs/shape_ae.toml --set train.steps=200
     """
-    from ..train.config import load_config
     from ..train.shape_ae import ShapeAETrainConfig, train_shape_ae
 
-    sets = list(overrides)
-    if device is not None:
-        sets.append(f'train.device="{device}"')
-    cfg = load_config(config, ShapeAETrainConfig, sets)
+    cfg = load_train_config(config, ShapeAETrainConfig, overrides, device)
     summary = train_shape_ae(data, out, cfg, resume=resume)
-    if summary.get("rank", 0) != 0:
-        return  # under torchrun only rank 0 reports
-    if json_out:
-        print_json(summary)
-    else:
-        err_console.print(
-            f"trained {summary['steps']} steps in {summary['wall_seconds']:.0f} s; "
-            f"val Chamfer {summary['val_loss']:.4f}; model -> {summary['model']}",
-            highlight=False,
-        )
+    report_run(
+        summary,
+        json_out,
+        lambda s: (
+            f"trained {s['steps']} steps in {s['wall_seconds']:.0f} s; "
+            f"val Chamfer {loss_text(s['val_loss'])}; model -> {s['model']}"
+        ),
+    )
 
 
 def register(app: typer.Typer) -> None:

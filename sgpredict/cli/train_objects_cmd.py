@@ -6,19 +6,29 @@ from pathlib import Path
 
 import typer
 
-from .common import err_console, print_json
-from .train_cmd import CONFIG_HELP, DEVICE_HELP, SET_HELP, train_app
+from .train_cmd import (
+    CONFIG_OPTION,
+    DATA_OPTION,
+    DEVICE_OPTION,
+    JSON_OPTION,
+    RESUME_OPTION,
+    SET_OPTION,
+    load_train_config,
+    loss_text,
+    report_run,
+    train_app,
+)
 
 
 @train_app.command("objects")
 def train_objects_cmd(
-    data: Path = typer.Option(..., "--data", help="Folder with train.jsonl and val.jsonl."),
+    data: Path = DATA_OPTION,
     out: Path = typer.Option(..., "--out", help="Output folder (objects.pt, log, state)."),
-    config: Path | None = typer.Option(None, "--config", help=CONFIG_HELP),
-    overrides: list[str] = typer.Option([], "--set", help=SET_HELP),
-    device: str | None = typer.Option(None, "--device", help=DEVICE_HELP),
-    resume: bool = typer.Option(False, "--resume", help="Continue from out/train_state.pt."),
-    json_out: bool = typer.Option(False, "--json", help="Print the run summary as JSON."),
+    config: Path | None = CONFIG_OPTION,
+    overrides: list[str] = SET_OPTION,
+    device: str | None = DEVICE_OPTION,
+    resume: bool = RESUME_OPTION,
+    json_out: bool = JSON_OPTION,
 ) -> None:
     """Train the MiDiffusion-style object model on the furnished rooms of --data.
 
@@ -29,25 +39,18 @@ def train_objects_cmd(
     --config configs/objects.toml --set train.steps=200
     """
     from ..objects.training import ObjectTrainConfig, train_objects
-    from ..train.config import load_config
 
-    sets = list(overrides)
-    if device is not None:
-        sets.append(f'train.device="{device}"')
-    cfg = load_config(config, ObjectTrainConfig, sets)
+    cfg = load_train_config(config, ObjectTrainConfig, overrides, device)
     summary = train_objects(data, out, cfg, resume=resume)
-    if summary.get("rank", 0) != 0:
-        return
-    if json_out:
-        print_json(summary)
-    else:
-        val = summary["val_loss"]
-        err_console.print(
-            f"trained {summary['steps']} steps in {summary['wall_seconds']:.0f} s on "
-            f"{summary['train_rooms']} rooms; val loss "
-            f"{'-' if val is None else f'{val:.4f}'}; model -> {summary['model']}",
-            highlight=False,
-        )
+    report_run(
+        summary,
+        json_out,
+        lambda s: (
+            f"trained {s['steps']} steps in {s['wall_seconds']:.0f} s on "
+            f"{s.get('train_rooms')} rooms; val loss {loss_text(s['val_loss'])}; "
+            f"model -> {s['model']}"
+        ),
+    )
 
 
 def register(app: typer.Typer) -> None:

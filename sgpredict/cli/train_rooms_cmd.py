@@ -6,8 +6,18 @@ from pathlib import Path
 
 import typer
 
-from .common import err_console, print_json
-from .train_cmd import CONFIG_HELP, DEVICE_HELP, SET_HELP, train_app
+from .train_cmd import (
+    CONFIG_OPTION,
+    DATA_OPTION,
+    DEVICE_OPTION,
+    JSON_OPTION,
+    RESUME_OPTION,
+    SET_OPTION,
+    load_train_config,
+    loss_text,
+    report_run,
+    train_app,
+)
 
 VARIANT_HELP = (
     "Parameterisation: cont-label-disc-edge (the paper's best, default), disc-label-disc-edge, "
@@ -17,17 +27,17 @@ VARIANT_HELP = (
 
 @train_app.command("rooms")
 def train_rooms_cmd(
-    data: Path = typer.Option(..., "--data", help="Folder with train.jsonl and val.jsonl."),
+    data: Path = DATA_OPTION,
     out: Path = typer.Option(..., "--out", help="Output folder (model.pt, log, state)."),
     variant: str | None = typer.Option(None, "--variant", help=VARIANT_HELP),
-    config: Path | None = typer.Option(None, "--config", help=CONFIG_HELP),
+    config: Path | None = CONFIG_OPTION,
     shape_ae: Path | None = typer.Option(
         None, "--shape-ae", help="Shape autoencoder checkpoint (default: checkpoints/shape_ae.pt)."
     ),
-    overrides: list[str] = typer.Option([], "--set", help=SET_HELP),
-    device: str | None = typer.Option(None, "--device", help=DEVICE_HELP),
-    resume: bool = typer.Option(False, "--resume", help="Continue from out/train_state.pt."),
-    json_out: bool = typer.Option(False, "--json", help="Print the run summary as JSON."),
+    overrides: list[str] = SET_OPTION,
+    device: str | None = DEVICE_OPTION,
+    resume: bool = RESUME_OPTION,
+    json_out: bool = JSON_OPTION,
 ) -> None:
     """Train the room diffusion model (labels, geometry, traversability) on --data.
 
@@ -37,27 +47,22 @@ def train_rooms_cmd(
     """
     from ..rooms.train import RoomsTrainConfig, train_rooms
     from ..rooms.variants import get_variant
-    from ..train.config import load_config
 
-    sets = list(overrides)
+    extra = []
     if variant is not None:
         get_variant(variant)  # a clear error before anything is loaded
-        sets.append(f'model.variant="{variant}"')
-    if device is not None:
-        sets.append(f'train.device="{device}"')
-    cfg = load_config(config, RoomsTrainConfig, sets)
+        extra.append(f'model.variant="{variant}"')
+    cfg = load_train_config(config, RoomsTrainConfig, overrides, device, extra)
     summary = train_rooms(data, out, cfg, shape_ae=shape_ae, resume=resume)
-    if json_out:
-        if summary.get("rank", 0) == 0:
-            print_json(summary)
-    elif summary.get("rank", 0) == 0:
-        val = summary["val_loss"]
-        err_console.print(
-            f"trained {summary['variant']} for {summary['steps']} steps in "
-            f"{summary['wall_seconds']:.0f} s; val loss "
-            f"{'-' if val is None else f'{val:.4f}'}; model -> {summary['model']}",
-            highlight=False,
-        )
+    report_run(
+        summary,
+        json_out,
+        lambda s: (
+            f"trained {s['variant']} for {s['steps']} steps in "
+            f"{s['wall_seconds']:.0f} s; val loss {loss_text(s['val_loss'])}; "
+            f"model -> {s['model']}"
+        ),
+    )
 
 
 def register(app: typer.Typer) -> None:

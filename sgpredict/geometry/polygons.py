@@ -197,9 +197,7 @@ def closed_outline(
     Returns ``(outline | None, dropped piece areas, filled hole areas)`` (m^2, so callers can
     say what was lost); None when nothing valid is left.
     """
-    closed = geom.buffer(close_radius, join_style="mitre").buffer(
-        -close_radius, join_style="mitre"
-    )
+    closed = geom.buffer(close_radius, join_style="mitre").buffer(-close_radius, join_style="mitre")
     if closed.is_empty:
         return None, [], []
     pieces = sorted(_polygon_parts(closed), key=lambda p: p.area, reverse=True)
