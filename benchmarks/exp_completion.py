@@ -92,6 +92,26 @@ def run_method(
     }
     failures, times = [], []
     files = sorted(partial_dir.glob("*.json"))
+    if method == "diffusion":
+        # batches of 64 scenes per network call (Completer.complete_many), one seed per batch
+        groups: dict[bool, list[Path]] = {}
+        for f in files:
+            groups.setdefault(manhattan.get(f.stem, True), []).append(f)
+        for flag, group in sorted(groups.items()):
+            for b, start in enumerate(range(0, len(group), 64)):
+                chunk = group[start : start + 64]
+                scenes = [load_scene(f) for f in chunk]
+                t0 = time.perf_counter()
+                try:
+                    results = completers[flag].complete_many(scenes, seed=1000 * b + int(flag))
+                except Exception as exc:  # noqa: BLE001 - counted and reported, never hidden
+                    failures.extend(f"{f.name}: {exc}" for f in chunk)
+                    continue
+                per = (time.perf_counter() - t0) / len(chunk)
+                times.extend([per] * len(chunk))
+                for f, result in zip(chunk, results, strict=True):
+                    dump_scene(result, out_dir / f.name)
+        files = []
     for i, f in enumerate(files):
         scene = load_scene(f)
         completer = completers[manhattan.get(f.stem, True)]

@@ -128,6 +128,29 @@ class Completer:
             completed.append(self._finish(scene, sample, i, seed))
         return completed
 
+    def complete_many(
+        self, scenes: list[SceneGraph], seed: int = 0, batch_size: int = 64
+    ) -> list[SceneGraph]:
+        """One completed hypothesis of each of ``scenes``, many scenes per network batch
+        (evaluation runs; much faster per scene than :meth:`complete`). The samples differ from
+        ``complete(scene, seed=seed)`` because the random streams are shared across a batch."""
+        if self.method != "diffusion":
+            return [self.complete(sc, num_samples=1, seed=seed + i)[0]
+                    for i, sc in enumerate(scenes)]  # fmt: skip
+        limit = self.max_rooms
+        for i, sc in enumerate(scenes):
+            if limit is not None and len(sc.rooms) > limit:
+                raise InputError(
+                    f"scene {i} has {len(sc.rooms)} rooms; the room model supports at most {limit}"
+                )
+        samples = self.rooms.complete_many(
+            scenes, seed=seed, steps=self.steps, batch_size=batch_size
+        )
+        if self.with_objects:
+            samples = self.objects.furnish_many(samples, seed=seed + 7919, steps=self.steps)
+        return [self._finish(sc, sample, 0, seed) for sc, sample in zip(scenes, samples,
+                                                                        strict=True)]  # fmt: skip
+
     def generate(self, num_scenes: int, seed: int = 0, batch_size: int = 64) -> list[SceneGraph]:
         """Unconditioned generation of ``num_scenes`` buildings (diffusion only)."""
         if self.method != "diffusion":

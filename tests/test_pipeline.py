@@ -88,6 +88,19 @@ def test_generated_rooms_do_not_overlap_and_objects_stay_inside(completer):
             assert foot.difference(polys[o.room]).area <= 0.021 * foot.area
 
 
+def test_complete_many_batches_scenes_and_keeps_the_observation(completer, partial):
+    results = completer.complete_many([partial, partial, partial], seed=2)
+    assert len(results) == 3
+    observed = {r.id: r for r in partial.rooms if r.status == "observed"}
+    for s in results:
+        assert check_scene(s) == []
+        rooms = s.room_by_id()
+        assert all(rooms[k] == v for k, v in observed.items())
+        assert {o.id for o in partial.objects} <= {o.id for o in s.objects}
+    layouts = {json.dumps([r.model_dump(mode="json") for r in s.rooms]) for s in results}
+    assert len(layouts) == 3  # one random stream across the batch: different samples
+
+
 def test_raw_switches_off_our_clean_up():
     raw = Completer(steps=5, raw=True)
     assert raw.rooms.resolve_overlaps is False and raw.objects.fit_to_room is False
