@@ -32,7 +32,7 @@ import torch
 from torch import Tensor
 
 from .errors import InputError
-from .io.files import atomic_write_bytes, atomic_write_text
+from .io.files import atomic_write_bytes, atomic_write_text, sha256_file
 
 FORMAT = "sgpredict.checkpoint"
 VERSION = 1
@@ -49,15 +49,6 @@ class Checkpoint:
     meta: dict[str, Any] = field(default_factory=dict)
     sha256: str = ""
     path: Path | None = None
-
-
-def sha256_file(path: str | Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for chunk in iter(lambda: handle.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _check_plain(value: Any, where: str) -> None:

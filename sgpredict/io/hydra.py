@@ -798,21 +798,10 @@ def save_hydra(scene: SceneGraph, path: str | Path) -> None:
     target = Path(path)
     if target.suffix not in (".json", ".sparkdsg"):
         raise InputError(f"{target}: the file name must end in .sparkdsg or .json")
-    if target.is_dir():
-        raise InputError(f"{target}: is a folder, expected a file path")
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"{target}: cannot create folder ({exc.strerror})") from exc
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=target.parent)
-    os.close(fd)
-    try:
+    from .files import atomic_write_with
+
+    def write(tmp: Path) -> None:
         with _NativeOutput():
-            G.save(tmp, include_mesh=False)
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+            G.save(str(tmp), include_mesh=False)
+
+    atomic_write_with(target, write, suffix=target.suffix)

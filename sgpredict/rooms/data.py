@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from ..errors import InputError
-from ..io.files import atomic_write_bytes
+from ..io.files import atomic_write_bytes, sha256_file
 from ..io.json import load_scenes
 from ..schema import SceneGraph
 from .encoding import (
@@ -96,14 +96,6 @@ def encode_dataset(
     return out, skipped
 
 
-def _sha256_bytes(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _pack(encoded: list[EncodedScene]) -> dict:
     return {
         "version": CACHE_VERSION,
@@ -153,7 +145,7 @@ def load_encoded(
     cache = None
     if cache_dir is not None and path.is_file():
         key = hashlib.sha256(
-            f"{_sha256_bytes(path)}:{codec_sha256}:{max_rooms}:{CACHE_VERSION}".encode()
+            f"{sha256_file(path)}:{codec_sha256}:{max_rooms}:{CACHE_VERSION}".encode()
         ).hexdigest()[:16]
         cache = Path(cache_dir) / f"room_codes_{path.stem}_{key}.pt"
         if cache.is_file():
