@@ -141,7 +141,7 @@ class RoomPredictor:
         self.min_clipped_fraction = min_clipped_fraction
         #: Ours, not the paper's: rooms of a completion (or a generated scene) never overlap. The
         #: completed partial rooms are clipped against each other in input order, then each new
-        #: room, largest first, against everything placed before it (pieces under
+        #: room, smallest first, against everything placed before it (pieces under
         #: :attr:`min_clipped_fraction` of the room are dropped). The paper's own failure mode
         #: was slight overlap (1.9 %); ``False`` gives the raw decoded rooms.
         self.resolve_overlaps = resolve_overlaps
@@ -215,7 +215,7 @@ class RoomPredictor:
             out = self.model.sample(b, steps=steps, generator=gen, device=self.device)
             sample_s = time.perf_counter() - t0
             for k in range(b):
-                # resolve_overlaps: rooms placed largest first, each clipped by those before it
+                # resolve_overlaps: rooms placed smallest first, each clipped by those before it
                 space = shapely.Polygon() if self.resolve_overlaps else None
                 rooms, slot_room, dropped = self._decode_free(
                     out, k, np.zeros(2), set(), observed_space=space
@@ -355,8 +355,8 @@ class RoomPredictor:
                 continue
             decoded.append((i, label, poly))
         incremental = observed_space is not None and self.resolve_overlaps
-        if incremental:  # largest first: small rooms give way to large ones
-            decoded.sort(key=lambda item: -float(to_shapely(item[2]).buffer(0).area))
+        if incremental:  # smallest first: a larger room gives way to the smaller ones inside it
+            decoded.sort(key=lambda item: float(to_shapely(item[2]).buffer(0).area))
         for i, label, poly in decoded:
             if observed_space is not None:
                 poly = self._clip(poly, observed_space)
