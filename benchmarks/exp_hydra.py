@@ -35,9 +35,11 @@ def main() -> None:
     parser.add_argument("--labelspace", default="uhumans2_apartment")
     parser.add_argument("--samples", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--out", type=Path, default=REPO / "docs" / "img")
     parser.add_argument("--runs", type=Path, default=REPO / "runs" / "exp_hydra")
     args = parser.parse_args()
+    torch.set_num_threads(args.threads)
     torch.set_num_threads(2)
     if not args.dsg.exists():
         raise SystemExit(f"{args.dsg} not found")
