@@ -68,3 +68,14 @@ def test_fit_decoded_keeps_order_labels_and_sizes():
     assert out[1][2] == (1.0, 0.6, 2.0)
     assert out[0][3] == pytest.approx(0.0)  # snapped to the walls
     assert out[1][1][0] <= 4.0 - 0.5 + 1e-6
+
+
+def test_rotated_object_near_a_reflex_corner_ends_fully_inside():
+    room = shapely.Polygon(L_ROOM)
+    # 45 degrees from the walls (not snapped), centred on the reflex corner (2, 2)
+    p = place_inside(room, (2.0, 2.0, 0.3), (0.8, 0.5, 0.6), math.radians(45), wall=0.0)
+    assert p is not None and p.moved and not p.snapped
+    from sgpredict.objects.placement import corner_offsets
+
+    foot = shapely.Polygon(corner_offsets((0.8, 0.5, 0.6), p.yaw) + np.array(p.position[:2]))
+    assert foot.difference(room).area <= 0.02 * foot.area

@@ -9,8 +9,9 @@ of them slightly rotated or poking through a wall. For every *predicted* object 
 2. keep inside: when more than ``inside_tolerance`` of the footprint's area lies outside the
    room polygon, the object is moved to the nearest position where its whole footprint fits
    (the room eroded by the footprint: the intersection of the room translated by each corner
-   offset, exact for a convex room, a close approximation otherwise); an object too large to fit
-   anywhere is dropped.
+   offset, exact for a convex room; in a non-convex room, where a reflex corner can still poke
+   into the footprint, the nearest grid points of that region are tried until one fits); an
+   object that fits nowhere is dropped.
 
 Observed objects are never touched. Everything is deterministic (no randomness).
 """
@@ -31,6 +32,9 @@ YAW_TOLERANCE = math.radians(20.0)
 INSIDE_TOLERANCE = 0.02
 #: Clearance (m) kept from the walls when an object is moved.
 WALL_MARGIN = 0.01
+#: Grid step (m) and number of grid points tried when the nearest position does not fit.
+SEARCH_STEP = 0.1
+MAX_SEARCH = 400
 
 
 @dataclass(frozen=True)
@@ -104,5 +108,26 @@ def place_inside(
             return None
     if region.area <= 0 and region.length <= 0:
         return None
+
+    def fits(px: float, py: float) -> bool:
+        moved = shapely.Polygon(offsets + np.array([px, py]))
+        return moved.difference(room).area <= inside_tolerance * moved.area
+
     target = nearest_points(region, shapely.Point(x, y))[0]
-    return Placement((float(target.x), float(target.y), float(position[2])), yaw, True, snapped)
+    best = (float(target.x), float(target.y))
+    if not fits(*best):
+        # In a non-convex room a reflex corner can poke into a footprint whose corners are all
+        # inside: try the region's grid points nearest the object first.
+        best = None
+        x0, y0, x1, y1 = region.bounds
+        gx, gy = np.meshgrid(np.arange(x0, x1 + 1e-9, SEARCH_STEP),
+                             np.arange(y0, y1 + 1e-9, SEARCH_STEP))  # fmt: skip
+        cand = np.stack([gx.ravel(), gy.ravel()], axis=1)  # (K, 2)
+        cand = cand[np.argsort(np.hypot(cand[:, 0] - x, cand[:, 1] - y))]
+        for px, py in cand[:MAX_SEARCH]:
+            if region.buffer(1e-9).contains(shapely.Point(px, py)) and fits(px, py):
+                best = (float(px), float(py))
+                break
+        if best is None:
+            return None
+    return Placement((best[0], best[1], float(position[2])), yaw, True, snapped)
