@@ -14,26 +14,21 @@ Usage:
 from __future__ import annotations
 
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 import shapely
 
-from sgpredict.geometry.polygons import clean_polygon, hole_free_piece, to_shapely
+from sgpredict.geometry.polygons import to_shapely
 from sgpredict.io.json import dumps_scene, load_scenes
+from sgpredict.rooms.predictor import RoomPredictor
 
 MIN_FRACTION = 0.25  # RoomPredictor.min_clipped_fraction
 
 
 def clip(poly: np.ndarray, space) -> np.ndarray | None:
-    geom = to_shapely(poly).buffer(0)
-    if geom.is_empty or geom.area <= 0:
-        return None
-    if not geom.intersects(space):
-        return poly
-    rest = clean_polygon(hole_free_piece(geom.difference(space)))
-    if rest is None or float(to_shapely(rest).area) < max(0.5, MIN_FRACTION * geom.area):
-        return None
-    return rest
+    """RoomPredictor's own clipping rule (the same code), with the default fraction."""
+    return RoomPredictor._clip(SimpleNamespace(min_clipped_fraction=MIN_FRACTION), poly, space)
 
 
 def main() -> None:
