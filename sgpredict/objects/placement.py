@@ -124,8 +124,9 @@ def place_inside(
                              np.arange(y0, y1 + 1e-9, SEARCH_STEP))  # fmt: skip
         cand = np.stack([gx.ravel(), gy.ravel()], axis=1)  # (K, 2)
         cand = cand[np.argsort(np.hypot(cand[:, 0] - x, cand[:, 1] - y))]
+        allowed = region.buffer(1e-9)
         for px, py in cand[:MAX_SEARCH]:
-            if region.buffer(1e-9).contains(shapely.Point(px, py)) and fits(px, py):
+            if allowed.contains(shapely.Point(px, py)) and fits(px, py):
                 best = (float(px), float(py))
                 break
         if best is None:
