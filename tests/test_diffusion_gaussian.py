@@ -122,3 +122,36 @@ def test_oracle_denoiser_samples_gaussian_mixture_full_and_strided() -> None:
         assert abs(x[right].mean().item() - 2.0) < 0.05
         assert abs(x[~right].mean().item() + 2.0) < 0.08
         assert abs(x[right].std().item() - 0.3) < 0.06
+
+
+def test_every_target_converts_back_to_x0() -> None:
+    g = GaussianDiffusion(1000)
+    gen = torch.Generator().manual_seed(2)
+    x0 = torch.randn(6, 4, 3, generator=gen)
+    noise = torch.randn(6, 4, 3, generator=gen)
+    t = torch.tensor([0, 1, 10, 300, 700, 999])
+    xt = g.q_sample(x0, t, noise)
+    sa = g.sqrt_abar[t].float().view(-1, 1, 1)
+    s1 = g.sqrt_1m_abar[t].float().view(-1, 1, 1)
+    v = sa * noise - s1 * x0
+    for target, out in (("eps", noise), ("x0", x0), ("v", v)):
+        assert torch.allclose(g.x0_from_output(xt, t, out, target), x0, atol=2e-3), target
+    try:
+        g.x0_from_output(xt, t, x0, "score")
+    except ValueError as exc:
+        assert "score" in str(exc)
+    else:  # pragma: no cover
+        raise AssertionError("an unknown target must be refused")
+
+
+def test_snr_falls_with_t_and_p_sample_x0_matches_p_sample() -> None:
+    g = GaussianDiffusion(100)
+    snr = g.snr(torch.arange(100))
+    assert bool((snr[1:] < snr[:-1]).all()) and float(snr[0]) > 1.0 > float(snr[-1])
+    gen = torch.Generator().manual_seed(3)
+    xt = torch.randn(4, 5, 2, generator=gen)
+    eps = torch.randn(4, 5, 2, generator=gen)
+    t = torch.tensor([0, 5, 50, 99])
+    a = g.p_sample(xt, t, eps, torch.Generator().manual_seed(9), clip_x0=1.0)
+    b = g.p_sample_x0(xt, t, g.predict_x0(xt, t, eps), torch.Generator().manual_seed(9), 1.0)
+    assert torch.allclose(a, b)

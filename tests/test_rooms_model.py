@@ -17,9 +17,9 @@ from .test_rooms_encoding import small_scene
 TINY = dict(num_layers=1, dx=32, de=8, dy=16, heads=4, ffn_x=32, ffn_e=8, ffn_y=16, dropout=0.0)
 
 
-def tiny_model(variant: str, steps: int = 50) -> RoomDiffusion:
+def tiny_model(variant: str, steps: int = 50, **kwargs) -> RoomDiffusion:
     torch.manual_seed(0)
-    return RoomDiffusion(get_variant(variant), latent_dim=4, num_steps=steps, net=TINY)
+    return RoomDiffusion(get_variant(variant), latent_dim=4, num_steps=steps, net=TINY, **kwargs)
 
 
 def fixed_loss(model: RoomDiffusion, batch, draws: int = 8) -> float:
@@ -110,3 +110,47 @@ def test_checkpoint_rejects_wrong_latent_size(tmp_path):
 def test_unknown_variant_is_an_input_error():
     with pytest.raises(InputError, match="cont-label-disc-edge"):
         get_variant("nope")
+
+
+@pytest.mark.parametrize("target", ["x0", "v"])
+def test_x0_and_v_targets_train_sample_and_round_trip(target, tmp_path):
+    torch.set_num_threads(1)
+    enc = encode_scene(small_scene(), BoxCodec(4), rotations=(0, 1, 2, 3))
+    batch = collate([enc] * 8, rotation_index=[0, 1, 2, 3] * 2)
+    model = tiny_model("disc-label-disc-edge", geometry_target=target)
+    before = fixed_loss(model, batch)
+    opt = torch.optim.Adam(model.parameters(), lr=2e-3)
+    g = torch.Generator().manual_seed(0)
+    for _ in range(40):
+        loss = model(batch, g)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert fixed_loss(model, batch) < 0.8 * before
+    path = tmp_path / "rooms.pt"
+    save_room_checkpoint(path, model)
+    pred = RoomPredictor.from_checkpoint(path, shape_ae=BoxCodec(4))
+    assert pred.model.geometry_target == target
+    assert pred.model.geometry_snr_clip == (1.0, 5.0)
+    out = pred.model.sample(2, steps=5, generator=torch.Generator().manual_seed(0))
+    assert torch.isfinite(out.geometry).all()
+
+
+def test_x0_loss_weight_is_the_clamped_snr():
+    # a network that outputs zeros predicts x0_hat = 0 (target x0): the per-slot loss is then
+    # clamp(SNR(t), lo, hi) x mean(x0^2); with lo = hi the weight is that constant for every t
+    enc = encode_scene(small_scene(), BoxCodec(4))
+    batch = collate([enc] * 4)
+    a = tiny_model("disc-label-disc-edge", geometry_target="x0", geometry_snr_clip=(3.0, 3.0))
+    b = tiny_model("disc-label-disc-edge", geometry_target="x0", geometry_snr_clip=(6.0, 6.0))
+    for m in (a, b):
+        for p in m.net.parameters():
+            torch.nn.init.zeros_(p)
+    la = a.training_loss(batch, torch.Generator().manual_seed(0))["geometry"]
+    lb = b.training_loss(batch, torch.Generator().manual_seed(0))["geometry"]
+    assert float(la) > 0 and abs(float(lb) / float(la) - 2.0) < 1e-4
+
+
+def test_an_unknown_geometry_target_is_refused():
+    with pytest.raises(ValueError, match="geometry_target"):
+        tiny_model("disc-label-disc-edge", geometry_target="score")

@@ -4,6 +4,13 @@ Forward: q(x_t | x_0) = N(sqrt(abar_t) x_0, (1 - abar_t) I). The network predict
 epsilon; the reverse step uses the posterior mean of q(x_{t-1} | x_t, x_0 = x0_hat) and the
 posterior variance beta_tilde_t (log clipped at the first step, as in DDPM).
 
+Other network targets convert to x0_hat first (:meth:`GaussianDiffusion.x0_from_output`):
+``"x0"`` (the network outputs x0_hat itself) and ``"v"`` (Salimans & Ho 2022:
+v = sqrt(abar_t) eps - sqrt(1 - abar_t) x_0, so x0_hat = sqrt(abar_t) x_t - sqrt(1 - abar_t) v).
+Whatever the target, ``SNR(t) = abar_t / (1 - abar_t)`` relates the errors:
+||eps_hat - eps||^2 = SNR(t) ||x0_hat - x_0||^2 and
+||v_hat - v||^2 = (1 + SNR(t)) ||x0_hat - x_0||^2.
+
 Time convention (see :mod:`sgpredict.diffusion.schedules`): ``t`` in ``0 .. num_steps - 1``,
 ``t = 0`` least noisy (``x_1`` in the paper), ``t = num_steps - 1`` noisiest; every sample of a
 batch may have its own ``t``. Tensors are (B, ..., D); ``t`` is a LongTensor (B,).
@@ -15,6 +22,9 @@ import torch
 from torch import Tensor
 
 from .schedules import linear_betas, spaced_timesteps
+
+#: What a network may predict for a Gaussian process (see the module docstring).
+TARGETS = ("eps", "x0", "v")
 
 
 def _per_sample(values: Tensor, t: Tensor, like: Tensor) -> Tensor:
@@ -137,6 +147,24 @@ class GaussianDiffusion:
             self.sqrt_abar, t, xt
         )
 
+    def snr(self, t: Tensor) -> Tensor:
+        """SNR(t) = abar_t / (1 - abar_t), float64 (B,)."""
+        abar = self.alphas_cumprod[t.detach().to("cpu", torch.long)]
+        return abar / (1.0 - abar)
+
+    def x0_from_output(self, xt: Tensor, t: Tensor, output: Tensor, target: str) -> Tensor:
+        """x0_hat from a network ``output`` that predicts ``target`` (one of :data:`TARGETS`)."""
+        if target == "eps":
+            return self.predict_x0(xt, t, output)
+        if target == "x0":
+            return output
+        if target == "v":
+            return (
+                _per_sample(self.sqrt_abar, t, xt) * xt
+                - _per_sample(self.sqrt_1m_abar, t, xt) * output
+            )
+        raise ValueError(f"unknown target {target!r}; expected one of {TARGETS}")
+
     def q_posterior(self, x0: Tensor, xt: Tensor, t: Tensor) -> tuple[Tensor, Tensor]:
         """Mean and log variance of q(x_{t-1} | x_t, x_0) (log variance shaped (B, 1, ..., 1))."""
         mean = (
@@ -158,7 +186,17 @@ class GaussianDiffusion:
         ``clip_x0`` optionally clamps the predicted x0 to [-clip_x0, clip_x0] first (useful for
         features known to be bounded, e.g. the shape codes in [-1, 1]).
         """
-        x0 = self.predict_x0(xt, t, eps_pred)
+        return self.p_sample_x0(xt, t, self.predict_x0(xt, t, eps_pred), generator, clip_x0)
+
+    def p_sample_x0(
+        self,
+        xt: Tensor,
+        t: Tensor,
+        x0: Tensor,
+        generator: torch.Generator | None = None,
+        clip_x0: float | None = None,
+    ) -> Tensor:
+        """One reverse step from a predicted clean sample ``x0`` (shape of ``xt``)."""
         if clip_x0 is not None:
             x0 = x0.clamp(-clip_x0, clip_x0)
         mean, log_var = self.q_posterior(x0, xt, t)

@@ -3,7 +3,8 @@
 :class:`RoomDiffusion` holds one :class:`~sgpredict.models.graph_transformer.GraphTransformer`
 and the noise process of each domain (paper, "Graph Diffusion in Mixed Domains"):
 
-* geometry ``x`` (B, N, 2 + D): Gaussian DDPM, epsilon prediction;
+* geometry ``x`` (B, N, 2 + D): Gaussian DDPM, epsilon prediction (or, ours, x_0 / v
+  prediction with an SNR-clamped x_0 loss: ``geometry_target``);
 * labels ``z``: mask-and-replace over 18 classes (discrete) or Gaussian on the {-1, +1}
   one-hot (continuous);
 * edges ``e`` over the N(N-1)/2 upper-triangle pairs: mask-and-replace over {0, 1}
@@ -31,7 +32,7 @@ from torch import Tensor, nn
 from torch.nn import functional as F
 
 from ..diffusion.discrete import MaskAndReplaceDiffusion
-from ..diffusion.gaussian import GaussianDiffusion, masked_mean
+from ..diffusion.gaussian import TARGETS, GaussianDiffusion, masked_mean
 from ..models.graph_transformer import GraphTransformer, GraphTransformerConfig
 from .encoding import MAX_ROOMS, NUM_LABEL_CLASSES, SlotBatch, symmetric_from_upper, upper_triangle
 from .variants import Variant
@@ -97,6 +98,8 @@ class RoomDiffusion(nn.Module):
         net: dict | None = None,
         padding_geometry_weight: float = 1.0,
         x0_loss_weight: float = 0.0,
+        geometry_target: str = "eps",
+        geometry_snr_clip: tuple[float, float] = (1.0, 5.0),
     ) -> None:
         super().__init__()
         self.variant = variant
@@ -113,6 +116,19 @@ class RoomDiffusion(nn.Module):
         # mask-and-replace gives a weak signal per step; DiGress trains on this cross-entropy
         # alone and D3PM's hybrid loss adds it, which makes a short CPU budget go much further.
         self.x0_loss_weight = float(x0_loss_weight)
+        # What the geometry head predicts: "eps" (the paper's DDPM), or, ours, "x0" / "v". With
+        # eps the loss is the noise MSE, i.e. SNR(t) x the x_0 error: almost all of it sits in
+        # the last steps (where padding slots ask the network to amplify x_t ~100-fold) and
+        # next to none where the layout is decided. For x0 / v the loss is the x_0 error
+        # weighted by SNR(t) clamped to geometry_snr_clip = (lo, hi) ("min-SNR" above,
+        # "truncated SNR" below), which spreads it over the whole chain.
+        if geometry_target not in TARGETS:
+            raise ValueError(f"geometry_target must be one of {TARGETS}, not {geometry_target!r}")
+        self.geometry_target = geometry_target
+        lo, hi = (float(v) for v in geometry_snr_clip)
+        if not 0 <= lo <= hi:
+            raise ValueError("geometry_snr_clip must be (lo, hi) with 0 <= lo <= hi")
+        self.geometry_snr_clip = (lo, hi)
         K = NUM_LABEL_CLASSES
         label_in = K + 1 if variant.discrete_labels else K
         edge_in = EDGE_CLASSES + 1 if variant.discrete_edges else 1
@@ -204,8 +220,15 @@ class RoomDiffusion(nn.Module):
             xt_edge = self.gauss.q_sample(x0.edges, t, noise_e)
         out_lab, out_geom, out_edge = self.denoise(GraphState(xt_lab, xt_geom, xt_edge), t)
 
-        # Geometry: eps-MSE per slot, padding slots weighted by padding_geometry_weight.
-        per_slot = (out_geom - noise_g).pow(2).mean(dim=-1)  # (B, N)
+        # Geometry: eps-MSE (or clamped-SNR x_0 MSE) per slot, padding slots weighted by
+        # padding_geometry_weight.
+        if self.geometry_target == "eps":
+            per_slot = (out_geom - noise_g).pow(2).mean(dim=-1)  # (B, N)
+        else:
+            x0_hat = self.gauss.x0_from_output(xt_geom, t, out_geom, self.geometry_target)
+            lo, hi = self.geometry_snr_clip
+            snr_w = self.gauss.snr(t).clamp(lo, hi).to(x0_hat.dtype).to(dev)  # (B,)
+            per_slot = (x0_hat - x0.geometry).pow(2).mean(dim=-1) * snr_w[:, None]  # (B, N)
         w = torch.where(batch.occupied, 1.0, self.padding_geometry_weight)  # (B, N)
         loss_geom = (per_slot * w).sum(dim=1) / w.sum(dim=1).clamp_min(1e-8)  # (B,)
         if v.discrete_labels:
@@ -313,7 +336,8 @@ class RoomDiffusion(nn.Module):
             t = torch.full((batch_size,), i, dtype=torch.long)
             model_t = g.model_timesteps[t]
             out_lab, out_geom, out_edge = self.denoise(state, model_t)
-            geom = g.p_sample(state.geometry, t, out_geom, generator, clip_x0=GEOMETRY_CLIP)
+            x0_geom = g.x0_from_output(state.geometry, t, out_geom, self.geometry_target)
+            geom = g.p_sample_x0(state.geometry, t, x0_geom, generator, clip_x0=GEOMETRY_CLIP)
             if self.variant.discrete_labels:
                 labels = procs["labels"].p_sample(out_lab, state.labels, t, generator)
             else:

@@ -607,6 +607,8 @@ def model_config(model: RoomDiffusion, **extra: Any) -> dict[str, Any]:
         "num_steps": model.num_steps,
         "padding_geometry_weight": model.padding_geometry_weight,
         "x0_loss_weight": model.x0_loss_weight,
+        "geometry_target": model.geometry_target,
+        "geometry_snr_clip": list(model.geometry_snr_clip),
         "net": net,
         **extra,
     }
@@ -622,6 +624,8 @@ def model_from_config(cfg: dict[str, Any]) -> RoomDiffusion:
         net=dict(cfg.get("net") or {}),
         padding_geometry_weight=float(cfg.get("padding_geometry_weight", 1.0)),
         x0_loss_weight=float(cfg.get("x0_loss_weight", 0.0)),
+        geometry_target=str(cfg.get("geometry_target", "eps")),
+        geometry_snr_clip=tuple(cfg.get("geometry_snr_clip", (1.0, 5.0))),
     )
 
 

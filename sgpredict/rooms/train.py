@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -56,6 +56,12 @@ class RoomModelConfig(StrictModel):
     padding_geometry_weight: float = Field(1.0, ge=0)
     x0_loss_weight: float = Field(
         0.0, ge=0, description="extra x_0 cross-entropy on discrete parts (ours; paper 0)"
+    )
+    geometry_target: Literal["eps", "x0", "v"] = Field(
+        "eps", description="what the geometry head predicts (paper: eps; x0 / v are ours)"
+    )
+    geometry_snr_clip: tuple[float, float] = Field(
+        (1.0, 5.0), description="x0 / v only: x_0 loss weight SNR(t) clamped to [lo, hi]"
     )
     normalise_codes: bool = Field(
         False, description="diffuse standardised shape codes (ours; see NormalisedCodec)"
@@ -132,6 +138,8 @@ def train_rooms(
         net=m.net.model_dump(),
         padding_geometry_weight=m.padding_geometry_weight,
         x0_loss_weight=m.x0_loss_weight,
+        geometry_target=m.geometry_target,
+        geometry_snr_clip=m.geometry_snr_clip,
     )
     result = train_loop(
         model,
