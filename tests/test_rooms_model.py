@@ -154,3 +154,18 @@ def test_x0_loss_weight_is_the_clamped_snr():
 def test_an_unknown_geometry_target_is_refused():
     with pytest.raises(ValueError, match="geometry_target"):
         tiny_model("disc-label-disc-edge", geometry_target="score")
+
+
+def test_pairwise_geometry_edges_see_centre_gaps(tmp_path):
+    model = tiny_model("disc-label-disc-edge", pairwise_geometry=True)
+    state = model.prior(2, torch.Generator().manual_seed(0), "cpu")
+    X, E = model._network_inputs(state)
+    assert E.shape[-1] == 3 + 3  # {0, 1, MASK} one-hot + |dx|, |dy|, distance
+    c = state.geometry[0, :, :2]
+    assert torch.allclose(E[0, 1, 4, 3:5], (c[1] - c[4]).abs())
+    assert torch.allclose(E[0, 1, 4, 5], (c[1] - c[4]).norm())
+    assert torch.equal(E, E.transpose(1, 2))
+    assert model.net.in_e[0].in_features == 6
+    path = tmp_path / "rooms.pt"
+    save_room_checkpoint(path, model)
+    assert RoomPredictor.from_checkpoint(path, shape_ae=BoxCodec(4)).model.pairwise_geometry

@@ -17,8 +17,10 @@ output; :class:`~sgpredict.rooms.conditioning.Condition` mixes known parts in at
 
 Network input per slot: the label state (one-hot over 18 classes + MASK, or the 18 noisy
 continuous values), the noisy centre (2) and shape code (D); per pair: the edge state
-(one-hot over {0, 1, MASK}, or the noisy value). Output per slot: 18 label logits (or label
-noise) followed by the geometry noise (2 + D); per pair: 2 edge logits (or edge noise).
+(one-hot over {0, 1, MASK}, or the noisy value), and with ``pairwise_geometry`` (ours) the
+absolute differences |x_i - x_j|, |y_i - y_j| of the two noisy centres and their distance.
+Output per slot: 18 label logits (or label noise) followed by the geometry output (2 + D: the
+noise, or x_0 / v); per pair: 2 edge logits (or edge noise).
 Padding slots are diffused like any other slot (the empty label, zero geometry), so the node
 mask of the network is all ones here: the number of rooms is itself generated.
 """
@@ -39,6 +41,8 @@ from .variants import Variant
 
 #: Number of edge classes of the discrete edge process: absent, present.
 EDGE_CLASSES = 2
+#: Pairwise geometry edge inputs: |dx|, |dy| and the distance of two slots' centres.
+PAIRWISE_FEATURES = 3
 #: Clamp of the predicted clean geometry (normalised centres and codes) in the reverse step.
 GEOMETRY_CLIP = 1.5
 
@@ -100,6 +104,7 @@ class RoomDiffusion(nn.Module):
         x0_loss_weight: float = 0.0,
         geometry_target: str = "eps",
         geometry_snr_clip: tuple[float, float] = (1.0, 5.0),
+        pairwise_geometry: bool = False,
     ) -> None:
         super().__init__()
         self.variant = variant
@@ -129,9 +134,15 @@ class RoomDiffusion(nn.Module):
         if not 0 <= lo <= hi:
             raise ValueError("geometry_snr_clip must be (lo, hi) with 0 <= lo <= hi")
         self.geometry_snr_clip = (lo, hi)
+        # Ours: give every pair the axis-wise gaps of its two noisy centres as edge input. The
+        # DiGress transformer only sees node features and traversability, so whether two rooms
+        # overlap (|x_i - x_j| < (w_i + w_j) / 2 on both axes) has to be computed from products
+        # of node features; with the gaps as input it is one comparison away.
+        self.pairwise_geometry = bool(pairwise_geometry)
         K = NUM_LABEL_CLASSES
         label_in = K + 1 if variant.discrete_labels else K
         edge_in = EDGE_CLASSES + 1 if variant.discrete_edges else 1
+        edge_in += PAIRWISE_FEATURES if self.pairwise_geometry else 0
         edge_out = EDGE_CLASSES if variant.discrete_edges else 1
         cfg = GraphTransformerConfig(
             node_in=label_in + self.geometry_dim,
@@ -176,7 +187,11 @@ class RoomDiffusion(nn.Module):
             e = F.one_hot(state.edges, EDGE_CLASSES + 1).float()  # (B, P, 3)
         else:
             e = state.edges[..., None]  # (B, P, 1)
-        E = symmetric_from_upper(e, N)  # (B, N, N, edge_in)
+        E = symmetric_from_upper(e, N)  # (B, N, N, edge states)
+        if self.pairwise_geometry:
+            c = state.geometry[..., :2]  # (B, N, 2) noisy centres
+            gap = (c[:, :, None, :] - c[:, None, :, :]).abs()  # (B, N, N, 2), symmetric
+            E = torch.cat([E, gap, gap.norm(dim=-1, keepdim=True)], dim=-1)  # (B, N, N, edge_in)
         return X, E
 
     def denoise(self, state: GraphState, model_t: Tensor) -> tuple[Tensor, Tensor, Tensor]:

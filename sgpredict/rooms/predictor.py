@@ -609,6 +609,7 @@ def model_config(model: RoomDiffusion, **extra: Any) -> dict[str, Any]:
         "x0_loss_weight": model.x0_loss_weight,
         "geometry_target": model.geometry_target,
         "geometry_snr_clip": list(model.geometry_snr_clip),
+        "pairwise_geometry": model.pairwise_geometry,
         "net": net,
         **extra,
     }
@@ -626,6 +627,7 @@ def model_from_config(cfg: dict[str, Any]) -> RoomDiffusion:
         x0_loss_weight=float(cfg.get("x0_loss_weight", 0.0)),
         geometry_target=str(cfg.get("geometry_target", "eps")),
         geometry_snr_clip=tuple(cfg.get("geometry_snr_clip", (1.0, 5.0))),
+        pairwise_geometry=bool(cfg.get("pairwise_geometry", False)),
     )
 
 

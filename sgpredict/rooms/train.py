@@ -63,6 +63,9 @@ class RoomModelConfig(StrictModel):
     geometry_snr_clip: tuple[float, float] = Field(
         (1.0, 5.0), description="x0 / v only: x_0 loss weight SNR(t) clamped to [lo, hi]"
     )
+    pairwise_geometry: bool = Field(
+        False, description="centre gaps of every pair as edge input (ours)"
+    )
     normalise_codes: bool = Field(
         False, description="diffuse standardised shape codes (ours; see NormalisedCodec)"
     )
@@ -140,6 +143,7 @@ def train_rooms(
         x0_loss_weight=m.x0_loss_weight,
         geometry_target=m.geometry_target,
         geometry_snr_clip=m.geometry_snr_clip,
+        pairwise_geometry=m.pairwise_geometry,
     )
     result = train_loop(
         model,
