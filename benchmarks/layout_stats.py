@@ -1,0 +1,69 @@
+"""How rooms fill a layout: rooms per scene, room areas, overlap and compactness, per file.
+
+For the first ``--n`` scenes of each JSONL (or folder) of scene graphs prints: rooms per scene,
+the mean and median room area (m2), ``union/sum`` = area of the union of a scene's rooms over
+the sum of their areas (1.0 = no overlap; below 1 = that share of room area is double-counted)
+and ``union/bbox`` = the union over the area of its bounding box (how compact the footprint
+is; the synthetic apartments are about 0.96). Means over scenes.
+
+Usage:
+    .venv/bin/python benchmarks/layout_stats.py runs/h5b/train_ref1024_v2.jsonl runs/q/gen.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+
+import numpy as np
+from shapely.geometry import Polygon
+from shapely.ops import unary_union
+
+from sgpredict.io.json import load_scenes
+
+
+def layout_stats(path: str, n: int) -> dict:
+    areas: list[float] = []
+    union_sum, union_bbox, rooms = [], [], []
+    for _, scene in itertools.islice(load_scenes(path), n):
+        polys = [Polygon(r.polygon).buffer(0) for r in scene.rooms]
+        if not polys:
+            continue
+        areas += [p.area for p in polys]
+        union = unary_union(polys)
+        union_sum.append(union.area / max(sum(p.area for p in polys), 1e-9))
+        x0, y0, x1, y1 = union.bounds
+        union_bbox.append(union.area / max((x1 - x0) * (y1 - y0), 1e-9))
+        rooms.append(len(polys))
+    return {
+        "file": path,
+        "scenes": len(rooms),
+        "rooms_per_scene": round(float(np.mean(rooms)), 2),
+        "room_area_mean": round(float(np.mean(areas)), 2),
+        "room_area_median": round(float(np.median(areas)), 2),
+        "union_over_sum": round(float(np.mean(union_sum)), 3),
+        "union_over_bbox": round(float(np.mean(union_bbox)), 3),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("files", nargs="+")
+    ap.add_argument("--n", type=int, default=300)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    for f in args.files:
+        r = layout_stats(f, args.n)
+        if args.json:
+            print(json.dumps(r))
+        else:
+            print(
+                f"{f}: {r['scenes']} scenes, {r['rooms_per_scene']} rooms, area mean "
+                f"{r['room_area_mean']} median {r['room_area_median']} m2, union/sum "
+                f"{r['union_over_sum']}, union/bbox {r['union_over_bbox']}"
+            )
+
+
+if __name__ == "__main__":
+    main()
