@@ -47,6 +47,7 @@ from ..checkpoints import (
 )
 from ..errors import InputError
 from ..geometry.polygons import clean_polygon, hole_free_piece, to_shapely
+from ..geometry.separate import separate_rooms
 from ..schema import Connection, Room, SceneGraph
 from .conditioning import (
     DEFAULT_RHO_STEPS,
@@ -120,6 +121,7 @@ class RoomPredictor:
         clip_observed: bool = True,
         min_clipped_fraction: float = 0.25,
         resolve_overlaps: bool = True,
+        separate_overlaps: bool = True,
     ) -> None:
         if int(codec.latent_dim) != model.latent_dim:
             raise InputError(
@@ -145,6 +147,11 @@ class RoomPredictor:
         #: :attr:`min_clipped_fraction` of the room are dropped). The paper's own failure mode
         #: was slight overlap (1.9 %); ``False`` gives the raw decoded rooms.
         self.resolve_overlaps = resolve_overlaps
+        #: Ours: before that clipping, push overlapping new rooms apart by translation
+        #: (:func:`sgpredict.geometry.separate.separate_rooms`; the rooms of the input and the
+        #: observed space stay where they are), so that clipping only removes what is left.
+        #: Only with :attr:`resolve_overlaps`.
+        self.separate_overlaps = separate_overlaps
 
     # ------------------------------------------------------------------ loading / saving
     @classmethod
@@ -355,6 +362,12 @@ class RoomPredictor:
                 continue
             decoded.append((i, label, poly))
         incremental = observed_space is not None and self.resolve_overlaps
+        if incremental and self.separate_overlaps and decoded:
+            moved, _ = separate_rooms(
+                [poly for _, _, poly in decoded],
+                obstacles=None if observed_space.is_empty else observed_space,
+            )
+            decoded = [(i, label, poly) for (i, label, _), poly in zip(decoded, moved, strict=True)]
         if incremental:  # smallest first: a larger room gives way to the smaller ones inside it
             decoded.sort(key=lambda item: float(to_shapely(item[2]).buffer(0).area))
         for i, label, poly in decoded:
