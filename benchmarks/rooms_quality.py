@@ -5,7 +5,8 @@ steps, seed ``--seed``), writes them to ``OUT/gen.jsonl`` and evaluates them aga
 (a JSONL of training scenes) with the metrics of ``sgpredict evaluate`` (``--fid`` adds FID/KID;
 slow). Prints one JSON line with rooms and connections per scene and every metric, so two
 checkpoints of an A/B run compare in one glance. With ``--raw`` the decoded rooms are not
-made overlap-free (``RoomPredictor.resolve_overlaps = False``).
+made overlap-free (``RoomPredictor.resolve_overlaps = False``); with ``--no-separate`` they are
+made overlap-free by clipping alone, without first pushing them apart (the session-2 clean-up).
 
 Usage:
     .venv/bin/python benchmarks/rooms_quality.py runs/rooms/model.pt --out runs/q \\
@@ -37,6 +38,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--shape-ae", default=None)
     ap.add_argument("--raw", action="store_true", help="keep overlapping rooms")
+    ap.add_argument("--no-separate", action="store_true", help="clip overlaps, never move rooms")
     ap.add_argument("--fid", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -44,6 +46,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     pred = RoomPredictor.from_checkpoint(args.checkpoint, shape_ae=args.shape_ae)
     pred.resolve_overlaps = not args.raw
+    pred.separate_overlaps = not args.no_separate
     t0 = time.perf_counter()
     scenes = pred.generate(args.n, seed=args.seed, steps=args.steps)
     gen_s = time.perf_counter() - t0
