@@ -1,17 +1,27 @@
 #!/bin/bash
-# Session-2 ablation: the four parameterisations, real (v2) shape AE, the committed recipe,
-# 6 minutes each (two at a time), then 1,024 raw scenes each with FID.
+# Ablation of the four parameterisations (paper Table 1): each variant trained for the same
+# step budget with the committed recipe (configs/rooms.toml; dropout 0 and a constant learning
+# rate for so short a run), then 1,024 raw scenes each against the first 1,024 training scenes
+# with FID (benchmarks/rooms_quality.py).
+#
+#   bash benchmarks/ablation_rooms.sh                      # all four, one after another
+#   VARIANTS="cont-label-disc-edge" bash benchmarks/ablation_rooms.sh
+#   PREFIX=runs/abl3 STEPS=1212 EXTRA="--set model.pairwise_geometry=false" bash ...
+#
+# Session 3 (docs/results.md): PREFIX=runs/abl3 STEPS=1212; session 2 used a 6-minute budget
+# (--set train.max_minutes=6) with the eps recipe of its day.
 cd "$(dirname "$0")/.."
 source .venv/bin/activate
-R=runs/h5b/train_ref1024_v2.jsonl
-train() {
-  V=$1; O=runs/abl2_$V; mkdir -p $O; cp runs/rooms_v3/room_codes_* $O/
-  sgpredict train rooms --variant $V --data data/synth --out $O --config configs/rooms.toml \
-    --set train.max_minutes=6 --set model.net.dropout=0 --set train.lr_decay_every=0 --json > $O.log 2>&1
-  python benchmarks/rooms_quality.py $O/model.pt --out $O/q --ref $R --n 1024 --raw --fid > $O/q.log 2>&1
-}
-date -u > runs/abl2.start
-train cont-label-disc-edge & train disc-label-disc-edge & wait
-date -u > runs/abl2.half
-train disc-label-cont-edge & train cont-label-cont-edge & wait
-date -u > runs/abl2.end
+REF=${REF:-runs/h5b/train_ref1024_v2.jsonl}
+PREFIX=${PREFIX:-runs/abl3}
+STEPS=${STEPS:-1212}
+VARIANTS=${VARIANTS:-"disc-label-disc-edge cont-label-disc-edge disc-label-cont-edge cont-label-cont-edge"}
+for V in $VARIANTS; do
+  O=${PREFIX}_$V
+  mkdir -p "$O"
+  sgpredict train rooms --variant "$V" --data data/synth --out "$O" --config configs/rooms.toml \
+    --set train.steps="$STEPS" --set train.max_minutes=120 --set model.net.dropout=0 \
+    --set train.lr_decay_every=0 $EXTRA --json > "$O.log" 2>&1
+  python benchmarks/rooms_quality.py "$O/model.pt" --out "$O/q" --ref "$REF" --n 1024 --raw \
+    --fid > "$O/q.log" 2>&1
+done
