@@ -33,21 +33,25 @@ def fixed_loss(model: RoomDiffusion, batch, draws: int = 8) -> float:
     return sum(vals) / len(vals)
 
 
-@pytest.mark.parametrize("variant", list(VARIANTS))
-def test_a_few_training_steps_reduce_the_loss(variant):
+def train_briefly(model: RoomDiffusion, steps: int = 40) -> tuple[float, float]:
+    """The fixed loss before and after ``steps`` Adam steps on one small rotated batch."""
     torch.set_num_threads(1)
     enc = encode_scene(small_scene(), BoxCodec(4), rotations=(0, 1, 2, 3))
     batch = collate([enc] * 8, rotation_index=[0, 1, 2, 3] * 2)
-    model = tiny_model(variant)
     before = fixed_loss(model, batch)
     opt = torch.optim.Adam(model.parameters(), lr=2e-3)
     g = torch.Generator().manual_seed(0)
-    for _ in range(40):
+    for _ in range(steps):
         loss = model(batch, g)
         opt.zero_grad()
         loss.backward()
         opt.step()
-    after = fixed_loss(model, batch)
+    return before, fixed_loss(model, batch)
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_a_few_training_steps_reduce_the_loss(variant):
+    before, after = train_briefly(tiny_model(variant))
     assert after < 0.8 * before, (before, after)
 
 
@@ -114,19 +118,9 @@ def test_unknown_variant_is_an_input_error():
 
 @pytest.mark.parametrize("target", ["x0", "v"])
 def test_x0_and_v_targets_train_sample_and_round_trip(target, tmp_path):
-    torch.set_num_threads(1)
-    enc = encode_scene(small_scene(), BoxCodec(4), rotations=(0, 1, 2, 3))
-    batch = collate([enc] * 8, rotation_index=[0, 1, 2, 3] * 2)
     model = tiny_model("disc-label-disc-edge", geometry_target=target)
-    before = fixed_loss(model, batch)
-    opt = torch.optim.Adam(model.parameters(), lr=2e-3)
-    g = torch.Generator().manual_seed(0)
-    for _ in range(40):
-        loss = model(batch, g)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    assert fixed_loss(model, batch) < 0.8 * before
+    before, after = train_briefly(model)
+    assert after < 0.8 * before, (before, after)
     path = tmp_path / "rooms.pt"
     save_room_checkpoint(path, model)
     pred = RoomPredictor.from_checkpoint(path, shape_ae=BoxCodec(4))
