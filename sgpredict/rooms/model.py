@@ -71,13 +71,21 @@ class SampleOutput:
     ``labels`` (B, N) in 0..17; ``label_scores`` (B, N, 18): the network's final belief about
     each slot's label (softmax for discrete labels, the predicted clean one-hot for continuous),
     used to pick a category for a room whose label is unknown but must not be empty;
-    ``geometry`` (B, N, 2 + D); ``edges`` (B, N, N) int64 symmetric.
+    ``geometry`` (B, N, 2 + D); ``edges`` (B, N, N) int64 symmetric; ``edge_scores``
+    (B, N, N) float symmetric: the network's belief that each pair is connected, p(e_0 = 1 |
+    G_t) averaged over the last :data:`EDGE_SCORE_STEPS` reverse steps (used to rank the
+    connections the decoder may add, :mod:`sgpredict.rooms.connectivity`).
     """
 
     labels: Tensor
     label_scores: Tensor
     geometry: Tensor
     edges: Tensor
+    edge_scores: Tensor
+
+
+#: Reverse steps (the last ones) over which :attr:`SampleOutput.edge_scores` is averaged.
+EDGE_SCORE_STEPS = 10
 
 
 def labels_to_continuous(labels: Tensor) -> Tensor:
@@ -347,10 +355,14 @@ class RoomDiffusion(nn.Module):
         if condition is not None:
             state = condition.mix(self, state, n - 1, procs, generator, final_steps=False)
         out_lab = torch.zeros(batch_size, self.max_rooms, NUM_LABEL_CLASSES, device=device)
+        score_sum = torch.zeros(batch_size, self.max_rooms * (self.max_rooms - 1) // 2)
+        score_sum = score_sum.to(device)  # (B, P)
         for i in reversed(range(n)):
             t = torch.full((batch_size,), i, dtype=torch.long)
             model_t = g.model_timesteps[t]
             out_lab, out_geom, out_edge = self.denoise(state, model_t)
+            if i < EDGE_SCORE_STEPS:
+                score_sum = score_sum + self._edge_probability(g, state.edges, t, out_edge)
             x0_geom = g.x0_from_output(state.geometry, t, out_geom, self.geometry_target)
             geom = g.p_sample_x0(state.geometry, t, x0_geom, generator, clip_x0=GEOMETRY_CLIP)
             if self.variant.discrete_labels:
@@ -383,7 +395,18 @@ class RoomDiffusion(nn.Module):
             label_scores=scores,
             geometry=state.geometry,
             edges=symmetric_from_upper(e, self.max_rooms),
+            edge_scores=symmetric_from_upper(score_sum / min(n, EDGE_SCORE_STEPS), self.max_rooms),
         )
+
+    def _edge_probability(
+        self, g: GaussianDiffusion, xt_edges: Tensor, t: Tensor, out_edge: Tensor
+    ) -> Tensor:
+        """p(e_0 = 1 | G_t) (B, P) from the edge head's output (B, P, c); ``g`` the (respaced)
+        Gaussian process of the chain (continuous edges: the clean estimate mapped to [0, 1])."""
+        if self.variant.discrete_edges:
+            return torch.softmax(out_edge, dim=-1)[..., 1]
+        x0 = g.x0_from_output(xt_edges, t, out_edge[..., 0], "eps").clamp(-1.0, 1.0)
+        return 0.5 * (x0 + 1.0)
 
 
 def with_replaced(state: GraphState, **fields: Tensor) -> GraphState:
