@@ -72,7 +72,7 @@ class Completer:
 
                 # the shape autoencoder is found by the SHA-256 the room model records
                 predictor = RoomPredictor.from_checkpoint(folder / "rooms.pt", device=self.device)
-                predictor.resolve_overlaps = not self.raw
+                predictor.set_raw(self.raw)
                 if self.manhattan is not None and self.manhattan != predictor.manhattan:
                     from .rooms.predictor import postprocess_to_polygon
 

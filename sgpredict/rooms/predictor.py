@@ -25,6 +25,16 @@ Guarantees of :meth:`RoomPredictor.complete`:
   out of the space the input has seen: new rooms and completed partial rooms lose the parts
   that lie inside the other input rooms' polygons (largest piece kept; a new room left with
   less than a quarter of its area, or under 0.5 m^2, is dropped and listed).
+
+Clean-up of the new rooms, in order (all ours, not the paper's; :meth:`RoomPredictor.set_raw`
+turns them off, ``benchmarks/cleanup_ablation.py`` measures each): sampled connections the
+network does not believe in are dropped (:attr:`~RoomPredictor.min_edge_belief`); overlapping
+rooms are pushed apart (:mod:`sgpredict.geometry.separate`); the room graph is made connected
+(:mod:`sgpredict.rooms.connectivity`); rooms are translated so connected rooms share a wall
+(:func:`sgpredict.geometry.compact.compact_rooms`) and pushed apart again; what still overlaps
+is clipped, smallest room first; gaps are closed and outer walls lined up by moving walls
+(:func:`sgpredict.geometry.compact.snap_walls`); the final graph is made connected again.
+Input rooms never move or change.
 """
 
 from __future__ import annotations
@@ -46,6 +56,7 @@ from ..checkpoints import (
     save_checkpoint,
 )
 from ..errors import InputError
+from ..geometry.compact import DOOR_WIDTH, compact_rooms, snap_walls
 from ..geometry.polygons import clean_polygon, hole_free_piece, to_shapely
 from ..geometry.separate import separate_rooms
 from ..schema import Connection, Room, SceneGraph
@@ -56,6 +67,7 @@ from .conditioning import (
     covering_union,
     known_edge_mask,
 )
+from .connectivity import connect_components, touching_pairs
 from .encoding import (
     CENTRE_SCALE,
     EMPTY_LABEL,
@@ -122,6 +134,10 @@ class RoomPredictor:
         min_clipped_fraction: float = 0.25,
         resolve_overlaps: bool = True,
         separate_overlaps: bool = True,
+        compact_layout: bool = True,
+        connect_rooms: bool = True,
+        snap_gaps: bool = True,
+        min_edge_belief: float = 0.5,
     ) -> None:
         if int(codec.latent_dim) != model.latent_dim:
             raise InputError(
@@ -152,6 +168,34 @@ class RoomPredictor:
         #: observed space stay where they are), so that clipping only removes what is left.
         #: Only with :attr:`resolve_overlaps`.
         self.separate_overlaps = separate_overlaps
+        #: Ours: after pushing apart, close the gaps that leaves: new rooms are translated so
+        #: that connected rooms share a wall and the layout packs
+        #: (:func:`sgpredict.geometry.compact.compact_rooms`; input rooms stay fixed), then
+        #: pushed apart once more before the clipping. Only with :attr:`separate_overlaps`.
+        self.compact_layout = compact_layout
+        #: Ours: every room of a result is reachable. When the sampled connections leave the
+        #: room graph in pieces, the most plausible missing ones are added (rooms sharing a
+        #: wall first, then by the network's edge belief;
+        #: :func:`sgpredict.rooms.connectivity.connect_components`). ``False``: sampled edges only.
+        self.connect_rooms = connect_rooms
+        #: Ours: after clipping, walls of new rooms facing another room across a gap (up to
+        #: :data:`sgpredict.geometry.compact.SNAP_GAP`) are moved out to meet it, and outer
+        #: walls line up with a nearby facade (:func:`sgpredict.geometry.compact.snap_walls`;
+        #: input rooms unchanged). Only with :attr:`compact_layout`.
+        self.snap_gaps = snap_gaps
+        #: Ours: a sampled connection is kept only when the network's belief in it
+        #: (:attr:`SampleOutput.edge_scores`, averaged over the last reverse steps) is at least
+        #: this (default 0.5: more likely than not); 0 keeps every sampled connection.
+        #: Connections of the input always stay.
+        self.min_edge_belief = min_edge_belief
+
+    def set_raw(self, raw: bool = True) -> None:
+        """Turn every clean-up step of ours off (``raw``) or back on: overlap resolution,
+        separation, compaction, wall snapping, the edge-belief filter and the connectivity
+        repair. The paper's post-processing of each room's shape is kept."""
+        self.resolve_overlaps = self.separate_overlaps = self.compact_layout = not raw
+        self.snap_gaps = self.connect_rooms = not raw
+        self.min_edge_belief = 0.0 if raw else 0.5
 
     # ------------------------------------------------------------------ loading / saving
     @classmethod
@@ -222,24 +266,34 @@ class RoomPredictor:
             out = self.model.sample(b, steps=steps, generator=gen, device=self.device)
             sample_s = time.perf_counter() - t0
             for k in range(b):
-                # resolve_overlaps: rooms placed smallest first, each clipped by those before it
-                space = shapely.Polygon() if self.resolve_overlaps else None
-                rooms, slot_room, dropped = self._decode_free(
-                    out, k, np.zeros(2), set(), observed_space=space
-                )
-                conns = self._edges_between(out, k, slot_room, set())
-                scenes.append(
-                    SceneGraph(
-                        rooms=rooms,
-                        connections=conns,
-                        metadata={
-                            "room_predictor": self._meta(
-                                steps, seed, start + k, dropped, sample_s / b
-                            )
-                        },
-                    )
-                )
+                scenes.append(self.decode_generated(out, k, steps, seed, start + k, sample_s / b))
         return scenes
+
+    def decode_generated(
+        self,
+        out: SampleOutput,
+        k: int,
+        steps: int,
+        seed: int = 0,
+        index: int = 0,
+        seconds: float = 0.0,
+    ) -> SceneGraph:
+        """The scene graph of unconditioned sample ``k`` of ``out`` (rooms + connections),
+        with this predictor's clean-up settings; the other arguments go to the metadata."""
+        # resolve_overlaps: rooms placed smallest first, each clipped by those before it
+        space = shapely.Polygon() if self.resolve_overlaps else None
+        edges = self._sampled_edges(out, k)  # (N, N)
+        rooms, slot_room, dropped = self._decode_free(
+            out, k, np.zeros(2), set(), observed_space=space, edges=edges
+        )
+        self._snap(rooms, fixed=[False] * len(rooms))
+        conns = self._edges_between(edges, slot_room, set())
+        conns += self._connecting_edges(out, k, rooms, conns, slot_room)
+        return SceneGraph(
+            rooms=rooms,
+            connections=conns,
+            metadata={"room_predictor": self._meta(steps, seed, index, dropped, seconds)},
+        )
 
     def complete(
         self,
@@ -341,10 +395,17 @@ class RoomPredictor:
         taken_ids: set[str],
         skip_slots: set[int] | None = None,
         observed_space=None,
+        context: dict[int, np.ndarray] | None = None,
+        edges: np.ndarray | None = None,
     ) -> tuple[list[Room], dict[int, str], list[dict]]:
         """New rooms from the non-empty free slots of sample ``k``, their slot -> id map and
         the slots dropped. With ``observed_space`` (a shapely geometry) each new room is
-        clipped to lie outside it (see :meth:`_clip`)."""
+        clipped to lie outside it (see :meth:`_clip`); ``context`` maps the slots of rooms
+        already placed (a completion's input rooms) to their polygons, fixed when compacting.
+        ``edges`` (N, N), the sample's connections, gets the ones added to join the rooms into
+        one graph before compacting (in place; default: :meth:`_sampled_edges`)."""
+        if edges is None:
+            edges = self._sampled_edges(out, k)
         skip = skip_slots or set()
         labels = out.labels[k].tolist()
         slots = [i for i in range(self.max_rooms) if i not in skip and labels[i] != EMPTY_LABEL]
@@ -363,10 +424,13 @@ class RoomPredictor:
             decoded.append((i, label, poly))
         incremental = observed_space is not None and self.resolve_overlaps
         if incremental and self.separate_overlaps and decoded:
-            moved, _ = separate_rooms(
-                [poly for _, _, poly in decoded],
-                obstacles=None if observed_space.is_empty else observed_space,
-            )
+            obstacles = None if observed_space.is_empty else observed_space
+            moved, _ = separate_rooms([poly for _, _, poly in decoded], obstacles=obstacles)
+            if self.compact_layout:
+                moved = self._compact(
+                    out, k, [i for i, _, _ in decoded], moved, context or {}, edges
+                )
+                moved, _ = separate_rooms(moved, obstacles=obstacles)
             decoded = [(i, label, poly) for (i, label, _), poly in zip(decoded, moved, strict=True)]
         if incremental:  # smallest first: a larger room gives way to the smaller ones inside it
             decoded.sort(key=lambda item: float(to_shapely(item[2]).buffer(0).area))
@@ -393,6 +457,37 @@ class RoomPredictor:
             slot_room[i] = rid
         return rooms, slot_room, dropped
 
+    def _compact(
+        self,
+        out: SampleOutput,
+        k: int,
+        slots: list[int],
+        polygons: list[np.ndarray],
+        context: dict[int, np.ndarray],
+        edges: np.ndarray,
+    ) -> list[np.ndarray]:
+        """``polygons`` (those of ``slots``) translated by :func:`compact_rooms`, with the
+        connections ``edges`` (N, N) among them and to the ``context`` rooms (which stay
+        fixed). With :attr:`connect_rooms` the connections that join the graph are added to
+        ``edges`` first, so that compaction pulls those rooms together too."""
+        order = list(slots) + sorted(context)
+        every = list(polygons) + [context[i] for i in sorted(context)]
+        pairs = [
+            (a, b)
+            for a in range(len(order))
+            for b in range(a + 1, len(order))
+            if edges[order[a], order[b]]
+        ]
+        if self.connect_rooms:
+            geoms = [to_shapely(p).buffer(0) for p in every]
+            scores = out.edge_scores[k].cpu().numpy()[np.ix_(order, order)]
+            touching = touching_pairs(geoms, DOOR_WIDTH)
+            for a, b in connect_components(len(order), pairs, scores, touching):
+                pairs.append((a, b))
+                edges[order[a], order[b]] = edges[order[b], order[a]] = 1
+        fixed = [False] * len(slots) + [True] * len(context)
+        return compact_rooms(every, pairs, fixed=fixed)[: len(slots)]
+
     def _clip(self, polygon: np.ndarray, space) -> np.ndarray | None:
         """``polygon`` minus the observed ``space`` (largest piece), or None when less than
         :attr:`min_clipped_fraction` of it (or under 0.5 m^2) is left."""
@@ -409,10 +504,61 @@ class RoomPredictor:
             return None
         return rest
 
-    def _edges_between(
-        self, out: SampleOutput, k: int, slot_room: dict[int, str], existing: set[frozenset]
+    def _sampled_edges(self, out: SampleOutput, k: int) -> np.ndarray:
+        """Sample ``k``'s connections (N, N) int, those under :attr:`min_edge_belief` removed."""
+        edges = out.edges[k].cpu().numpy().copy()
+        if self.min_edge_belief > 0:
+            edges[out.edge_scores[k].cpu().numpy() < self.min_edge_belief] = 0
+        return edges
+
+    def _snap(self, rooms: list[Room], fixed: list[bool]) -> None:
+        """Close narrow gaps between ``rooms`` in place (see :attr:`snap_gaps`)."""
+        if not (self.snap_gaps and self.compact_layout and self.separate_overlaps):
+            return
+        if not self.resolve_overlaps or len(rooms) < 2:
+            return
+        polys = [np.asarray(r.polygon, dtype=np.float64) for r in rooms]
+        for room, poly, keep in zip(rooms, snap_walls(polys, fixed=fixed), fixed, strict=True):
+            if not keep:
+                room.polygon = [tuple(map(float, p)) for p in poly]
+
+    def _connecting_edges(
+        self,
+        out: SampleOutput,
+        k: int,
+        rooms: list[Room],
+        conns: list[Connection],
+        slot_room: dict[int, str],
     ) -> list[Connection]:
-        edges = out.edges[k].cpu().numpy()  # (N, N)
+        """With :attr:`connect_rooms`: the predicted connections that make the final room
+        graph (``rooms``, ``conns``) connected, rooms sharing a wall first, then by the
+        network's edge belief of sample ``k`` (see :mod:`sgpredict.rooms.connectivity`)."""
+        if not self.connect_rooms or len(rooms) < 2:
+            return []
+        index = {r.id: i for i, r in enumerate(rooms)}
+        slot_of = {rid: slot for slot, rid in slot_room.items()}
+        pairs = [
+            (index[c.source], index[c.target])
+            for c in conns
+            if c.source in index and c.target in index
+        ]
+        n = len(rooms)
+        scores = np.zeros((n, n))
+        raw = out.edge_scores[k].cpu().numpy()
+        for a, ra in enumerate(rooms):
+            for b, rb in enumerate(rooms):
+                if ra.id in slot_of and rb.id in slot_of:
+                    scores[a, b] = raw[slot_of[ra.id], slot_of[rb.id]]
+        geoms = [to_shapely(np.asarray(r.polygon, dtype=np.float64)).buffer(0) for r in rooms]
+        added = connect_components(n, pairs, scores, touching_pairs(geoms, DOOR_WIDTH))
+        return [
+            Connection(source=rooms[a].id, target=rooms[b].id, status="predicted") for a, b in added
+        ]
+
+    def _edges_between(
+        self, edges: np.ndarray, slot_room: dict[int, str], existing: set[frozenset]
+    ) -> list[Connection]:
+        """Connections (N, N) ``edges`` between the rooms of ``slot_room``, except ``existing``."""
         conns = []
         slots = sorted(slot_room)
         for a in range(len(slots)):
@@ -525,15 +671,26 @@ class RoomPredictor:
             observed_space = shapely.union_all(
                 [to_shapely(np.asarray(q.polygon)).buffer(0) for q in rooms]
             )
+        context = {i: np.asarray(rooms[i].polygon, dtype=np.float64) for i in range(n_in)}
+        edges = self._sampled_edges(out, k)  # (N, N)
         new_rooms, new_slots, new_dropped = self._decode_free(
-            out, k, prep.origin, taken, skip_slots=input_slots, observed_space=observed_space
+            out,
+            k,
+            prep.origin,
+            taken,
+            skip_slots=input_slots,
+            observed_space=observed_space,
+            context=context,
+            edges=edges,
         )
         dropped.extend(new_dropped)
         slot_room.update(new_slots)
         rooms.extend(new_rooms)
         existing = {frozenset((c.source, c.target)) for c in scene.connections}
         conns = [c.model_copy(deep=True) for c in scene.connections]
-        conns.extend(self._edges_between(out, k, slot_room, existing))
+        self._snap(rooms, fixed=[i < n_in for i in range(len(rooms))])
+        conns.extend(self._edges_between(edges, slot_room, existing))
+        conns.extend(self._connecting_edges(out, k, rooms, conns, slot_room))
         metadata = dict(scene.metadata)
         metadata["room_predictor"] = self._meta(steps, seed, index, dropped, seconds)
         return SceneGraph(

@@ -1,0 +1,99 @@
+"""Decoded room graphs are connected: the most plausible missing connections are added."""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+from scipy.sparse.csgraph import connected_components
+
+from sgpredict.metrics.graph import adjacency
+from sgpredict.rooms.connectivity import connect_components, touching_pairs
+from sgpredict.rooms.predictor import RoomPredictor
+from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
+
+from .test_rooms_model import tiny_model
+
+
+def test_components_are_joined_by_the_fewest_best_scored_edges():
+    scores = np.zeros((5, 5))
+    scores[1, 2] = scores[2, 1] = 0.9
+    scores[0, 3] = scores[3, 0] = 0.4
+    scores[3, 4] = scores[4, 3] = 0.8
+    added = connect_components(5, [(0, 1), (3, 4)], scores)
+    # components {0,1}, {2}, {3,4}: two edges, best first; (3, 4) is inside one component
+    assert added == [(1, 2), (0, 3)]
+    assert connect_components(3, [(0, 1), (1, 2)], np.ones((3, 3))) == []
+
+
+def test_rooms_that_share_a_wall_come_before_higher_scores():
+    geoms = [shapely.box(0, 0, 3, 3), shapely.box(3, 0, 6, 3), shapely.box(10, 0, 12, 2)]
+    touching = touching_pairs(geoms, door_width=0.9)
+    assert touching[0, 1] and not touching[0, 2] and not touching[1, 2]
+    corner = touching_pairs([shapely.box(0, 0, 1, 1), shapely.box(1, 1, 2, 2)], 0.9)
+    assert not corner[0, 1]  # a shared corner is no wall
+    scores = np.zeros((3, 3))
+    scores[0, 2] = scores[2, 0] = 0.9
+    scores[0, 1] = scores[1, 0] = 0.1
+    added = connect_components(3, [(1, 2)], scores, touching)
+    assert added == [(0, 1)]
+
+
+def test_predictor_results_are_connected_only_with_the_option(monkeypatch):
+    model = tiny_model("disc-label-disc-edge")
+    pred = RoomPredictor(model, BoxCodec(4), to_polygon=box_points_to_polygon, default_steps=8)
+    sample = model.sample
+
+    def sparse_sample(*args, **kwargs):  # keep only the edges of slot 0: rooms fall apart
+        out = sample(*args, **kwargs)
+        out.edges[:, 1:, 1:] = 0
+        return out
+
+    monkeypatch.setattr(model, "sample", sparse_sample)
+
+    def components(connect: bool) -> list[int]:
+        pred.connect_rooms = connect
+        return [connected_components(adjacency(s))[0] for s in pred.generate(8, seed=5)
+                if s.rooms]  # fmt: skip
+
+    assert max(components(False)) > 1
+    joined = components(True)
+    assert joined and set(joined) == {1}
+
+
+def test_edges_the_network_does_not_believe_in_are_dropped(monkeypatch):
+    model = tiny_model("disc-label-disc-edge")
+    pred = RoomPredictor(model, BoxCodec(4), to_polygon=box_points_to_polygon, default_steps=8)
+    pred.connect_rooms = False
+    sample = model.sample
+
+    def doubtful_sample(*args, **kwargs):  # every sampled edge believed at 0.3
+        out = sample(*args, **kwargs)
+        out.edge_scores[:] = 0.3
+        return out
+
+    monkeypatch.setattr(model, "sample", doubtful_sample)
+    pred.min_edge_belief = 0.0
+    kept = sum(len(s.connections) for s in pred.generate(4, seed=2))
+    pred.min_edge_belief = 0.5
+    dropped = sum(len(s.connections) for s in pred.generate(4, seed=2))
+    assert kept > 0 and dropped == 0
+
+
+def test_sample_output_edge_scores_are_symmetric_probabilities():
+    for variant in ("disc-label-disc-edge", "cont-label-cont-edge"):
+        out = tiny_model(variant).sample(2, steps=4, generator=None)
+        s = out.edge_scores
+        assert s.shape == out.edges.shape
+        assert float(s.min()) >= 0.0 and float(s.max()) <= 1.0
+        assert bool((s == s.transpose(1, 2)).all())
+
+
+def test_set_raw_turns_every_clean_up_step_off_and_on():
+    pred = RoomPredictor(tiny_model("disc-label-disc-edge"), BoxCodec(4),
+                         to_polygon=box_points_to_polygon, default_steps=8)  # fmt: skip
+    pred.set_raw()
+    flags = (pred.resolve_overlaps, pred.separate_overlaps, pred.compact_layout,
+             pred.snap_gaps, pred.connect_rooms)  # fmt: skip
+    assert not any(flags) and pred.min_edge_belief == 0.0
+    pred.set_raw(False)
+    assert pred.resolve_overlaps and pred.connect_rooms and pred.min_edge_belief == 0.5
