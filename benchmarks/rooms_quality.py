@@ -4,9 +4,10 @@ Generates ``--n`` scenes with a room checkpoint (room layer only, ``--steps`` re
 steps, seed ``--seed``), writes them to ``OUT/gen.jsonl`` and evaluates them against ``--ref``
 (a JSONL of training scenes) with the metrics of ``sgpredict evaluate`` (``--fid`` adds FID/KID;
 slow). Prints one JSON line with rooms and connections per scene and every metric, so two
-checkpoints of an A/B run compare in one glance. With ``--raw`` the decoded rooms are not
-made overlap-free (``RoomPredictor.resolve_overlaps = False``); with ``--no-separate`` they are
-made overlap-free by clipping alone, without first pushing them apart (the session-2 clean-up).
+checkpoints of an A/B run compare in one glance. With ``--raw`` none of our clean-up runs
+(``RoomPredictor.set_raw()``: rooms may overlap, sampled edges as they are); with
+``--no-separate`` rooms are made overlap-free by clipping alone (the session-2 clean-up).
+``benchmarks/cleanup_ablation.py`` compares every clean-up step on the same samples.
 
 Usage:
     .venv/bin/python benchmarks/rooms_quality.py runs/rooms/model.pt --out runs/q \\
@@ -45,8 +46,10 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     pred = RoomPredictor.from_checkpoint(args.checkpoint, shape_ae=args.shape_ae)
-    pred.resolve_overlaps = not args.raw
-    pred.separate_overlaps = not args.no_separate
+    pred.set_raw(args.raw)
+    if args.no_separate:  # the session-2 clean-up
+        pred.separate_overlaps = pred.compact_layout = pred.snap_gaps = False
+        pred.connect_rooms, pred.min_edge_belief = False, 0.0
     t0 = time.perf_counter()
     scenes = pred.generate(args.n, seed=args.seed, steps=args.steps)
     gen_s = time.perf_counter() - t0

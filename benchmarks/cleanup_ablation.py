@@ -1,0 +1,154 @@
+"""The room clean-up steps compared on the same unconditioned samples.
+
+Samples ``--n`` scenes once with a room checkpoint (``--steps`` respaced reverse steps, seed
+``--seed``; the raw network output is cached in ``OUT/samples.pt`` and reused by a later run
+with the same arguments), then decodes them with every clean-up in ``--cleanups``:
+
+* ``raw``: decoded rooms as they are (may overlap);
+* ``clip``: each room clipped by the smaller ones (the session-2 clean-up);
+* ``separate``: pushed apart by translation, then clipped;
+* ``compact``: pushed apart, compacted so connected rooms share a wall
+  (:func:`sgpredict.geometry.compact.compact_rooms`), pushed apart again, then clipped;
+* ``snap``: as ``compact``, then gaps closed and outer walls lined up by moving walls
+  (:func:`sgpredict.geometry.compact.snap_walls`);
+* ``belief``: as ``snap``, keeping only the sampled connections the network believes in
+  (``RoomPredictor.min_edge_belief = 0.5``);
+* ``connect``: as ``belief``, the room graph made connected
+  (:func:`sgpredict.rooms.connectivity.connect_components`): the predictor's default.
+
+Each is evaluated against ``--ref`` with the metrics of ``sgpredict evaluate`` (``--fid`` adds
+FID/KID) plus the mean gap between connected rooms; one JSON line per clean-up is printed and
+all are written to ``OUT/cleanups.json``. Also printed: the share of scenes whose room graph
+is connected and the mean room area (m^2; the training split: 10.97).
+
+Usage:
+    .venv/bin/python benchmarks/cleanup_ablation.py checkpoints/rooms.pt --out runs/cleanup \\
+        --ref runs/h5b/train_ref1024_v2.jsonl --n 1024 --fid
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy.sparse.csgraph import connected_components
+
+from sgpredict.geometry.compact import connected_gaps
+from sgpredict.geometry.polygons import to_shapely
+from sgpredict.io.json import dumps_scene
+from sgpredict.metrics.graph import adjacency
+from sgpredict.metrics.report import EvaluateOptions, evaluate
+from sgpredict.rooms.model import SampleOutput
+from sgpredict.rooms.predictor import RoomPredictor
+
+_OFF = {
+    "separate_overlaps": False,
+    "compact_layout": False,
+    "connect_rooms": False,
+    "snap_gaps": False,
+    "min_edge_belief": 0.0,
+}
+_ON = {"resolve_overlaps": True, "separate_overlaps": True, "compact_layout": True}
+CLEANUPS = {
+    "raw": {**_OFF, "resolve_overlaps": False},
+    "clip": {**_OFF, "resolve_overlaps": True},
+    "separate": {**_OFF, "resolve_overlaps": True, "separate_overlaps": True},
+    "compact": {**_OFF, **_ON},
+    "snap": {**_OFF, **_ON, "snap_gaps": True},
+    "belief": {**_OFF, **_ON, "snap_gaps": True, "min_edge_belief": 0.5},
+    "connect": {**_OFF, **_ON, "snap_gaps": True, "min_edge_belief": 0.5, "connect_rooms": True},
+}  # fmt: skip
+
+
+def mean_connected_gap(scenes) -> float:
+    gaps = []
+    for s in scenes:
+        index = {r.id: i for i, r in enumerate(s.rooms)}
+        pairs = [(index[c.source], index[c.target]) for c in s.connections]
+        gaps += connected_gaps([np.asarray(r.polygon) for r in s.rooms], pairs)
+    return float(np.mean(gaps)) if gaps else float("nan")
+
+
+def share_connected(scenes) -> float:
+    """Share of scenes with rooms whose room graph is one component."""
+    graphs = [adjacency(s) for s in scenes if s.rooms]
+    return float(np.mean([connected_components(a)[0] == 1 for a in graphs]))
+
+
+def mean_room_area(scenes) -> float:
+    areas = [to_shapely(np.asarray(r.polygon)).area for s in scenes for r in s.rooms]
+    return float(np.mean(areas)) if areas else float("nan")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("checkpoint")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--ref", required=True)
+    ap.add_argument("--n", type=int, default=128)
+    ap.add_argument("--steps", type=int, default=None)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--cleanups", default=",".join(CLEANUPS))
+    ap.add_argument("--fid", action="store_true")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    pred = RoomPredictor.from_checkpoint(args.checkpoint)
+    steps = pred._steps(args.steps)
+    cache = out / "samples.pt"
+    key = {"checkpoint": pred.info.get("sha256"), "n": args.n, "steps": steps, "seed": args.seed,
+           "fields": [f.name for f in dataclasses.fields(SampleOutput)]}  # fmt: skip
+    samples = None
+    if cache.exists():
+        saved = torch.load(cache, weights_only=True)
+        if saved.get("key") == key:
+            samples = SampleOutput(**saved["out"])
+    if samples is None:
+        gen = torch.Generator().manual_seed(args.seed)
+        parts = []
+        t0 = time.perf_counter()
+        for start in range(0, args.n, 64):
+            b = min(64, args.n - start)
+            parts.append(pred.model.sample(b, steps=steps, generator=gen))
+        print(f"sampled {args.n} scenes in {time.perf_counter() - t0:.1f} s", flush=True)
+        samples = SampleOutput(
+            **{
+                f.name: torch.cat([getattr(p, f.name) for p in parts])
+                for f in dataclasses.fields(SampleOutput)
+            }
+        )
+        torch.save({"key": key, "out": dataclasses.asdict(samples)}, cache)
+    results = {}
+    for name in args.cleanups.split(","):
+        for attr, value in CLEANUPS[name].items():
+            setattr(pred, attr, value)
+        t0 = time.perf_counter()
+        scenes = [pred.decode_generated(samples, k, steps, args.seed, k) for k in range(args.n)]
+        decode_s = time.perf_counter() - t0
+        path = out / f"{name}.jsonl"
+        path.write_text("".join(dumps_scene(s, indent=None) for s in scenes))
+        report = evaluate(args.ref, path, EvaluateOptions(fid=args.fid, threads=args.threads))
+        metrics = {k: (v.get("table_value") if isinstance(v, dict) else v)
+                   for k, v in report["metrics"].items()}  # fmt: skip
+        results[name] = {
+            "cleanup": name,
+            "decode_s_per_scene": round(decode_s / args.n, 4),
+            "rooms_per_scene": round(sum(len(s.rooms) for s in scenes) / args.n, 2),
+            "connected_gap_m": round(mean_connected_gap(scenes), 3),
+            "connected_graphs": round(share_connected(scenes), 3),
+            "room_area_m2": round(mean_room_area(scenes), 2),
+            "metrics": metrics,
+        }
+        print(json.dumps(results[name]), flush=True)
+    (out / "cleanups.json").write_text(json.dumps(results, indent=1))
+
+
+if __name__ == "__main__":
+    main()
