@@ -282,6 +282,7 @@ def _snap_pass(
     out = [np.asarray(p, dtype=np.float64).copy() for p in polygons]
     geoms = [to_shapely(p).buffer(0) for p in out]
     order = sorted((i for i in range(n) if not is_fixed[i]), key=lambda i: geoms[i].area)
+    room_walls = [_axis_walls([p], room=i) if align > 0 else [] for i, p in enumerate(out)]
     for i in order:
         ring = clean_polygon(out[i])
         if ring is None:
@@ -290,7 +291,7 @@ def _snap_pass(
         if others.is_empty:
             continue
         grown = geoms[i]
-        walls = _axis_walls(out) if align > 0 else []  # the rooms as grown so far
+        walls = [w for ws in room_walls for w in ws]  # the rooms as grown so far
         for a, b in zip(ring, np.roll(ring, -1, axis=0), strict=True):
             d = b - a
             length = float(np.hypot(*d))
@@ -327,15 +328,20 @@ def _snap_pass(
             ring2 = clean_polygon(grown)
             if ring2 is not None:
                 out[i], geoms[i] = ring2, to_shapely(ring2).buffer(0)
+                if align > 0:
+                    room_walls[i] = _axis_walls([ring2], room=i)
     return out
 
 
-def _axis_walls(polygons: Sequence[np.ndarray]) -> list[tuple[int, int, float, float]]:
-    """(room, axis, outward sign, coordinate) of every axis-aligned wall of ``polygons``."""
+def _axis_walls(
+    polygons: Sequence[np.ndarray], room: int = 0
+) -> list[tuple[int, int, float, float]]:
+    """(room, axis, outward sign, coordinate) of every axis-aligned wall of ``polygons``
+    (rooms numbered from ``room``)."""
     from .polygons import clean_polygon
 
     walls = []
-    for i, p in enumerate(polygons):
+    for i, p in enumerate(polygons, start=room):
         ring = clean_polygon(p)
         if ring is None:
             continue
