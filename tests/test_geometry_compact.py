@@ -122,3 +122,14 @@ def test_snap_walls_lines_up_an_outer_wall_with_a_nearby_facade():
     assert total_overlap(out) == pytest.approx(0.0, abs=1e-9)
     far = snap_walls([box(0, 0, 4, 3), tall], fixed=[False, True], align=1.0)  # 1.8 m short
     assert far[0][:, 1].max() == pytest.approx(3.0)
+
+
+def test_snap_walls_gives_an_enclosed_void_to_a_neighbour():
+    ring = [box(0, 0, 7, 3), box(0, 4, 7, 7), box(0, 3, 3, 4), box(4, 3, 7, 4)]  # 1 m2 void
+    kept = snap_walls(ring, max_gap=1e-4, align=0.0, passes=1, max_hole=0.0)
+    filled = snap_walls(ring, max_gap=1e-4, align=0.0, passes=1, max_hole=6.0)
+    area = lambda ps: sum(to_shapely(p).area for p in ps)  # noqa: E731
+    assert area(kept) == pytest.approx(48.0) and area(filled) == pytest.approx(49.0)
+    assert total_overlap(filled) == pytest.approx(0.0, abs=1e-6)
+    big_void = [box(0, 0, 9, 3), box(0, 6, 9, 9), box(0, 3, 3, 6), box(6, 3, 9, 6)]  # 9 m2
+    assert area(snap_walls(big_void, max_gap=1e-4, align=0.0, max_hole=6.0)) == pytest.approx(72.0)

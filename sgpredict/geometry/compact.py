@@ -231,6 +231,8 @@ SNAP_GAP = 2.5
 SNAP_COVER = 0.3
 SNAP_ALIGN = 1.0
 SNAP_PASSES = 2
+#: m^2: enclosed voids up to this size are given to a neighbouring room by :func:`snap_walls`.
+SNAP_MAX_HOLE = 6.0
 
 
 def snap_walls(
@@ -240,6 +242,7 @@ def snap_walls(
     min_cover: float = SNAP_COVER,
     align: float = SNAP_ALIGN,
     passes: int = SNAP_PASSES,
+    max_hole: float = SNAP_MAX_HOLE,
 ) -> list[np.ndarray]:
     """Close gaps: a movable room's axis-aligned wall that faces another room less than
     ``max_gap`` m away is moved out to meet it (ours, not the paper's).
@@ -254,12 +257,58 @@ def snap_walls(
     wall once. A wall that faces nothing (an outer wall) is moved out to line up with the
     outermost parallel outer wall of another room at most ``align`` m further out, when the
     strip it sweeps is free (straight facades; 0 turns this off). The whole is repeated
-    ``passes`` times (a grown room may face a new gap). Returns new polygons (V', 2); fixed
-    rooms unchanged.
+    ``passes`` times (a grown room may face a new gap). Last, a void the rooms enclose (a hole
+    of their union, up to ``max_hole`` m^2; 0 turns this off) is given to the movable room that
+    shares most of its boundary, when the two make one hole-free polygon. Returns new polygons
+    (V', 2); fixed rooms unchanged.
     """
     out = [np.asarray(p, dtype=np.float64).copy() for p in polygons]
     for _ in range(max(1, passes)):
         out = _snap_pass(out, fixed, max_gap, min_cover, align)
+    if max_hole > 0:
+        out = _fill_holes(out, fixed, max_hole)
+    return out
+
+
+def _fill_holes(
+    polygons: list[np.ndarray], fixed: Sequence[bool] | None, max_hole: float
+) -> list[np.ndarray]:
+    """Enclosed voids of the union of ``polygons`` merged into a neighbouring movable room."""
+    import shapely
+
+    from .polygons import clean_polygon, to_shapely
+
+    n = len(polygons)
+    is_fixed = [False] * n if fixed is None else [bool(x) for x in fixed]
+    geoms = [to_shapely(p).buffer(0) for p in polygons]
+    union = shapely.union_all(geoms)
+    parts = getattr(union, "geoms", [union])
+    holes = [
+        shapely.Polygon(ring)
+        for part in parts
+        if part.geom_type == "Polygon"
+        for ring in part.interiors
+    ]
+    out = list(polygons)
+    for hole in holes:
+        if not 1e-6 < hole.area <= max_hole:
+            continue
+        rim = hole.boundary
+        best, best_len = -1, 1e-6
+        for i in range(n):
+            if is_fixed[i]:
+                continue
+            shared = geoms[i].buffer(1e-6, join_style="mitre").intersection(rim).length
+            if shared > best_len:
+                best, best_len = i, shared
+        if best < 0:
+            continue
+        merged = geoms[best].union(hole.buffer(1e-9, join_style="mitre"))
+        if merged.geom_type != "Polygon" or merged.interiors:
+            continue
+        ring = clean_polygon(merged)
+        if ring is not None:
+            out[best], geoms[best] = ring, to_shapely(ring).buffer(0)
     return out
 
 
