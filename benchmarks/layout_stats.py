@@ -4,7 +4,9 @@ For the first ``--n`` scenes of each JSONL (or folder) of scene graphs prints: r
 the mean and median room area (m2), ``union/sum`` = area of the union of a scene's rooms over
 the sum of their areas (1.0 = no overlap; below 1 = that share of room area is double-counted)
 and ``union/bbox`` = the union over the area of its bounding box (how compact the footprint
-is; the synthetic apartments are about 0.96). Means over scenes.
+is; the synthetic apartments are about 0.96), and of the room graphs the share that is one
+component (``connected``) and the share with a cycle (``cyclic``: more connections than a
+spanning forest has). Means over scenes.
 
 Usage:
     .venv/bin/python benchmarks/layout_stats.py runs/h5b/train_ref1024_v2.jsonl runs/q/gen.jsonl
@@ -17,15 +19,17 @@ import itertools
 import json
 
 import numpy as np
+from scipy.sparse.csgraph import connected_components
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
 from sgpredict.io.json import load_scenes
+from sgpredict.metrics.graph import adjacency
 
 
 def layout_stats(path: str, n: int) -> dict:
     areas: list[float] = []
-    union_sum, union_bbox, rooms = [], [], []
+    union_sum, union_bbox, rooms, connected, cyclic = [], [], [], [], []
     for _, scene in itertools.islice(load_scenes(path), n):
         polys = [Polygon(r.polygon).buffer(0) for r in scene.rooms]
         if not polys:
@@ -36,6 +40,10 @@ def layout_stats(path: str, n: int) -> dict:
         x0, y0, x1, y1 = union.bounds
         union_bbox.append(union.area / max((x1 - x0) * (y1 - y0), 1e-9))
         rooms.append(len(polys))
+        adj = adjacency(scene)
+        parts = int(connected_components(adj)[0])
+        connected.append(parts == 1)
+        cyclic.append(int(adj.sum()) // 2 > len(polys) - parts)
     return {
         "file": path,
         "scenes": len(rooms),
@@ -44,6 +52,8 @@ def layout_stats(path: str, n: int) -> dict:
         "room_area_median": round(float(np.median(areas)), 2),
         "union_over_sum": round(float(np.mean(union_sum)), 3),
         "union_over_bbox": round(float(np.mean(union_bbox)), 3),
+        "connected": round(float(np.mean(connected)), 3),
+        "cyclic": round(float(np.mean(cyclic)), 3),
     }
 
 
@@ -61,7 +71,8 @@ def main() -> None:
             print(
                 f"{f}: {r['scenes']} scenes, {r['rooms_per_scene']} rooms, area mean "
                 f"{r['room_area_mean']} median {r['room_area_median']} m2, union/sum "
-                f"{r['union_over_sum']}, union/bbox {r['union_over_bbox']}"
+                f"{r['union_over_sum']}, union/bbox {r['union_over_bbox']}, connected "
+                f"{r['connected']}, cyclic {r['cyclic']}"
             )
 
 
