@@ -141,6 +141,7 @@ def main() -> None:
             "cleanup": name,
             "decode_s_per_scene": round(decode_s / args.n, 4),
             "rooms_per_scene": round(sum(len(s.rooms) for s in scenes) / args.n, 2),
+            "connections_per_scene": round(sum(len(s.connections) for s in scenes) / args.n, 2),
             "connected_gap_m": round(mean_connected_gap(scenes), 3),
             "connected_graphs": round(share_connected(scenes), 3),
             "room_area_m2": round(mean_room_area(scenes), 2),

@@ -14,15 +14,16 @@ from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
 from .test_rooms_model import tiny_model
 
 
-def test_components_are_joined_by_the_fewest_best_scored_edges():
-    scores = np.zeros((5, 5))
-    scores[1, 2] = scores[2, 1] = 0.9
-    scores[0, 3] = scores[3, 0] = 0.4
-    scores[3, 4] = scores[4, 3] = 0.8
-    added = connect_components(5, [(0, 1), (3, 4)], scores)
-    # components {0,1}, {2}, {3,4}: two edges, best first; (3, 4) is inside one component
-    assert added == [(1, 2), (0, 3)]
+def test_components_are_joined_through_their_hubs_by_the_fewest_edges():
+    # a star 0-{1,2,3} and a pair 4-5: the new edge joins the hub 0 with 4 or 5
+    scores = np.zeros((6, 6))
+    scores[1, 4] = scores[4, 1] = 0.9  # believed, but between two leaves
+    scores[0, 5] = scores[5, 0] = 0.2
+    added = connect_components(6, [(0, 1), (0, 2), (0, 3), (4, 5)], scores)
+    assert added == [(0, 5)]  # degree sum 3 + 1, then the better belief of (0, 4) / (0, 5)
     assert connect_components(3, [(0, 1), (1, 2)], np.ones((3, 3))) == []
+    isolated = connect_components(3, [], np.zeros((3, 3)))
+    assert len(isolated) == 2  # three singletons: two edges
 
 
 def test_rooms_that_share_a_wall_come_before_higher_scores():
@@ -31,11 +32,14 @@ def test_rooms_that_share_a_wall_come_before_higher_scores():
     assert touching[0, 1] and not touching[0, 2] and not touching[1, 2]
     corner = touching_pairs([shapely.box(0, 0, 1, 1), shapely.box(1, 1, 2, 2)], 0.9)
     assert not corner[0, 1]  # a shared corner is no wall
-    scores = np.zeros((3, 3))
+    scores = np.zeros((4, 4))
     scores[0, 2] = scores[2, 0] = 0.9
     scores[0, 1] = scores[1, 0] = 0.1
-    added = connect_components(3, [(1, 2)], scores, touching)
-    assert added == [(0, 1)]
+    # 1-2 and 0-3 connected: joining pairs (0,1), (0,2), (3,1), (3,2) all have degree sum 2
+    touching4 = np.zeros((4, 4), dtype=bool)
+    touching4[:3, :3] = touching
+    assert connect_components(4, [(1, 2), (0, 3)], scores, touching4) == [(0, 1)]
+    assert connect_components(4, [(1, 2), (0, 3)], scores) == [(0, 2)]  # no walls: belief
 
 
 def test_predictor_results_are_connected_only_with_the_option(monkeypatch):

@@ -3,11 +3,13 @@
 The reverse diffusion samples each pair's edge on its own, so a sampled room graph may fall
 apart into components (17 % of the bundled model's unconditioned samples, docs/results.md),
 while in every training plan (and every real building) each room can be reached from every
-other. :func:`connect_components` adds, Kruskal-style, the most plausible missing edges until
-the graph is connected: candidates are ranked first by whether the two rooms share a wall
-(a door needs one), then by the network's belief in the edge
-(:attr:`sgpredict.rooms.model.SampleOutput.edge_scores`). Sampled edges are never removed.
-Ours, not the paper's.
+other. :func:`connect_components` adds the missing edges one at a time until the graph is
+connected, each time the pair across two components whose rooms already have the most
+connections (rooms are reached through circulation spaces, the hubs of the graph: a hallway,
+a living room), then rooms that share a wall (a door needs one), then by the network's belief
+in the edge (:attr:`sgpredict.rooms.model.SampleOutput.edge_scores`). Sampled edges are never
+removed. Ours, not the paper's; the rule was chosen on the degree statistics
+(docs/results.md, "Clean-up steps").
 """
 
 from __future__ import annotations
@@ -43,27 +45,36 @@ def connect_components(
 ) -> list[tuple[int, int]]:
     """Edges (i < j) to add to the graph on ``n`` nodes with ``edges`` so it is connected.
 
-    ``scores`` (n, n): the belief in each edge (higher first); ``touching`` (n, n) bool: pairs
-    whose rooms share a wall, preferred over every other pair. Returns the added edges, at most
-    (number of components - 1), in the order chosen.
+    Each added edge joins two components and is, among such pairs, the one with the largest
+    sum of the two nodes' current degrees, then sharing a wall (``touching`` (n, n) bool), then
+    with the highest ``scores`` (n, n). Returns the added edges, (number of components - 1) of
+    them, in the order chosen.
     """
     uf = _UnionFind(n)
+    degree = np.zeros(n, dtype=np.int64)
     for a, b in edges:
-        uf.union(int(a), int(b))
-    roots = {uf.find(i) for i in range(n)}
-    if len(roots) <= 1:
-        return []
+        a, b = int(a), int(b)
+        if a != b:
+            uf.union(a, b)
+            degree[a] += 1
+            degree[b] += 1
     wall = np.zeros((n, n), dtype=bool) if touching is None else np.asarray(touching, bool)
-    candidates = sorted(
-        ((i, j) for i in range(n) for j in range(i + 1, n) if uf.find(i) != uf.find(j)),
-        key=lambda p: (not wall[p], -float(scores[p])),
-    )
-    added = []
-    for i, j in candidates:
-        if uf.union(i, j):
-            added.append((i, j))
-            if len(added) == len(roots) - 1:
-                break
+    added: list[tuple[int, int]] = []
+    while len({uf.find(i) for i in range(n)}) > 1:
+        best, best_key = None, None
+        for i in range(n):
+            for j in range(i + 1, n):
+                if uf.find(i) == uf.find(j):
+                    continue
+                key = (int(degree[i] + degree[j]), bool(wall[i, j]), float(scores[i, j]))
+                if best_key is None or key > best_key:
+                    best, best_key = (i, j), key
+        assert best is not None
+        i, j = best
+        uf.union(i, j)
+        degree[i] += 1
+        degree[j] += 1
+        added.append(best)
     return added
 
 
