@@ -8,6 +8,7 @@ from scipy.sparse.csgraph import connected_components
 
 from sgpredict.metrics.graph import adjacency
 from sgpredict.rooms.connectivity import connect_components, touching_pairs
+from sgpredict.rooms.encoding import EMPTY_LABEL
 from sgpredict.rooms.predictor import RoomPredictor
 from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
 
@@ -101,3 +102,38 @@ def test_set_raw_turns_every_clean_up_step_off_and_on():
     assert not any(flags) and pred.min_edge_belief == 0.0
     pred.set_raw(False)
     assert pred.resolve_overlaps and pred.connect_rooms and pred.min_edge_belief == 0.5
+
+
+def test_forbidden_pairs_are_never_added():
+    allowed = np.ones((3, 3), dtype=bool)
+    allowed[0, 1] = allowed[1, 0] = False
+    assert connect_components(2, [], np.ones((2, 2)), allowed=allowed[:2, :2]) == []
+    assert connect_components(3, [], np.ones((3, 3)), allowed=allowed) == [(0, 2), (1, 2)]
+
+
+def test_completion_never_connects_two_observed_rooms_the_input_left_apart(monkeypatch):
+    from sgpredict.schema import Room, SceneGraph
+
+    rooms = [  # two observed rooms sharing a wall, no connection between them
+        Room(id="a", label="kitchen", polygon=[(0, 0), (4, 0), (4, 3), (0, 3)]),
+        Room(id="b", label="bedroom", polygon=[(4, 0), (8, 0), (8, 3), (4, 3)]),
+    ]
+    model = tiny_model("disc-label-disc-edge")
+    pred = RoomPredictor(model, BoxCodec(4), to_polygon=box_points_to_polygon, default_steps=8)
+    sample = model.sample
+
+    def edgeless_sample(*args, **kwargs):  # nothing sampled; the network "believes" in a-b
+        out = sample(*args, **kwargs)
+        out.edges[:] = 0
+        out.edge_scores[:] = 0.0
+        out.edge_scores[:, 0, 1] = out.edge_scores[:, 1, 0] = 1.0
+        out.labels[:, 2:] = EMPTY_LABEL  # no new rooms: a-b is the only way to join them
+        return out
+
+    monkeypatch.setattr(model, "sample", edgeless_sample)
+    for out in pred.complete(SceneGraph(rooms=rooms), num_samples=2, seed=0):
+        pairs = {frozenset((c.source, c.target)) for c in out.connections}
+        assert frozenset(("a", "b")) not in pairs
+    pred.min_edge_belief = 0.0  # a generated scene may join the same two rooms
+    scene = pred.generate(1, seed=0)[0]
+    assert len(scene.rooms) == 2 and len(scene.connections) == 1

@@ -42,13 +42,16 @@ def connect_components(
     edges: Iterable[tuple[int, int]],
     scores: np.ndarray,
     touching: np.ndarray | None = None,
+    allowed: np.ndarray | None = None,
 ) -> list[tuple[int, int]]:
     """Edges (i < j) to add to the graph on ``n`` nodes with ``edges`` so it is connected.
 
     Each added edge joins two components and is, among such pairs, the one with the largest
     sum of the two nodes' current degrees, then sharing a wall (``touching`` (n, n) bool), then
-    with the highest ``scores`` (n, n). Returns the added edges, (number of components - 1) of
-    them, in the order chosen.
+    with the highest ``scores`` (n, n). Only pairs with ``allowed`` (n, n) bool (default: all)
+    are candidates, e.g. not two observed rooms known to be unconnected; when no candidate is
+    left the graph stays in pieces. Returns the added edges, at most (number of components - 1)
+    of them, in the order chosen.
     """
     uf = _UnionFind(n)
     degree = np.zeros(n, dtype=np.int64)
@@ -59,17 +62,19 @@ def connect_components(
             degree[a] += 1
             degree[b] += 1
     wall = np.zeros((n, n), dtype=bool) if touching is None else np.asarray(touching, bool)
+    ok = np.ones((n, n), dtype=bool) if allowed is None else np.asarray(allowed, bool)
     added: list[tuple[int, int]] = []
     while len({uf.find(i) for i in range(n)}) > 1:
         best, best_key = None, None
         for i in range(n):
             for j in range(i + 1, n):
-                if uf.find(i) == uf.find(j):
+                if not ok[i, j] or uf.find(i) == uf.find(j):
                     continue
                 key = (int(degree[i] + degree[j]), bool(wall[i, j]), float(scores[i, j]))
                 if best_key is None or key > best_key:
                     best, best_key = (i, j), key
-        assert best is not None
+        if best is None:
+            break  # only forbidden pairs join what is left
         i, j = best
         uf.union(i, j)
         degree[i] += 1

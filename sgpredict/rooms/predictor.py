@@ -79,6 +79,7 @@ from .encoding import (
     label_index,
     label_name,
     scene_origin,
+    symmetric_from_upper,
 )
 from .model import RoomDiffusion, SampleOutput
 from .variants import get_variant
@@ -397,13 +398,15 @@ class RoomPredictor:
         observed_space=None,
         context: dict[int, np.ndarray] | None = None,
         edges: np.ndarray | None = None,
+        known: np.ndarray | None = None,
     ) -> tuple[list[Room], dict[int, str], list[dict]]:
         """New rooms from the non-empty free slots of sample ``k``, their slot -> id map and
         the slots dropped. With ``observed_space`` (a shapely geometry) each new room is
         clipped to lie outside it (see :meth:`_clip`); ``context`` maps the slots of rooms
         already placed (a completion's input rooms) to their polygons, fixed when compacting.
         ``edges`` (N, N), the sample's connections, gets the ones added to join the rooms into
-        one graph before compacting (in place; default: :meth:`_sampled_edges`)."""
+        one graph before compacting (in place; default: :meth:`_sampled_edges`); ``known``
+        (N, N) bool marks slot pairs whose edge the input fixes, which are never added."""
         if edges is None:
             edges = self._sampled_edges(out, k)
         skip = skip_slots or set()
@@ -428,7 +431,7 @@ class RoomPredictor:
             moved, _ = separate_rooms([poly for _, _, poly in decoded], obstacles=obstacles)
             if self.compact_layout:
                 moved = self._compact(
-                    out, k, [i for i, _, _ in decoded], moved, context or {}, edges
+                    out, k, [i for i, _, _ in decoded], moved, context or {}, edges, known
                 )
                 moved, _ = separate_rooms(moved, obstacles=obstacles)
             decoded = [(i, label, poly) for (i, label, _), poly in zip(decoded, moved, strict=True)]
@@ -465,6 +468,7 @@ class RoomPredictor:
         polygons: list[np.ndarray],
         context: dict[int, np.ndarray],
         edges: np.ndarray,
+        known: np.ndarray | None = None,
     ) -> list[np.ndarray]:
         """``polygons`` (those of ``slots``) translated by :func:`compact_rooms`, with the
         connections ``edges`` (N, N) among them and to the ``context`` rooms (which stay
@@ -482,7 +486,8 @@ class RoomPredictor:
             geoms = [to_shapely(p).buffer(0) for p in every]
             scores = out.edge_scores[k].cpu().numpy()[np.ix_(order, order)]
             touching = touching_pairs(geoms, DOOR_WIDTH)
-            for a, b in connect_components(len(order), pairs, scores, touching):
+            allowed = None if known is None else ~known[np.ix_(order, order)]
+            for a, b in connect_components(len(order), pairs, scores, touching, allowed):
                 pairs.append((a, b))
                 edges[order[a], order[b]] = edges[order[b], order[a]] = 1
         fixed = [False] * len(slots) + [True] * len(context)
@@ -529,10 +534,12 @@ class RoomPredictor:
         rooms: list[Room],
         conns: list[Connection],
         slot_room: dict[int, str],
+        known: np.ndarray | None = None,
     ) -> list[Connection]:
         """With :attr:`connect_rooms`: the predicted connections that make the final room
         graph (``rooms``, ``conns``) connected, rooms sharing a wall first, then by the
-        network's edge belief of sample ``k`` (see :mod:`sgpredict.rooms.connectivity`)."""
+        network's edge belief of sample ``k`` (see :mod:`sgpredict.rooms.connectivity`);
+        slot pairs marked in ``known`` (N, N) bool are never added."""
         if not self.connect_rooms or len(rooms) < 2:
             return []
         index = {r.id: i for i, r in enumerate(rooms)}
@@ -544,13 +551,17 @@ class RoomPredictor:
         ]
         n = len(rooms)
         scores = np.zeros((n, n))
+        allowed = np.ones((n, n), dtype=bool)
         raw = out.edge_scores[k].cpu().numpy()
         for a, ra in enumerate(rooms):
             for b, rb in enumerate(rooms):
                 if ra.id in slot_of and rb.id in slot_of:
-                    scores[a, b] = raw[slot_of[ra.id], slot_of[rb.id]]
+                    sa, sb = slot_of[ra.id], slot_of[rb.id]
+                    scores[a, b] = raw[sa, sb]
+                    allowed[a, b] = known is None or not known[sa, sb]
         geoms = [to_shapely(np.asarray(r.polygon, dtype=np.float64)).buffer(0) for r in rooms]
-        added = connect_components(n, pairs, scores, touching_pairs(geoms, DOOR_WIDTH))
+        touching = touching_pairs(geoms, DOOR_WIDTH)
+        added = connect_components(n, pairs, scores, touching, allowed)
         return [
             Connection(source=rooms[a].id, target=rooms[b].id, status="predicted") for a, b in added
         ]
@@ -672,6 +683,8 @@ class RoomPredictor:
                 [to_shapely(np.asarray(q.polygon)).buffer(0) for q in rooms]
             )
         context = {i: np.asarray(rooms[i].polygon, dtype=np.float64) for i in range(n_in)}
+        # (N, N) slot pairs whose edge the input fixes (two observed rooms): never added
+        known = symmetric_from_upper(prep.known_edges[None], self.max_rooms)[0].numpy()
         edges = self._sampled_edges(out, k)  # (N, N)
         new_rooms, new_slots, new_dropped = self._decode_free(
             out,
@@ -682,6 +695,7 @@ class RoomPredictor:
             observed_space=observed_space,
             context=context,
             edges=edges,
+            known=known,
         )
         dropped.extend(new_dropped)
         slot_room.update(new_slots)
@@ -690,7 +704,7 @@ class RoomPredictor:
         conns = [c.model_copy(deep=True) for c in scene.connections]
         self._snap(rooms, fixed=[i < n_in for i in range(len(rooms))])
         conns.extend(self._edges_between(edges, slot_room, existing))
-        conns.extend(self._connecting_edges(out, k, rooms, conns, slot_room))
+        conns.extend(self._connecting_edges(out, k, rooms, conns, slot_room, known))
         metadata = dict(scene.metadata)
         metadata["room_predictor"] = self._meta(steps, seed, index, dropped, seconds)
         return SceneGraph(
