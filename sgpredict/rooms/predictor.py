@@ -175,9 +175,10 @@ class RoomPredictor:
         #: pushed apart once more before the clipping. Only with :attr:`separate_overlaps`.
         self.compact_layout = compact_layout
         #: Ours: every room of a result is reachable. When the sampled connections leave the
-        #: room graph in pieces, the most plausible missing ones are added (rooms sharing a
-        #: wall first, then by the network's edge belief;
-        #: :func:`sgpredict.rooms.connectivity.connect_components`). ``False``: sampled edges only.
+        #: room graph in pieces, the fewest that join it are added, through its hubs (largest
+        #: degree sum), then rooms sharing a wall, then by the network's edge belief
+        #: (:func:`sgpredict.rooms.connectivity.connect_components`); never between two
+        #: observed rooms of a completion. ``False``: sampled edges only.
         self.connect_rooms = connect_rooms
         #: Ours: after clipping, walls of new rooms facing another room across a gap (up to
         #: :data:`sgpredict.geometry.compact.SNAP_GAP`) are moved out to meet it, and outer
