@@ -127,6 +127,7 @@ def test_completion_never_connects_two_observed_rooms_the_input_left_apart(monke
         out.edges[:] = 0
         out.edge_scores[:] = 0.0
         out.edge_scores[:, 0, 1] = out.edge_scores[:, 1, 0] = 1.0
+        out.labels[:, :2] = 1  # two rooms (a generated scene's), whatever the network says
         out.labels[:, 2:] = EMPTY_LABEL  # no new rooms: a-b is the only way to join them
         return out
 

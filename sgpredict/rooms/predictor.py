@@ -87,6 +87,8 @@ from .variants import get_variant
 CHECKPOINT_KIND = "rooms"
 #: Reverse steps used when ``steps`` is not given (respaced from the 1,000 training steps).
 DEFAULT_SAMPLING_STEPS = 100
+#: Default :attr:`RoomPredictor.min_edge_belief`: keep sampled connections more likely than not.
+DEFAULT_MIN_EDGE_BELIEF = 0.5
 
 ToPolygon = Callable[[np.ndarray], np.ndarray | None]
 
@@ -138,7 +140,7 @@ class RoomPredictor:
         compact_layout: bool = True,
         connect_rooms: bool = True,
         snap_gaps: bool = True,
-        min_edge_belief: float = 0.5,
+        min_edge_belief: float = DEFAULT_MIN_EDGE_BELIEF,
     ) -> None:
         if int(codec.latent_dim) != model.latent_dim:
             raise InputError(
@@ -197,7 +199,7 @@ class RoomPredictor:
         repair. The paper's post-processing of each room's shape is kept."""
         self.resolve_overlaps = self.separate_overlaps = self.compact_layout = not raw
         self.snap_gaps = self.connect_rooms = not raw
-        self.min_edge_belief = 0.0 if raw else 0.5
+        self.min_edge_belief = 0.0 if raw else DEFAULT_MIN_EDGE_BELIEF
 
     # ------------------------------------------------------------------ loading / saving
     @classmethod
