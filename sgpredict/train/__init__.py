@@ -5,6 +5,7 @@ call :func:`sgpredict.train.loop.train_loop` with their own ``collate`` and ``lo
 """
 
 from .config import LoopConfig, StrictModel, config_to_dict, load_config, parse_override
+from .ema import ShadowWeights
 from .loop import (
     DistInfo,
     TrainResult,
@@ -19,6 +20,7 @@ from .loop import (
 __all__ = [
     "DistInfo",
     "LoopConfig",
+    "ShadowWeights",
     "StrictModel",
     "TrainResult",
     "config_to_dict",

@@ -43,6 +43,9 @@ class LoopConfig(StrictModel):
     val_batches: int = Field(4, ge=1, description="batches per validation")
     checkpoint_every: int = Field(500, ge=0, description="resumable state every N steps (0: end)")
     log_every: int = Field(25, ge=1)
+    ema_decay: float = Field(
+        0.0, ge=0, lt=1, description="EMA of the weights, validated and exported (0: off)"
+    )
     seed: int = 0
     max_minutes: float | None = Field(None, gt=0, description="stop after this wall time")
     num_threads: int | None = Field(1, ge=1, description="torch.set_num_threads (None: leave)")

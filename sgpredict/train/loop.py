@@ -2,7 +2,9 @@
 
 What it does: Adam with a step-decay learning rate, gradient clipping, periodic validation
 loss, a rich progress bar, a JSON-lines log, resumable state (model, optimizer, step, RNG), a
-wall-time budget, and data-parallel training when launched by ``torchrun``.
+wall-time budget, an optional exponential moving average of the weights (``ema_decay``; then
+validation uses the average and the model holds it when the loop returns), and data-parallel
+training when launched by ``torchrun``.
 
 What the caller provides (the model-specific part)::
 
@@ -48,6 +50,7 @@ from torch import Tensor, nn
 from ..errors import InputError
 from ..io.files import atomic_write_bytes
 from .config import LoopConfig
+from .ema import ShadowWeights
 
 STATE_FILE = "train_state.pt"
 LOG_FILE = "log.jsonl"
@@ -160,6 +163,7 @@ class TrainResult:
     history: list[dict[str, Any]]
     out_dir: Path
     world_size: int = 1
+    ema: bool = False  # the model holds the EMA of its weights (the last iterate is in the state)
 
 
 def _unwrap(model: nn.Module) -> nn.Module:
@@ -191,13 +195,21 @@ def evaluate_loss(
     return float(np.mean(losses))
 
 
-def _save_state(path: Path, model: nn.Module, opt: torch.optim.Optimizer, extra: dict) -> None:
+def _save_state(
+    path: Path,
+    model: nn.Module,
+    opt: torch.optim.Optimizer,
+    extra: dict,
+    ema: ShadowWeights | None = None,
+) -> None:
     payload = {
         "model": {k: v.detach().cpu() for k, v in _unwrap(model).state_dict().items()},
         "optimizer": opt.state_dict(),
         "torch_rng": torch.get_rng_state(),
         **extra,
     }
+    if ema is not None:
+        payload["ema"] = ema.state_dict()
     buffer = io.BytesIO()
     torch.save(payload, buffer)
     atomic_write_bytes(path, buffer.getvalue())
@@ -221,7 +233,10 @@ def train_loop(
     Writes (rank 0 only) ``out_dir/train_state.pt`` (resumable: pass ``resume=True``) every
     ``cfg.checkpoint_every`` steps and at the end, and ``out_dir/log.jsonl`` (one JSON row per
     log/validation event). The caller exports the final network (e.g. with
-    :func:`sgpredict.checkpoints.save_checkpoint`) from ``model`` afterwards.
+    :func:`sgpredict.checkpoints.save_checkpoint`) from ``model`` afterwards. With
+    ``cfg.ema_decay > 0`` the validation loss is that of the averaged weights, ``model`` holds
+    them on return, and the last iterate stays in ``train_state.pt`` (key ``model``; the
+    average under ``ema``).
     """
     if len(train_items) == 0:
         raise InputError("no training items")
@@ -234,6 +249,7 @@ def train_loop(
     model.to(info.device)
     model.train()
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    ema = ShadowWeights(model, cfg.ema_decay) if cfg.ema_decay > 0 else None
 
     start_step, elapsed_before, history = 0, 0.0, []
     state_path = out / STATE_FILE
@@ -244,6 +260,10 @@ def train_loop(
             state = torch.load(state_path, map_location="cpu", weights_only=True)
             model.load_state_dict(state["model"])
             opt.load_state_dict(state["optimizer"])
+            if ema is not None:
+                if "ema" not in state:
+                    raise KeyError("the saved run kept no EMA of its weights (ema_decay was 0)")
+                ema.load_state_dict(state["ema"])
         except Exception as exc:
             raise InputError(f"{state_path}: cannot resume ({type(exc).__name__}: {exc})") from exc
         torch.set_rng_state(state["torch_rng"])
@@ -280,7 +300,18 @@ def train_loop(
                 "history": history,
                 "config": cfg.model_dump(mode="json"),
             }
-            _save_state(state_path, net, opt, extra)
+            _save_state(state_path, net, opt, extra, ema)
+
+    def validate() -> float:
+        """Validation loss of the weights that will be exported (the EMA when kept)."""
+        assert val_items is not None
+        target = _unwrap(net)
+        args = (loss_fn, val_items, collate, max(1, cfg.batch_size // world), cfg.val_batches,
+                cfg.seed, info.device)  # fmt: skip
+        if ema is None:
+            return evaluate_loss(target, *args)
+        with ema.applied(target):
+            return evaluate_loss(target, *args)
 
     console = Console(stderr=True)
     enabled = show_progress and info.is_main and console.is_terminal
@@ -322,6 +353,8 @@ def train_loop(
                 nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
             opt.step()
             step += 1
+            if ema is not None:
+                ema.update(_unwrap(net), step)
             window.append(float(loss.detach()))
             if step % cfg.log_every == 0 or step == cfg.steps:
                 last_train = float(np.mean(window))
@@ -332,10 +365,7 @@ def train_loop(
                 (cfg.val_every > 0 and step % cfg.val_every == 0) or step == cfg.steps
             )
             if do_val and info.is_main:
-                last_val = evaluate_loss(
-                    _unwrap(net), loss_fn, val_items, collate,
-                    max(1, cfg.batch_size // world), cfg.val_batches, cfg.seed, info.device,
-                )  # fmt: skip
+                last_val = validate()
                 log({"step": step, "val_loss": last_val})
                 if not enabled:
                     console.print(
@@ -351,12 +381,11 @@ def train_loop(
     if window:
         last_train = float(np.mean(window))
     if val_items is not None and info.is_main and (last_val is None or stopped):
-        last_val = evaluate_loss(
-            _unwrap(net), loss_fn, val_items, collate,
-            max(1, cfg.batch_size // world), cfg.val_batches, cfg.seed, info.device,
-        )  # fmt: skip
+        last_val = validate()
         log({"step": step, "val_loss": last_val})
     save(step)
+    if ema is not None:
+        ema.copy_to(_unwrap(net))
     wall = elapsed_before + time.monotonic() - t0
     if info.distributed:
         dist.barrier()
@@ -371,4 +400,5 @@ def train_loop(
         history=history,
         out_dir=out,
         world_size=world,
+        ema=ema is not None,
     )
