@@ -95,6 +95,12 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--cleanups", default=",".join(CLEANUPS))
+    ap.add_argument(
+        "--eta",
+        type=float,
+        default=1.0,
+        help="DDIM noise scale of the geometry steps (1: DDPM, 0: deterministic)",
+    )
     ap.add_argument("--fid", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -104,6 +110,7 @@ def main() -> None:
     steps = pred._steps(args.steps)
     cache = out / "samples.pt"
     key = {"checkpoint": pred.info.get("sha256"), "n": args.n, "steps": steps, "seed": args.seed,
+           "eta": args.eta,
            "fields": [f.name for f in dataclasses.fields(SampleOutput)]}  # fmt: skip
     samples = None
     if cache.exists():
@@ -116,7 +123,7 @@ def main() -> None:
         t0 = time.perf_counter()
         for start in range(0, args.n, 64):
             b = min(64, args.n - start)
-            parts.append(pred.model.sample(b, steps=steps, generator=gen))
+            parts.append(pred.model.sample(b, steps=steps, generator=gen, geometry_eta=args.eta))
         print(f"sampled {args.n} scenes in {time.perf_counter() - t0:.1f} s", flush=True)
         samples = SampleOutput(
             **{

@@ -155,3 +155,24 @@ def test_snr_falls_with_t_and_p_sample_x0_matches_p_sample() -> None:
     a = g.p_sample(xt, t, eps, torch.Generator().manual_seed(9), clip_x0=1.0)
     b = g.p_sample_x0(xt, t, g.predict_x0(xt, t, eps), torch.Generator().manual_seed(9), 1.0)
     assert torch.allclose(a, b)
+
+
+def test_ddim_eta_one_is_the_ancestral_step_and_eta_zero_is_deterministic() -> None:
+    g = GaussianDiffusion(1000).respaced(50)
+    xt = torch.randn(6, 5, 3, generator=torch.Generator().manual_seed(1))
+    x0 = torch.randn(6, 5, 3, generator=torch.Generator().manual_seed(2)).clamp(-1, 1)
+    t = torch.tensor([49, 30, 10, 3, 1, 0])
+    ancestral = g.p_sample_x0(xt, t, x0, torch.Generator().manual_seed(3))
+    # the general DDIM formula just below eta = 1 matches the posterior step, noise for noise
+    general = g.p_sample_x0(xt, t, x0, torch.Generator().manual_seed(3), eta=1.0 - 1e-9)
+    assert torch.allclose(ancestral, general, atol=1e-5)
+    det_a = g.p_sample_x0(xt, t, x0, torch.Generator().manual_seed(4), eta=0.0)
+    det_b = g.p_sample_x0(xt, t, x0, torch.Generator().manual_seed(5), eta=0.0)
+    assert torch.equal(det_a, det_b)
+    abar = g.alphas_cumprod[t].view(-1, 1, 1)
+    prev = g.alphas_cumprod_prev[t].view(-1, 1, 1)
+    eps_hat = (xt - abar.sqrt() * x0) / (1 - abar).sqrt()
+    expected = (prev.sqrt() * x0 + (1 - prev).sqrt() * eps_hat).float()
+    assert torch.allclose(det_a, expected, atol=1e-5)
+    assert torch.allclose(det_a[-1], x0[-1], atol=1e-6)  # t = 0 returns the clean estimate
+    assert not torch.allclose(det_a, ancestral, atol=1e-3)

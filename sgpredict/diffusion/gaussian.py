@@ -195,14 +195,36 @@ class GaussianDiffusion:
         x0: Tensor,
         generator: torch.Generator | None = None,
         clip_x0: float | None = None,
+        eta: float = 1.0,
     ) -> Tensor:
-        """One reverse step from a predicted clean sample ``x0`` (shape of ``xt``)."""
+        """One reverse step from a predicted clean sample ``x0`` (shape of ``xt``).
+
+        ``eta`` scales the step's noise as in DDIM (Song et al. 2021): with
+        sigma_t^2 = eta^2 beta_tilde_t and eps_hat = (x_t - sqrt(abar_t) x0) / sqrt(1 - abar_t),
+        x_{t-1} = sqrt(abar_{t-1}) x0 + sqrt(1 - abar_{t-1} - sigma_t^2) eps_hat + sigma_t z.
+        ``eta = 1`` is the ancestral DDPM step (the posterior q(x_{t-1} | x_t, x0), computed
+        directly), ``eta = 0`` the deterministic DDIM step.
+        """
         if clip_x0 is not None:
             x0 = x0.clamp(-clip_x0, clip_x0)
-        mean, log_var = self.q_posterior(x0, xt, t)
         noise = torch.randn(xt.shape, generator=generator, device=xt.device, dtype=xt.dtype)
         nonzero = (t != 0).to(xt.dtype).to(xt.device).view(-1, *([1] * (xt.dim() - 1)))
-        return mean + nonzero * (0.5 * log_var).exp() * noise
+        if eta == 1.0:
+            mean, log_var = self.q_posterior(x0, xt, t)
+            return mean + nonzero * (0.5 * log_var).exp() * noise
+        if eta < 0.0:
+            raise ValueError(f"eta must be >= 0, got {eta}")
+        # coefficients in float64 (T,): 1 - abar_{t-1} - sigma^2 cancels badly in float32
+        var = (eta**2) * self.posterior_variance  # (T,) sigma_t^2
+        coef_dir = (1.0 - self.alphas_cumprod_prev - var).clamp_min(0.0).sqrt()
+        eps_hat = (xt - _per_sample(self.sqrt_abar, t, xt) * x0) / _per_sample(
+            self.sqrt_1m_abar, t, xt
+        )
+        return (
+            _per_sample(self.alphas_cumprod_prev.sqrt(), t, xt) * x0
+            + _per_sample(coef_dir, t, xt) * eps_hat
+            + nonzero * _per_sample(var.sqrt(), t, xt) * noise
+        )
 
     # ----------------------------------------------------------------- respacing
     def respaced(self, num_steps: int) -> GaussianDiffusion:
