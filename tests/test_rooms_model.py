@@ -163,3 +163,26 @@ def test_pairwise_geometry_edges_see_centre_gaps(tmp_path):
     path = tmp_path / "rooms.pt"
     save_room_checkpoint(path, model)
     assert RoomPredictor.from_checkpoint(path, shape_ae=BoxCodec(4)).model.pairwise_geometry
+
+
+def test_centre_loss_weight_reweights_the_geometry_channels(tmp_path):
+    # zero network, x0 target, SNR weight fixed at 1: the per-slot loss is the weighted mean of
+    # x0^2 over the channels, weights (w, w, 1, ..., 1) / their mean
+    enc = encode_scene(small_scene(), BoxCodec(4))
+    batch = collate([enc] * 4)
+    kw = dict(geometry_target="x0", geometry_snr_clip=(1.0, 1.0), padding_geometry_weight=0.0)
+    models = {w: tiny_model("disc-label-disc-edge", centre_loss_weight=w, **kw) for w in (1, 5)}
+    for m in models.values():
+        for p in m.net.parameters():
+            torch.nn.init.zeros_(p)
+    loss = {w: float(m.training_loss(batch, torch.Generator().manual_seed(0))["geometry"])
+            for w, m in models.items()}  # fmt: skip
+    g = batch.geometry[batch.occupied]  # (rooms, 6): 2 centre + 4 code channels
+    centre, code = float(g[:, :2].pow(2).mean()), float(g[:, 2:].pow(2).mean())
+    assert loss[1] == pytest.approx((2 * centre + 4 * code) / 6, rel=1e-4)
+    assert loss[5] == pytest.approx((2 * 5 * centre + 4 * code) / (14 / 6) / 6, rel=1e-4)
+    path = tmp_path / "rooms.pt"
+    save_room_checkpoint(path, models[5])
+    assert RoomPredictor.from_checkpoint(path, shape_ae=BoxCodec(4)).model.centre_loss_weight == 5
+    with pytest.raises(ValueError, match="centre_loss_weight"):
+        tiny_model("disc-label-disc-edge", centre_loss_weight=0.0)

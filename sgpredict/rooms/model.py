@@ -113,6 +113,7 @@ class RoomDiffusion(nn.Module):
         geometry_target: str = "eps",
         geometry_snr_clip: tuple[float, float] = (1.0, 5.0),
         pairwise_geometry: bool = False,
+        centre_loss_weight: float = 1.0,
     ) -> None:
         super().__init__()
         self.variant = variant
@@ -147,6 +148,12 @@ class RoomDiffusion(nn.Module):
         # overlap (|x_i - x_j| < (w_i + w_j) / 2 on both axes) has to be computed from products
         # of node features; with the gaps as input it is one comparison away.
         self.pairwise_geometry = bool(pairwise_geometry)
+        # Ours: weight of each of the two centre channels against each shape-code channel in
+        # the geometry loss (1 = the paper's plain mean over the 2 + D channels, where the
+        # position is 2 of 34 numbers; D / 2 gives position and shape equal shares).
+        if centre_loss_weight <= 0:
+            raise ValueError("centre_loss_weight must be > 0")
+        self.centre_loss_weight = float(centre_loss_weight)
         K = NUM_LABEL_CLASSES
         label_in = K + 1 if variant.discrete_labels else K
         edge_in = EDGE_CLASSES + 1 if variant.discrete_edges else 1
@@ -245,13 +252,18 @@ class RoomDiffusion(nn.Module):
 
         # Geometry: eps-MSE (or clamped-SNR x_0 MSE) per slot, padding slots weighted by
         # padding_geometry_weight.
+        # Channel weights (G,): centres centre_loss_weight, codes 1, normalised to mean 1.
+        channel_w = torch.ones(self.geometry_dim, device=dev)
+        channel_w[:2] = self.centre_loss_weight
+        channel_w = channel_w / channel_w.mean()
         if self.geometry_target == "eps":
-            per_slot = (out_geom - noise_g).pow(2).mean(dim=-1)  # (B, N)
+            per_slot = ((out_geom - noise_g).pow(2) * channel_w).mean(dim=-1)  # (B, N)
         else:
             x0_hat = self.gauss.x0_from_output(xt_geom, t, out_geom, self.geometry_target)
             lo, hi = self.geometry_snr_clip
             snr_w = self.gauss.snr(t).clamp(lo, hi).to(x0_hat.dtype).to(dev)  # (B,)
-            per_slot = (x0_hat - x0.geometry).pow(2).mean(dim=-1) * snr_w[:, None]  # (B, N)
+            err = ((x0_hat - x0.geometry).pow(2) * channel_w).mean(dim=-1)  # (B, N)
+            per_slot = err * snr_w[:, None]  # (B, N)
         w = torch.where(batch.occupied, 1.0, self.padding_geometry_weight)  # (B, N)
         loss_geom = (per_slot * w).sum(dim=1) / w.sum(dim=1).clamp_min(1e-8)  # (B,)
         if v.discrete_labels:
@@ -344,10 +356,12 @@ class RoomDiffusion(nn.Module):
         generator: torch.Generator | None = None,
         condition=None,
         device: torch.device | str = "cpu",
+        geometry_eta: float = 1.0,
     ) -> SampleOutput:
         """Run the reverse chain (``steps`` respaced steps, default all T) for ``batch_size``
         graphs; with a :class:`~sgpredict.rooms.conditioning.Condition` the known parts are
-        mixed in at every step (paper, Partial Conditioning)."""
+        mixed in at every step (paper, Partial Conditioning). ``geometry_eta`` is the DDIM
+        noise scale of the centres and shape codes (1: ancestral DDPM, 0: deterministic)."""
         procs = self.processes(steps)
         g: GaussianDiffusion = procs["gauss"]  # type: ignore[assignment]
         n = g.num_steps
@@ -364,7 +378,9 @@ class RoomDiffusion(nn.Module):
             if i < EDGE_SCORE_STEPS:
                 score_sum = score_sum + self._edge_probability(g, state.edges, t, out_edge)
             x0_geom = g.x0_from_output(state.geometry, t, out_geom, self.geometry_target)
-            geom = g.p_sample_x0(state.geometry, t, x0_geom, generator, clip_x0=GEOMETRY_CLIP)
+            geom = g.p_sample_x0(
+                state.geometry, t, x0_geom, generator, clip_x0=GEOMETRY_CLIP, eta=geometry_eta
+            )
             if self.variant.discrete_labels:
                 labels = procs["labels"].p_sample(out_lab, state.labels, t, generator)
             else:

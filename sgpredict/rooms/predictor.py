@@ -141,6 +141,7 @@ class RoomPredictor:
         connect_rooms: bool = True,
         snap_gaps: bool = True,
         min_edge_belief: float = DEFAULT_MIN_EDGE_BELIEF,
+        geometry_eta: float = 1.0,
     ) -> None:
         if int(codec.latent_dim) != model.latent_dim:
             raise InputError(
@@ -192,6 +193,9 @@ class RoomPredictor:
         #: this (default 0.5: more likely than not); 0 keeps every sampled connection.
         #: Connections of the input always stay.
         self.min_edge_belief = min_edge_belief
+        #: Noise scale of the geometry's reverse steps (DDIM eta): 1 is the paper's ancestral
+        #: DDPM sampler, 0 the deterministic DDIM one; labels and edges are always sampled.
+        self.geometry_eta = geometry_eta
 
     def set_raw(self, raw: bool = True) -> None:
         """Turn every clean-up step of ours off (``raw``) or back on: overlap resolution,
@@ -267,7 +271,9 @@ class RoomPredictor:
         for start in range(0, num_scenes, batch_size):
             b = min(batch_size, num_scenes - start)
             t0 = time.perf_counter()
-            out = self.model.sample(b, steps=steps, generator=gen, device=self.device)
+            out = self.model.sample(
+                b, steps=steps, generator=gen, device=self.device, geometry_eta=self.geometry_eta
+            )
             sample_s = time.perf_counter() - t0
             for k in range(b):
                 scenes.append(self.decode_generated(out, k, steps, seed, start + k, sample_s / b))
@@ -322,8 +328,9 @@ class RoomPredictor:
             cond = prepared.condition(b, self)
             t0 = time.perf_counter()
             out = self.model.sample(
-                b, steps=steps, generator=gen, condition=cond, device=self.device
-            )
+                b, steps=steps, generator=gen, condition=cond, device=self.device,
+                geometry_eta=self.geometry_eta,
+            )  # fmt: skip
             sample_s = time.perf_counter() - t0
             for k in range(b):
                 results.append(self._decode_completion(scene, prepared, out, k, steps, seed,
@@ -357,8 +364,9 @@ class RoomPredictor:
             cond = Condition.concat([p.condition(1, self) for p in preps])
             t0 = time.perf_counter()
             out = self.model.sample(
-                len(chunk), steps=steps, generator=gen, condition=cond, device=self.device
-            )
+                len(chunk), steps=steps, generator=gen, condition=cond, device=self.device,
+                geometry_eta=self.geometry_eta,
+            )  # fmt: skip
             per = (time.perf_counter() - t0) / len(chunk)
             for k, (sc, prep) in enumerate(zip(chunk, preps, strict=True)):
                 results.append(self._decode_completion(sc, prep, out, k, steps, seed, 0, per))
@@ -797,6 +805,7 @@ def model_config(model: RoomDiffusion, **extra: Any) -> dict[str, Any]:
         "geometry_target": model.geometry_target,
         "geometry_snr_clip": list(model.geometry_snr_clip),
         "pairwise_geometry": model.pairwise_geometry,
+        "centre_loss_weight": model.centre_loss_weight,
         "net": net,
         **extra,
     }
@@ -815,6 +824,7 @@ def model_from_config(cfg: dict[str, Any]) -> RoomDiffusion:
         geometry_target=str(cfg.get("geometry_target", "eps")),
         geometry_snr_clip=tuple(cfg.get("geometry_snr_clip", (1.0, 5.0))),
         pairwise_geometry=bool(cfg.get("pairwise_geometry", False)),
+        centre_loss_weight=float(cfg.get("centre_loss_weight", 1.0)),
     )
 
 

@@ -69,6 +69,9 @@ class RoomModelConfig(StrictModel):
     normalise_codes: bool = Field(
         False, description="diffuse standardised shape codes (ours; see NormalisedCodec)"
     )
+    centre_loss_weight: float = Field(
+        1.0, gt=0, description="ours: weight of each centre channel against a code channel"
+    )
     sampling_steps: int = Field(DEFAULT_SAMPLING_STEPS, ge=1, description="default reverse steps")
     manhattan: bool = Field(True, description="axis-aligned post-processing when decoding")
     net: RoomNetConfig = Field(default_factory=RoomNetConfig)
@@ -144,6 +147,7 @@ def train_rooms(
         geometry_target=m.geometry_target,
         geometry_snr_clip=m.geometry_snr_clip,
         pairwise_geometry=m.pairwise_geometry,
+        centre_loss_weight=m.centre_loss_weight,
     )
     result = train_loop(
         model,
