@@ -6,7 +6,10 @@ the sum of their areas (1.0 = no overlap; below 1 = that share of room area is d
 and ``union/bbox`` = the union over the area of its bounding box (how compact the footprint
 is; the synthetic apartments are about 0.96), and of the room graphs the share that is one
 component (``connected``) and the share with a cycle (``cyclic``: more connections than a
-spanning forest has). Means over scenes.
+spanning forest has); and how spread out the rooms are: the bounding-box area of the layout
+(``bbox_m2``), the mean distance of the room centroids from their mean (``radius_m``) and from
+their nearest other room's centroid (``nearest_m``; scenes of two or more rooms). Means over
+scenes.
 
 Usage:
     .venv/bin/python benchmarks/layout_stats.py runs/h5b/train_ref1024_v2.jsonl runs/q/gen.jsonl
@@ -30,6 +33,7 @@ from sgpredict.metrics.graph import adjacency
 def layout_stats(path: str, n: int) -> dict:
     areas: list[float] = []
     union_sum, union_bbox, rooms, connected, cyclic = [], [], [], [], []
+    bbox, radius, nearest = [], [], []
     for _, scene in itertools.islice(load_scenes(path), n):
         polys = [Polygon(r.polygon).buffer(0) for r in scene.rooms]
         if not polys:
@@ -39,6 +43,12 @@ def layout_stats(path: str, n: int) -> dict:
         union_sum.append(union.area / max(sum(p.area for p in polys), 1e-9))
         x0, y0, x1, y1 = union.bounds
         union_bbox.append(union.area / max((x1 - x0) * (y1 - y0), 1e-9))
+        bbox.append((x1 - x0) * (y1 - y0))
+        if len(polys) > 1:
+            c = np.array([p.centroid.coords[0] for p in polys])  # (n, 2)
+            radius.append(float(np.linalg.norm(c - c.mean(axis=0), axis=1).mean()))
+            d = np.linalg.norm(c[:, None] - c[None], axis=-1) + np.diag([np.inf] * len(c))
+            nearest.append(float(d.min(axis=1).mean()))
         rooms.append(len(polys))
         adj = adjacency(scene)
         parts = int(connected_components(adj)[0])
@@ -54,6 +64,9 @@ def layout_stats(path: str, n: int) -> dict:
         "union_over_bbox": round(float(np.mean(union_bbox)), 3),
         "connected": round(float(np.mean(connected)), 3),
         "cyclic": round(float(np.mean(cyclic)), 3),
+        "bbox_m2": round(float(np.mean(bbox)), 1),
+        "radius_m": round(float(np.mean(radius)), 2),
+        "nearest_m": round(float(np.mean(nearest)), 2),
     }
 
 
@@ -72,7 +85,8 @@ def main() -> None:
                 f"{f}: {r['scenes']} scenes, {r['rooms_per_scene']} rooms, area mean "
                 f"{r['room_area_mean']} median {r['room_area_median']} m2, union/sum "
                 f"{r['union_over_sum']}, union/bbox {r['union_over_bbox']}, connected "
-                f"{r['connected']}, cyclic {r['cyclic']}"
+                f"{r['connected']}, cyclic {r['cyclic']}, bbox {r['bbox_m2']} m2, radius "
+                f"{r['radius_m']} m, nearest {r['nearest_m']} m"
             )
 
 
