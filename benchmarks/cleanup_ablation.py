@@ -101,6 +101,8 @@ def main() -> None:
         default=1.0,
         help="DDIM noise scale of the geometry steps (1: DDPM, 0: deterministic)",
     )
+    ap.add_argument("--eps-scale", type=float, default=1.0,
+                    help="epsilon scaling of the geometry steps (1: none)")  # fmt: skip
     ap.add_argument("--fid", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -110,7 +112,7 @@ def main() -> None:
     steps = pred._steps(args.steps)
     cache = out / "samples.pt"
     key = {"checkpoint": pred.info.get("sha256"), "n": args.n, "steps": steps, "seed": args.seed,
-           "eta": args.eta,
+           "eta": args.eta, "eps_scale": args.eps_scale,
            "fields": [f.name for f in dataclasses.fields(SampleOutput)]}  # fmt: skip
     samples = None
     if cache.exists():
@@ -123,7 +125,8 @@ def main() -> None:
         t0 = time.perf_counter()
         for start in range(0, args.n, 64):
             b = min(64, args.n - start)
-            parts.append(pred.model.sample(b, steps=steps, generator=gen, geometry_eta=args.eta))
+            parts.append(pred.model.sample(b, steps=steps, generator=gen, geometry_eta=args.eta,
+                                           geometry_eps_scale=args.eps_scale))  # fmt: skip
         print(f"sampled {args.n} scenes in {time.perf_counter() - t0:.1f} s", flush=True)
         samples = SampleOutput(
             **{

@@ -61,6 +61,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--known-labels", action="store_true")
+    ap.add_argument("--eps-scales", default="1.0", help="epsilon scalings to try (lambda)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     pred = RoomPredictor.from_checkpoint(args.checkpoint)
@@ -71,7 +72,8 @@ def main() -> None:
     data = {"centre_std": float(centres.std()), "code_std": float(codes.std())}
     print(json.dumps({"data": args.data, "scenes": len(scenes), **data}), flush=True)
     model = pred.model
-    for steps in (int(s) for s in args.steps.split(",")):
+    runs = [(int(s), float(e)) for s in args.steps.split(",") for e in args.eps_scales.split(",")]
+    for steps, eps_scale in runs:
         gen = torch.Generator().manual_seed(args.seed)
         geometry, occupied = [], []
         for start in range(0, args.n, 64):
@@ -79,11 +81,12 @@ def main() -> None:
             cond = None
             if args.known_labels:
                 cond = label_condition(chunk, model.max_rooms, model.geometry_dim, start)
-            out = model.sample(len(chunk), steps=steps, generator=gen, condition=cond)
+            out = model.sample(len(chunk), steps=steps, generator=gen, condition=cond,
+                               geometry_eps_scale=eps_scale)  # fmt: skip
             geometry.append(out.geometry)
             occupied.append(out.labels < EMPTY_LABEL)
         g = torch.cat(geometry)[torch.cat(occupied)]  # (rooms, 2 + D)
-        row = {"steps": steps, "known_labels": args.known_labels,
+        row = {"steps": steps, "eps_scale": eps_scale, "known_labels": args.known_labels,
                "rooms_per_scene": round(float(len(g)) / args.n, 2),
                "centre_std": round(float(g[:, :2].std()), 3),
                "code_std": round(float(g[:, 2:].std()), 3)}  # fmt: skip

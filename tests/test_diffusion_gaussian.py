@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 import torch
 
 from sgpredict.diffusion import GaussianDiffusion, NoiseProcess, linear_betas
@@ -176,3 +177,22 @@ def test_ddim_eta_one_is_the_ancestral_step_and_eta_zero_is_deterministic() -> N
     assert torch.allclose(det_a, expected, atol=1e-5)
     assert torch.allclose(det_a[-1], x0[-1], atol=1e-6)  # t = 0 returns the clean estimate
     assert not torch.allclose(det_a, ancestral, atol=1e-3)
+
+
+def test_epsilon_scaling_divides_the_implied_noise() -> None:
+    g = GaussianDiffusion(1000).respaced(50)
+    xt = torch.randn(5, 4, 3, generator=torch.Generator().manual_seed(1))
+    x0 = torch.randn(5, 4, 3, generator=torch.Generator().manual_seed(2)).clamp(-1, 1)
+    t = torch.tensor([45, 20, 5, 1, 0])
+    same = g.p_sample_x0(xt, t, x0, torch.Generator().manual_seed(3), eps_scale=1.0)
+    assert torch.equal(same, g.p_sample_x0(xt, t, x0, torch.Generator().manual_seed(3)))
+    lam = 1.2
+    out = g.p_sample_x0(xt, t, x0, torch.Generator().manual_seed(3), eta=0.0, eps_scale=lam)
+    abar = g.alphas_cumprod[t].view(-1, 1, 1)
+    prev = g.alphas_cumprod_prev[t].view(-1, 1, 1)
+    eps_hat = (xt - abar.sqrt() * x0) / (1 - abar).sqrt()
+    x0_scaled = (xt - (1 - abar).sqrt() * eps_hat / lam) / abar.sqrt()
+    expected = (prev.sqrt() * x0_scaled + (1 - prev).sqrt() * eps_hat / lam).float()
+    assert torch.allclose(out, expected, atol=1e-4)
+    with pytest.raises(ValueError, match="eps_scale"):
+        g.p_sample_x0(xt, t, x0, eps_scale=0.0)

@@ -196,6 +196,7 @@ class GaussianDiffusion:
         generator: torch.Generator | None = None,
         clip_x0: float | None = None,
         eta: float = 1.0,
+        eps_scale: float = 1.0,
     ) -> Tensor:
         """One reverse step from a predicted clean sample ``x0`` (shape of ``xt``).
 
@@ -204,9 +205,22 @@ class GaussianDiffusion:
         x_{t-1} = sqrt(abar_{t-1}) x0 + sqrt(1 - abar_{t-1} - sigma_t^2) eps_hat + sigma_t z.
         ``eta = 1`` is the ancestral DDPM step (the posterior q(x_{t-1} | x_t, x0), computed
         directly), ``eta = 0`` the deterministic DDIM step.
+
+        ``eps_scale`` (lambda >= 1) is the "epsilon scaling" of Ning et al. (ICLR 2024) against
+        exposure bias: the step uses eps_hat / lambda, i.e. the clean estimate
+        x0 + sqrt((1 - abar_t) / abar_t) (1 - 1 / lambda) eps_hat (after clipping), which
+        spreads samples that a network pulls towards the mean. 1 leaves the step unchanged.
         """
         if clip_x0 is not None:
             x0 = x0.clamp(-clip_x0, clip_x0)
+        if eps_scale != 1.0:
+            if eps_scale <= 0.0:
+                raise ValueError(f"eps_scale must be > 0, got {eps_scale}")
+            eps_hat = (xt - _per_sample(self.sqrt_abar, t, xt) * x0) / _per_sample(
+                self.sqrt_1m_abar, t, xt
+            )
+            ratio = (self.sqrt_1m_abar / self.sqrt_abar).clamp_max(1e6)  # (T,)
+            x0 = x0 + _per_sample(ratio, t, xt) * (1.0 - 1.0 / eps_scale) * eps_hat
         noise = torch.randn(xt.shape, generator=generator, device=xt.device, dtype=xt.dtype)
         nonzero = (t != 0).to(xt.dtype).to(xt.device).view(-1, *([1] * (xt.dim() - 1)))
         if eta == 1.0:

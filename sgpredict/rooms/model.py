@@ -357,11 +357,14 @@ class RoomDiffusion(nn.Module):
         condition=None,
         device: torch.device | str = "cpu",
         geometry_eta: float = 1.0,
+        geometry_eps_scale: float = 1.0,
     ) -> SampleOutput:
         """Run the reverse chain (``steps`` respaced steps, default all T) for ``batch_size``
         graphs; with a :class:`~sgpredict.rooms.conditioning.Condition` the known parts are
         mixed in at every step (paper, Partial Conditioning). ``geometry_eta`` is the DDIM
-        noise scale of the centres and shape codes (1: ancestral DDPM, 0: deterministic)."""
+        noise scale of the centres and shape codes (1: ancestral DDPM, 0: deterministic),
+        ``geometry_eps_scale`` their epsilon scaling (1: none; see
+        :meth:`GaussianDiffusion.p_sample_x0`)."""
         procs = self.processes(steps)
         g: GaussianDiffusion = procs["gauss"]  # type: ignore[assignment]
         n = g.num_steps
@@ -379,8 +382,9 @@ class RoomDiffusion(nn.Module):
                 score_sum = score_sum + self._edge_probability(g, state.edges, t, out_edge)
             x0_geom = g.x0_from_output(state.geometry, t, out_geom, self.geometry_target)
             geom = g.p_sample_x0(
-                state.geometry, t, x0_geom, generator, clip_x0=GEOMETRY_CLIP, eta=geometry_eta
-            )
+                state.geometry, t, x0_geom, generator, clip_x0=GEOMETRY_CLIP, eta=geometry_eta,
+                eps_scale=geometry_eps_scale,
+            )  # fmt: skip
             if self.variant.discrete_labels:
                 labels = procs["labels"].p_sample(out_lab, state.labels, t, generator)
             else:
