@@ -63,7 +63,9 @@ def test_loop_exports_the_average_and_keeps_the_last_iterate(tmp_path) -> None:
     assert any(not torch.equal(state["model"][k], state["ema"][k]) for k in state["model"])
     # the reported validation loss is the average's (each validation batch is all 8 items)
     batch = collate(ITEMS[:8], np.random.default_rng(0))
-    assert res.val_loss == pytest.approx(float(loss_fn(model, batch, torch.Generator())), rel=1e-4)
+    with torch.no_grad():
+        expected = float(loss_fn(model, batch, torch.Generator()))
+    assert res.val_loss == pytest.approx(expected, rel=1e-4)
 
 
 def test_resume_with_ema_equals_uninterrupted_run(tmp_path) -> None:
