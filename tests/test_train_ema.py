@@ -8,23 +8,9 @@ import torch
 from torch import nn
 
 from sgpredict.errors import InputError
-from sgpredict.train import LoopConfig, ShadowWeights, seed_everything, train_loop
+from sgpredict.train import LoopConfig, ShadowWeights, train_loop
 
-ITEMS = [np.array([x, 3.0 * x - 0.5], dtype=np.float32) for x in np.linspace(-1, 1, 64)]
-
-
-def collate(items: list, rng: np.random.Generator) -> dict[str, torch.Tensor]:
-    a = torch.tensor(np.stack(items))  # (B, 2)
-    return {"x": a[:, :1], "y": a[:, 1:]}
-
-
-def loss_fn(model: nn.Module, batch: dict, generator: torch.Generator) -> torch.Tensor:
-    return ((model(batch["x"]) - batch["y"]) ** 2).mean()
-
-
-def _model() -> nn.Module:
-    seed_everything(0)
-    return nn.Sequential(nn.Linear(1, 8), nn.Tanh(), nn.Linear(8, 1))
+from .test_train_loop import ITEMS, _model, collate, loss_fn
 
 
 def _cfg(**kw) -> LoopConfig:
