@@ -7,7 +7,8 @@ Two settings, each comparing diffusion with retrieval and printing the ground-tr
   ../shared/data, imported, then masked with ``--patches`` random rectangular patches each
   (the same protocol), completed by models trained on synthetic data only.
 
-For every method the completions are written to ``runs/exp_completion/SETTING/METHOD/`` and
+For every method the completions are written to ``runs/exp_completion/SETTING/METHOD/``
+(``--out`` for another folder; ``--checkpoints`` for other models than the bundled ones) and
 evaluated with ``sgpredict evaluate REF GEN --partial PARTIAL`` (the library call), REF being
 the full scenes the partial inputs were cut from. The script prints one markdown table in the
 paper's units plus the completion-consistency figures, and writes the reports as JSON.
@@ -82,12 +83,19 @@ def prepare_real(folder: Path, patches: int, seed: int) -> tuple[Path, Path]:
 
 
 def run_method(
-    method: str, partial_dir: Path, out_dir: Path, manhattan: dict[str, bool], steps: int | None
+    method: str,
+    partial_dir: Path,
+    out_dir: Path,
+    manhattan: dict[str, bool],
+    steps: int | None,
+    checkpoints: Path | None = None,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
     completers = {
-        m: Completer(method=method, with_objects=False, steps=steps, manhattan=m)
+        m: Completer(
+            method=method, with_objects=False, steps=steps, manhattan=m, checkpoints=checkpoints
+        )
         for m in set(manhattan.values()) or {True}
     }
     failures, times = [], []
@@ -184,6 +192,13 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--no-fid", action="store_true")
     parser.add_argument(
+        "--checkpoints", type=Path, default=None,
+        help="folder with rooms.pt and shape_ae.pt (default: the bundled checkpoints/)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--out", type=Path, default=RUNS, help="where the runs go (default runs/exp_completion)"
+    )
+    parser.add_argument(
         "--print",
         dest="print_only",
         action="store_true",
@@ -191,14 +206,14 @@ def main() -> None:
     )
     args = parser.parse_args()
     if args.print_only:
-        saved = json.loads((RUNS / args.setting / "reports.json").read_text())
+        saved = json.loads((args.out / args.setting / "reports.json").read_text())
         rows = list(saved["reports"].items())
         print(table(rows))
         print()
         print(consistency(rows))
         return
     torch.set_num_threads(args.threads)
-    folder = RUNS / args.setting
+    folder = args.out / args.setting
     folder.mkdir(parents=True, exist_ok=True)
     manhattan: dict[str, bool] = {}
     if args.setting == "synthetic":
@@ -219,7 +234,9 @@ def main() -> None:
     runs: dict[str, dict] = {}
     for method in args.methods.split(","):
         gen_dir = folder / method
-        runs[method] = run_method(method, partial_dir, gen_dir, manhattan, args.steps)
+        runs[method] = run_method(
+            method, partial_dir, gen_dir, manhattan, args.steps, args.checkpoints
+        )
         print(
             f"{method}: {runs[method]['completed']} completed, "
             f"{len(runs[method]['failed'])} failed, "
