@@ -202,7 +202,7 @@ def main() -> None:
         "--print",
         dest="print_only",
         action="store_true",
-        help="only print the tables of the last run (runs/exp_completion/SETTING/reports.json)",
+        help="only print the tables of the last run (OUT/SETTING/reports.json)",
     )
     args = parser.parse_args()
     if args.print_only:
