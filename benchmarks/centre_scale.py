@@ -22,7 +22,7 @@ from pathlib import Path
 import torch
 
 from sgpredict.io.json import dumps_scene
-from sgpredict.metrics.report import EvaluateOptions, evaluate
+from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
 from sgpredict.rooms.model import SampleOutput
 from sgpredict.rooms.predictor import RoomPredictor
 
@@ -51,8 +51,7 @@ def main() -> None:
             path = Path(tmp) / "gen.jsonl"
             path.write_text("".join(dumps_scene(s, indent=None) for s in scenes))
             report = evaluate(args.ref, path, EvaluateOptions(fid=True, threads=args.threads))
-        m = {k: (v.get("table_value") if isinstance(v, dict) else v)
-             for k, v in report["metrics"].items()}  # fmt: skip
+        m = table_values(report)
         keys = ("fid", "kid", "iou", "degree_mmd", "dist_connected")
         print(json.dumps({"scale": scale, "raw": args.raw,
                           **{k: round(m[k], 3) for k in keys}}), flush=True)  # fmt: skip

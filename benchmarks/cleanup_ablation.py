@@ -42,7 +42,7 @@ from sgpredict.geometry.compact import connected_gaps
 from sgpredict.geometry.polygons import to_shapely
 from sgpredict.io.json import dumps_scene
 from sgpredict.metrics.graph import adjacency
-from sgpredict.metrics.report import EvaluateOptions, evaluate
+from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
 from sgpredict.rooms.model import SampleOutput
 from sgpredict.rooms.predictor import RoomPredictor
 
@@ -145,8 +145,7 @@ def main() -> None:
         path = out / f"{name}.jsonl"
         path.write_text("".join(dumps_scene(s, indent=None) for s in scenes))
         report = evaluate(args.ref, path, EvaluateOptions(fid=args.fid, threads=args.threads))
-        metrics = {k: (v.get("table_value") if isinstance(v, dict) else v)
-                   for k, v in report["metrics"].items()}  # fmt: skip
+        metrics = table_values(report)
         results[name] = {
             "cleanup": name,
             "decode_s_per_scene": round(decode_s / args.n, 4),

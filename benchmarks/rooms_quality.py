@@ -24,7 +24,7 @@ from pathlib import Path
 import torch
 
 from sgpredict.io.json import dumps_scene
-from sgpredict.metrics.report import EvaluateOptions, evaluate
+from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
 from sgpredict.rooms.predictor import RoomPredictor
 
 
@@ -56,8 +56,7 @@ def main() -> None:
     gen = out / "gen.jsonl"
     gen.write_text("".join(dumps_scene(s, indent=None) for s in scenes))
     report = evaluate(args.ref, gen, EvaluateOptions(fid=args.fid, threads=args.threads))
-    metrics = {k: (v.get("table_value") if isinstance(v, dict) else v)
-               for k, v in report["metrics"].items()}  # fmt: skip
+    metrics = table_values(report)
     rooms = sum(len(s.rooms) for s in scenes) / len(scenes)
     conns = sum(len(s.connections) for s in scenes) / len(scenes)
     summary = {

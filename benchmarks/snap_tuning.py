@@ -27,7 +27,7 @@ import torch
 import sgpredict.rooms.predictor as predictor_module
 from sgpredict.geometry import compact
 from sgpredict.io.json import dumps_scene
-from sgpredict.metrics.report import EvaluateOptions, evaluate
+from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
 from sgpredict.rooms.model import SampleOutput
 from sgpredict.rooms.predictor import RoomPredictor
 
@@ -70,8 +70,7 @@ def main() -> None:
             path = Path(tmp) / "gen.jsonl"
             path.write_text("".join(dumps_scene(s, indent=None) for s in scenes))
             report = evaluate(args.ref, path, EvaluateOptions(fid=True, threads=args.threads))
-        m = {k: (v.get("table_value") if isinstance(v, dict) else v)
-             for k, v in report["metrics"].items()}  # fmt: skip
+        m = table_values(report)
         print(json.dumps({"setting": cfg, "fid": round(m["fid"], 2), "kid": round(m["kid"], 2),
                           "dist_connected": round(m["dist_connected"], 3),
                           "seconds": round(time.perf_counter() - t0)}), flush=True)  # fmt: skip

@@ -1,4 +1,5 @@
-"""The EMA of the weights: its arithmetic, and the loop exporting, validating and resuming it."""
+"""The EMA of the weights: its arithmetic, and the loop exporting and validating it (resuming
+with it: tests/test_train_loop.py)."""
 
 from __future__ import annotations
 
@@ -52,18 +53,6 @@ def test_loop_exports_the_average_and_keeps_the_last_iterate(tmp_path) -> None:
     with torch.no_grad():
         expected = float(loss_fn(model, batch, torch.Generator()))
     assert res.val_loss == pytest.approx(expected, rel=1e-4)
-
-
-def test_resume_with_ema_equals_uninterrupted_run(tmp_path) -> None:
-    full = _model()
-    train_loop(full, loss_fn, ITEMS, collate, _cfg(), tmp_path / "a", show_progress=False)
-    part = _model()
-    train_loop(part, loss_fn, ITEMS, collate, _cfg(steps=30), tmp_path / "b", show_progress=False)
-    resumed = _model()
-    train_loop(resumed, loss_fn, ITEMS, collate, _cfg(), tmp_path / "b", resume=True,
-               show_progress=False)  # fmt: skip
-    for a, b in zip(full.state_dict().values(), resumed.state_dict().values(), strict=True):
-        assert torch.allclose(a, b, atol=1e-6)
 
 
 def test_resume_with_ema_from_a_run_without_is_a_clear_error(tmp_path) -> None:

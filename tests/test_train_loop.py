@@ -50,14 +50,17 @@ def test_loop_learns_and_logs(tmp_path: Path) -> None:
     assert (tmp_path / "train_state.pt").is_file()
 
 
-def test_resume_equals_uninterrupted_run(tmp_path: Path) -> None:
+@pytest.mark.parametrize("ema_decay", [0.0, 0.9])
+def test_resume_equals_uninterrupted_run(tmp_path: Path, ema_decay: float) -> None:
     full = _model()
-    train_loop(full, loss_fn, ITEMS, collate, _cfg(), tmp_path / "a", show_progress=False)
-    part = _model()
-    train_loop(part, loss_fn, ITEMS, collate, _cfg(steps=30), tmp_path / "b", show_progress=False)
-    resumed = _model()
-    train_loop(resumed, loss_fn, ITEMS, collate, _cfg(), tmp_path / "b", resume=True,
+    train_loop(full, loss_fn, ITEMS, collate, _cfg(ema_decay=ema_decay), tmp_path / "a",
                show_progress=False)  # fmt: skip
+    part = _model()
+    train_loop(part, loss_fn, ITEMS, collate, _cfg(steps=30, ema_decay=ema_decay),
+               tmp_path / "b", show_progress=False)  # fmt: skip
+    resumed = _model()
+    train_loop(resumed, loss_fn, ITEMS, collate, _cfg(ema_decay=ema_decay), tmp_path / "b",
+               resume=True, show_progress=False)  # fmt: skip
     for a, b in zip(full.state_dict().values(), resumed.state_dict().values(), strict=True):
         assert torch.allclose(a, b, atol=1e-6)
 

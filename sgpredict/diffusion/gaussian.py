@@ -147,6 +147,12 @@ class GaussianDiffusion:
             self.sqrt_abar, t, xt
         )
 
+    def eps_from_x0(self, xt: Tensor, t: Tensor, x0: Tensor) -> Tensor:
+        """The noise implied by a clean estimate: (x_t - sqrt(abar_t) x0) / sqrt(1 - abar_t)."""
+        return (xt - _per_sample(self.sqrt_abar, t, xt) * x0) / _per_sample(
+            self.sqrt_1m_abar, t, xt
+        )
+
     def snr(self, t: Tensor) -> Tensor:
         """SNR(t) = abar_t / (1 - abar_t), float64 (B,)."""
         abar = self.alphas_cumprod[t.detach().to("cpu", torch.long)]
@@ -216,9 +222,7 @@ class GaussianDiffusion:
         if eps_scale != 1.0:
             if eps_scale <= 0.0:
                 raise ValueError(f"eps_scale must be > 0, got {eps_scale}")
-            eps_hat = (xt - _per_sample(self.sqrt_abar, t, xt) * x0) / _per_sample(
-                self.sqrt_1m_abar, t, xt
-            )
+            eps_hat = self.eps_from_x0(xt, t, x0)
             ratio = (self.sqrt_1m_abar / self.sqrt_abar).clamp_max(1e6)  # (T,)
             x0 = x0 + _per_sample(ratio, t, xt) * (1.0 - 1.0 / eps_scale) * eps_hat
         noise = torch.randn(xt.shape, generator=generator, device=xt.device, dtype=xt.dtype)
@@ -231,9 +235,7 @@ class GaussianDiffusion:
         # coefficients in float64 (T,): 1 - abar_{t-1} - sigma^2 cancels badly in float32
         var = (eta**2) * self.posterior_variance  # (T,) sigma_t^2
         coef_dir = (1.0 - self.alphas_cumprod_prev - var).clamp_min(0.0).sqrt()
-        eps_hat = (xt - _per_sample(self.sqrt_abar, t, xt) * x0) / _per_sample(
-            self.sqrt_1m_abar, t, xt
-        )
+        eps_hat = self.eps_from_x0(xt, t, x0)
         return (
             _per_sample(self.alphas_cumprod_prev.sqrt(), t, xt) * x0
             + _per_sample(coef_dir, t, xt) * eps_hat

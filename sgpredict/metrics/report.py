@@ -370,6 +370,15 @@ def evaluate_rooms(
     return protocol, metrics, timings
 
 
+def table_values(report: dict[str, Any]) -> dict[str, Any]:
+    """Each metric of an :func:`evaluate` report in the paper's table units (None where the
+    metric was not available); entries that are not metrics are passed through."""
+    return {
+        k: (v.get("table_value") if isinstance(v, dict) else v)
+        for k, v in report["metrics"].items()
+    }
+
+
 def evaluate(
     ref_path: str | Path,
     gen_path: str | Path,

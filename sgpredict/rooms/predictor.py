@@ -141,7 +141,6 @@ class RoomPredictor:
         connect_rooms: bool = True,
         snap_gaps: bool = True,
         min_edge_belief: float = DEFAULT_MIN_EDGE_BELIEF,
-        geometry_eta: float = 1.0,
     ) -> None:
         if int(codec.latent_dim) != model.latent_dim:
             raise InputError(
@@ -193,9 +192,6 @@ class RoomPredictor:
         #: this (default 0.5: more likely than not); 0 keeps every sampled connection.
         #: Connections of the input always stay.
         self.min_edge_belief = min_edge_belief
-        #: Noise scale of the geometry's reverse steps (DDIM eta): 1 is the paper's ancestral
-        #: DDPM sampler, 0 the deterministic DDIM one; labels and edges are always sampled.
-        self.geometry_eta = geometry_eta
 
     def set_raw(self, raw: bool = True) -> None:
         """Turn every clean-up step of ours off (``raw``) or back on: overlap resolution,
@@ -271,9 +267,7 @@ class RoomPredictor:
         for start in range(0, num_scenes, batch_size):
             b = min(batch_size, num_scenes - start)
             t0 = time.perf_counter()
-            out = self.model.sample(
-                b, steps=steps, generator=gen, device=self.device, geometry_eta=self.geometry_eta
-            )
+            out = self.model.sample(b, steps=steps, generator=gen, device=self.device)
             sample_s = time.perf_counter() - t0
             for k in range(b):
                 scenes.append(self.decode_generated(out, k, steps, seed, start + k, sample_s / b))
@@ -328,9 +322,8 @@ class RoomPredictor:
             cond = prepared.condition(b, self)
             t0 = time.perf_counter()
             out = self.model.sample(
-                b, steps=steps, generator=gen, condition=cond, device=self.device,
-                geometry_eta=self.geometry_eta,
-            )  # fmt: skip
+                b, steps=steps, generator=gen, condition=cond, device=self.device
+            )
             sample_s = time.perf_counter() - t0
             for k in range(b):
                 results.append(self._decode_completion(scene, prepared, out, k, steps, seed,
@@ -364,9 +357,8 @@ class RoomPredictor:
             cond = Condition.concat([p.condition(1, self) for p in preps])
             t0 = time.perf_counter()
             out = self.model.sample(
-                len(chunk), steps=steps, generator=gen, condition=cond, device=self.device,
-                geometry_eta=self.geometry_eta,
-            )  # fmt: skip
+                len(chunk), steps=steps, generator=gen, condition=cond, device=self.device
+            )
             per = (time.perf_counter() - t0) / len(chunk)
             for k, (sc, prep) in enumerate(zip(chunk, preps, strict=True)):
                 results.append(self._decode_completion(sc, prep, out, k, steps, seed, 0, per))
