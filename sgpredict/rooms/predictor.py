@@ -28,8 +28,11 @@ Guarantees of :meth:`RoomPredictor.complete`:
 
 Clean-up of the new rooms, in order (all ours, not the paper's; :meth:`RoomPredictor.set_raw`
 turns them off, ``benchmarks/cleanup_ablation.py`` measures each): sampled connections the
-network does not believe in are dropped (:attr:`~RoomPredictor.min_edge_belief`); overlapping
-rooms are pushed apart (:mod:`sgpredict.geometry.separate`); the room graph is made connected
+network does not believe in are dropped (:attr:`~RoomPredictor.min_edge_belief`); with
+:attr:`~RoomPredictor.align_rooms` (off by default), walls that nearly coincide with another
+room's are moved onto one line (:func:`sgpredict.geometry.align.align_walls`); overlapping
+rooms are pushed apart
+(:mod:`sgpredict.geometry.separate`); the room graph is made connected
 (:mod:`sgpredict.rooms.connectivity`); rooms are translated so connected rooms share a wall
 (:func:`sgpredict.geometry.compact.compact_rooms`) and pushed apart again; what still overlaps
 is clipped, smallest room first; gaps are closed and outer walls lined up by moving walls
@@ -56,6 +59,7 @@ from ..checkpoints import (
     save_checkpoint,
 )
 from ..errors import InputError
+from ..geometry.align import ALIGN_TOLERANCE, align_walls
 from ..geometry.compact import DOOR_WIDTH, compact_rooms, snap_walls
 from ..geometry.polygons import clean_polygon, hole_free_piece, to_shapely
 from ..geometry.separate import separate_rooms
@@ -89,6 +93,10 @@ CHECKPOINT_KIND = "rooms"
 DEFAULT_SAMPLING_STEPS = 100
 #: Default :attr:`RoomPredictor.min_edge_belief`: keep sampled connections more likely than not.
 DEFAULT_MIN_EDGE_BELIEF = 0.5
+#: Default :attr:`RoomPredictor.min_push_fraction`: every overlap is pushed apart. Clipping
+#: the slight ones helps re-decoded real layouts but not sampled ones (docs/results.md, "Wall
+#: alignment").
+DEFAULT_MIN_PUSH_FRACTION = 0.0
 
 ToPolygon = Callable[[np.ndarray], np.ndarray | None]
 
@@ -141,6 +149,9 @@ class RoomPredictor:
         connect_rooms: bool = True,
         snap_gaps: bool = True,
         min_edge_belief: float = DEFAULT_MIN_EDGE_BELIEF,
+        align_rooms: bool = False,
+        align_tolerance: float = ALIGN_TOLERANCE,
+        min_push_fraction: float = DEFAULT_MIN_PUSH_FRACTION,
     ) -> None:
         if int(codec.latent_dim) != model.latent_dim:
             raise InputError(
@@ -192,6 +203,19 @@ class RoomPredictor:
         #: this (default 0.5: more likely than not); 0 keeps every sampled connection.
         #: Connections of the input always stay.
         self.min_edge_belief = min_edge_belief
+        #: Ours: first of all, walls of decoded rooms that nearly coincide (within
+        #: :attr:`align_tolerance` m) with a wall of another room, new or of the input, are
+        #: moved onto one line (:func:`sgpredict.geometry.align.align_walls`; input rooms stay
+        #: as they are): rooms decoded one by one leave slivers of void and thin overlaps
+        #: between walls they should share. Off by default: it brings the re-decoded test
+        #: split from FID 4.4 to 2.3 but does not help sampled layouts, whose overlaps are
+        #: deeper than any wall offset (docs/results.md, "What the decoding costs").
+        self.align_rooms = align_rooms
+        self.align_tolerance = align_tolerance
+        #: Ours: two new rooms are pushed apart only when they share more than this fraction
+        #: of the smaller one's area; slighter overlaps are clipped (a push moves the whole
+        #: room; 0, the default, pushes every overlap).
+        self.min_push_fraction = min_push_fraction
 
     def set_raw(self, raw: bool = True) -> None:
         """Turn every clean-up step of ours off (``raw``) or back on: overlap resolution,
@@ -199,6 +223,7 @@ class RoomPredictor:
         repair. The paper's post-processing of each room's shape is kept."""
         self.resolve_overlaps = self.separate_overlaps = self.compact_layout = not raw
         self.snap_gaps = self.connect_rooms = not raw
+        self.align_rooms = False  # off in both: not a default step (see :attr:`align_rooms`)
         self.min_edge_belief = 0.0 if raw else DEFAULT_MIN_EDGE_BELIEF
 
     # ------------------------------------------------------------------ loading / saving
@@ -428,15 +453,29 @@ class RoomPredictor:
                 dropped.append({"slot": i, "label": label, "reason": "post-processing failed"})
                 continue
             decoded.append((i, label, poly))
+        if self.align_rooms and decoded:
+            anchors = list((context or {}).values())
+            aligned = align_walls(
+                anchors + [poly for _, _, poly in decoded],
+                fixed=[True] * len(anchors) + [False] * len(decoded),
+                tolerance=self.align_tolerance,
+            )[len(anchors) :]
+            decoded = [(i, label, p) for (i, label, _), p in zip(decoded, aligned, strict=True)]
         incremental = observed_space is not None and self.resolve_overlaps
         if incremental and self.separate_overlaps and decoded:
             obstacles = None if observed_space.is_empty else observed_space
-            moved, _ = separate_rooms([poly for _, _, poly in decoded], obstacles=obstacles)
+            moved, _ = separate_rooms(
+                [poly for _, _, poly in decoded],
+                obstacles=obstacles,
+                min_push_fraction=self.min_push_fraction,
+            )
             if self.compact_layout:
                 moved = self._compact(
                     out, k, [i for i, _, _ in decoded], moved, context or {}, edges, known
                 )
-                moved, _ = separate_rooms(moved, obstacles=obstacles)
+                moved, _ = separate_rooms(
+                    moved, obstacles=obstacles, min_push_fraction=self.min_push_fraction
+                )
             decoded = [(i, label, poly) for (i, label, _), poly in zip(decoded, moved, strict=True)]
         if incremental:  # smallest first: a larger room gives way to the smaller ones inside it
             decoded.sort(key=lambda item: float(to_shapely(item[2]).buffer(0).area))
