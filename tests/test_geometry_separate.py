@@ -76,3 +76,17 @@ def test_predictor_separation_keeps_more_room_area_than_clipping_alone():
     moved_area, moved_overlap = area_and_overlap(True)
     assert clipped_overlap < 1e-6 and moved_overlap < 1e-6
     assert moved_area > clipped_area
+
+
+def test_slight_overlaps_are_left_for_clipping_with_min_push_fraction() -> None:
+    # the 3 x 0.2 m overlap is 5 % of the smaller room: pushed by default, left with 0.1
+    rooms = [box(0, 0, 4, 3), box(3.8, 0, 7.8, 3)]
+    pushed, _ = separate_rooms(rooms)
+    assert total_overlap(pushed) == pytest.approx(0.0, abs=1e-6)
+    kept, _ = separate_rooms(rooms, min_push_fraction=0.1)
+    for p, q in zip(rooms, kept, strict=True):
+        assert np.allclose(p, q)
+    # a deep overlap (half the smaller room) is still pushed apart
+    deep = [box(0, 0, 4, 3), box(2, 0, 6, 3)]
+    out, _ = separate_rooms(deep, min_push_fraction=0.1)
+    assert total_overlap(out) == pytest.approx(0.0, abs=1e-6)

@@ -37,11 +37,16 @@ def separate_rooms(
     fixed: Sequence[bool] | None = None,
     obstacles: BaseGeometry | None = None,
     sweeps: int = 8,
+    min_push_fraction: float = 0.0,
 ) -> tuple[list[np.ndarray], int]:
     """Translate the movable ``polygons`` (each (V, 2) metres) so that fewer of them overlap.
 
     ``fixed[i]`` marks a polygon that must not move; ``obstacles`` (a shapely geometry, e.g. the
     observed space of a completion) is a fixed region every movable room is pushed out of.
+    Two rooms that share no more than ``min_push_fraction`` of the smaller one's area are left
+    as they are, for the caller to clip: a push moves a whole room, opening a gap on its far
+    side, and re-decoding the test split showed slight overlaps better clipped (docs/results.md,
+    "Wall alignment").
     Returns the moved polygons (same order, fixed ones unchanged) and the number of sweeps run
     (fewer than ``sweeps`` when no overlap was left).
     """
@@ -90,6 +95,8 @@ def separate_rooms(
             x0, y0, x1, y1 = inter.bounds
             axis = 0 if (x1 - x0) <= (y1 - y0) else 1
             depth = (x1 - x0) if axis == 0 else (y1 - y0)
+            if j >= 0 and inter.area <= min_push_fraction * min(areas[i], areas[j]):
+                continue  # a slight overlap: clipping it changes less than a push
             ci = np.asarray(geoms[i].centroid.coords[0])
             co = np.asarray(other.centroid.coords[0])
             side = np.sign(ci[axis] - co[axis]) or 1.0  # i goes to its own side of the pair
