@@ -14,7 +14,11 @@ with the same arguments), then decodes them with every clean-up in ``--cleanups`
 * ``belief``: as ``snap``, keeping only the sampled connections the network believes in
   (``RoomPredictor.min_edge_belief = 0.5``);
 * ``connect``: as ``belief``, the room graph made connected
-  (:func:`sgpredict.rooms.connectivity.connect_components`): the predictor's default.
+  (:func:`sgpredict.rooms.connectivity.connect_components`): the predictor's default;
+* ``NAME+align`` (any of the above): nearly coincident walls aligned first
+  (:func:`sgpredict.geometry.align.align_walls`, ``RoomPredictor.align_rooms``);
+* ``connect+align-clipF`` (F 0.1, 0.3, 0.5): as ``connect+align``, overlaps of at most F of
+  the smaller room clipped instead of pushed apart (``RoomPredictor.min_push_fraction``).
 
 Each is evaluated against ``--ref`` with the metrics of ``sgpredict evaluate`` (``--fid`` adds
 FID/KID) plus the mean gap between connected rooms; one JSON line per clean-up is printed and
@@ -52,6 +56,8 @@ _OFF = {
     "connect_rooms": False,
     "snap_gaps": False,
     "min_edge_belief": 0.0,
+    "align_rooms": False,
+    "min_push_fraction": 0.0,
 }
 _ON = {"resolve_overlaps": True, "separate_overlaps": True, "compact_layout": True}
 CLEANUPS = {
@@ -63,6 +69,9 @@ CLEANUPS = {
     "belief": {**_OFF, **_ON, "snap_gaps": True, "min_edge_belief": 0.5},
     "connect": {**_OFF, **_ON, "snap_gaps": True, "min_edge_belief": 0.5, "connect_rooms": True},
 }  # fmt: skip
+CLEANUPS.update({f"{k}+align": {**v, "align_rooms": True} for k, v in list(CLEANUPS.items())})
+CLEANUPS.update({f"connect+align-clip{f}": {**CLEANUPS["connect+align"], "min_push_fraction": f}
+                 for f in (0.1, 0.3, 0.5)})  # fmt: skip
 
 
 def mean_connected_gap(scenes) -> float:
@@ -104,6 +113,9 @@ def main() -> None:
     ap.add_argument("--eps-scale", type=float, default=1.0,
                     help="epsilon scaling of the geometry steps (1: none)")  # fmt: skip
     ap.add_argument("--fid", action="store_true")
+    ap.add_argument("--samples", default=None,
+                    help="decode these cached samples (an OUT/samples.pt of an earlier run, its "
+                         "first --n) instead of sampling")  # fmt: skip
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     out = Path(args.out)
@@ -115,7 +127,10 @@ def main() -> None:
            "eta": args.eta, "eps_scale": args.eps_scale,
            "fields": [f.name for f in dataclasses.fields(SampleOutput)]}  # fmt: skip
     samples = None
-    if cache.exists():
+    if args.samples:
+        saved = torch.load(args.samples, weights_only=True)["out"]
+        samples = SampleOutput(**{k: v[: args.n] for k, v in saved.items()})
+    elif cache.exists():
         saved = torch.load(cache, weights_only=True)
         if saved.get("key") == key:
             samples = SampleOutput(**saved["out"])
