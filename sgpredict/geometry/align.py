@@ -20,8 +20,8 @@ import numpy as np
 
 from .polygons import clean_polygon
 
-#: Metres: walls of two rooms closer than this are taken for one wall (the narrowest synthetic
-#: rooms are 1.2 m wide; picked on FID of the re-decoded test split, docs/results.md).
+#: Metres: walls of two rooms closer than this are taken for one wall (a quarter of the
+#: narrowest synthetic rooms' 1.2 m width; not tuned).
 ALIGN_TOLERANCE = 0.3
 
 

@@ -46,7 +46,7 @@ def separate_rooms(
     Two rooms that share no more than ``min_push_fraction`` of the smaller one's area are left
     as they are, for the caller to clip: a push moves a whole room, opening a gap on its far
     side, and re-decoding the test split showed slight overlaps better clipped (docs/results.md,
-    "Wall alignment").
+    "What the decoding costs").
     Returns the moved polygons (same order, fixed ones unchanged) and the number of sweeps run
     (fewer than ``sweeps`` when no overlap was left).
     """

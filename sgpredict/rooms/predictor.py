@@ -31,8 +31,7 @@ turns them off, ``benchmarks/cleanup_ablation.py`` measures each): sampled conne
 network does not believe in are dropped (:attr:`~RoomPredictor.min_edge_belief`); with
 :attr:`~RoomPredictor.align_rooms` (off by default), walls that nearly coincide with another
 room's are moved onto one line (:func:`sgpredict.geometry.align.align_walls`); overlapping
-rooms are pushed apart
-(:mod:`sgpredict.geometry.separate`); the room graph is made connected
+rooms are pushed apart (:mod:`sgpredict.geometry.separate`); the room graph is made connected
 (:mod:`sgpredict.rooms.connectivity`); rooms are translated so connected rooms share a wall
 (:func:`sgpredict.geometry.compact.compact_rooms`) and pushed apart again; what still overlaps
 is clipped, smallest room first; gaps are closed and outer walls lined up by moving walls
@@ -94,8 +93,8 @@ DEFAULT_SAMPLING_STEPS = 100
 #: Default :attr:`RoomPredictor.min_edge_belief`: keep sampled connections more likely than not.
 DEFAULT_MIN_EDGE_BELIEF = 0.5
 #: Default :attr:`RoomPredictor.min_push_fraction`: every overlap is pushed apart. Clipping
-#: the slight ones helps re-decoded real layouts but not sampled ones (docs/results.md, "Wall
-#: alignment").
+#: the slight ones helps re-decoded real layouts but not sampled ones (docs/results.md, "What
+#: the decoding costs").
 DEFAULT_MIN_PUSH_FRACTION = 0.0
 
 ToPolygon = Callable[[np.ndarray], np.ndarray | None]
