@@ -16,13 +16,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import tempfile
-from pathlib import Path
 
 import torch
 
-from sgpredict.io.json import dumps_scene
-from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
+from sgpredict.metrics.report import EvaluateOptions, evaluate_scenes, table_values
 from sgpredict.rooms.model import SampleOutput
 from sgpredict.rooms.predictor import RoomPredictor
 
@@ -47,10 +44,7 @@ def main() -> None:
         geometry[..., :2] *= scale  # (B, N, 2) normalised centres
         out = SampleOutput(**{**saved, "geometry": geometry})
         scenes = [pred.decode_generated(out, k, steps) for k in range(args.n)]
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "gen.jsonl"
-            path.write_text("".join(dumps_scene(s, indent=None) for s in scenes))
-            report = evaluate(args.ref, path, EvaluateOptions(fid=True, threads=args.threads))
+        report = evaluate_scenes(args.ref, scenes, EvaluateOptions(fid=True, threads=args.threads))
         m = table_values(report)
         keys = ("fid", "kid", "iou", "degree_mmd", "dist_connected")
         print(json.dumps({"scale": scale, "raw": args.raw,

@@ -18,16 +18,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import tempfile
 import time
-from pathlib import Path
 
 import torch
 
 import sgpredict.rooms.predictor as predictor_module
 from sgpredict.geometry import compact
-from sgpredict.io.json import dumps_scene
-from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
+from sgpredict.metrics.report import EvaluateOptions, evaluate_scenes, table_values
 from sgpredict.rooms.model import SampleOutput
 from sgpredict.rooms.predictor import RoomPredictor
 
@@ -66,10 +63,7 @@ def main() -> None:
         )
         t0 = time.perf_counter()
         scenes = [pred.decode_generated(out, k, steps) for k in range(args.n)]
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "gen.jsonl"
-            path.write_text("".join(dumps_scene(s, indent=None) for s in scenes))
-            report = evaluate(args.ref, path, EvaluateOptions(fid=True, threads=args.threads))
+        report = evaluate_scenes(args.ref, scenes, EvaluateOptions(fid=True, threads=args.threads))
         m = table_values(report)
         print(json.dumps({"setting": cfg, "fid": round(m["fid"], 2), "kid": round(m["kid"], 2),
                           "dist_connected": round(m["dist_connected"], 3),

@@ -265,3 +265,17 @@ def test_dropping_rooms_raises_room_count_kl():
         x.connections = [c for c in x.connections if {c.source, c.target} <= kept]
     m = room_metrics(s, gen)
     assert m["room_count_kl"] > 0.1
+
+
+def test_evaluate_scenes_scores_in_memory_scenes_as_the_file_would(tmp_path):
+    from sgpredict.io.json import dumps_scene
+    from sgpredict.metrics.report import evaluate, evaluate_scenes, table_values
+
+    ref, gen = base_set(), [scaled(s, 1.3) for s in base_set()]
+    ref_path, gen_path = tmp_path / "ref.jsonl", tmp_path / "gen.jsonl"
+    ref_path.write_text("".join(dumps_scene(s, indent=None) for s in ref))
+    gen_path.write_text("".join(dumps_scene(s, indent=None) for s in gen))
+    from_file = table_values(evaluate(ref_path, gen_path))
+    in_memory = table_values(evaluate_scenes(ref_path, gen))
+    assert in_memory == pytest.approx(from_file, nan_ok=True)
+    assert in_memory != pytest.approx(table_values(evaluate_scenes(ref_path, ref)), nan_ok=True)

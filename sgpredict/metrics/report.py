@@ -428,3 +428,16 @@ def evaluate(
     timings["total"] = sum(v for k, v in timings.items() if "." not in k)
     report["timings_s"] = {k: round(v, 4) for k, v in timings.items()}
     return report
+
+
+def evaluate_scenes(
+    ref_path: str | Path, scenes: Sequence[SceneGraph], options: EvaluateOptions | None = None
+) -> dict[str, Any]:
+    """:func:`evaluate` of in-memory ``scenes`` (room layer) against the set at ``ref_path``,
+    through a temporary JSON-lines file (for scripts that decode scenes and score them)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="sgpredict-eval-") as tmp:
+        path = Path(tmp) / "generated.jsonl"
+        path.write_text("".join(dumps_scene(s, indent=None) for s in scenes))
+        return evaluate(ref_path, path, options)
