@@ -28,6 +28,7 @@ mask of the network is all ones here: the number of rooms is itself generated.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import torch
 from torch import Tensor, nn
@@ -36,7 +37,14 @@ from torch.nn import functional as F
 from ..diffusion.discrete import MaskAndReplaceDiffusion
 from ..diffusion.gaussian import TARGETS, GaussianDiffusion, masked_mean
 from ..models.graph_transformer import GraphTransformer, GraphTransformerConfig
-from .encoding import MAX_ROOMS, NUM_LABEL_CLASSES, SlotBatch, symmetric_from_upper, upper_triangle
+from .encoding import (
+    EMPTY_LABEL,
+    MAX_ROOMS,
+    NUM_LABEL_CLASSES,
+    SlotBatch,
+    symmetric_from_upper,
+    upper_triangle,
+)
 from .variants import Variant
 
 #: Number of edge classes of the discrete edge process: absent, present.
@@ -358,29 +366,55 @@ class RoomDiffusion(nn.Module):
         device: torch.device | str = "cpu",
         geometry_eta: float = 1.0,
         geometry_eps_scale: float = 1.0,
+        guidance: GeometryGuidance | None = None,
+        init: GraphState | None = None,
+        init_step: int | None = None,
     ) -> SampleOutput:
         """Run the reverse chain (``steps`` respaced steps, default all T) for ``batch_size``
         graphs; with a :class:`~sgpredict.rooms.conditioning.Condition` the known parts are
         mixed in at every step (paper, Partial Conditioning). ``geometry_eta`` is the DDIM
         noise scale of the centres and shape codes (1: ancestral DDPM, 0: deterministic),
         ``geometry_eps_scale`` their epsilon scaling (1: none; see
-        :meth:`GaussianDiffusion.p_sample_x0`)."""
+        :meth:`GaussianDiffusion.p_sample_x0`). ``guidance`` (e.g.
+        :class:`~sgpredict.rooms.guidance.LayoutGuidance`) moves the clean geometry estimate of
+        every step before the reverse step is taken from it. With ``init`` (a clean graph
+        G_0 of ``batch_size`` scenes) the chain starts from q(G_s | init) at respaced step
+        ``init_step`` = s instead of the prior (SDEdit, Meng et al. 2022): the network redraws
+        the layout at that noise level (discrete parts noised by replacement only)."""
         procs = self.processes(steps)
         g: GaussianDiffusion = procs["gauss"]  # type: ignore[assignment]
         n = g.num_steps
-        state = self.prior(batch_size, generator, device)
+        first = n - 1
+        if init is None:
+            state = self.prior(batch_size, generator, device)
+        else:
+            first = n - 1 if init_step is None else int(init_step)
+            if not 0 <= first < n:
+                raise ValueError(f"init_step must lie in 0..{n - 1}, got {first}")
+            state = self.noised_like(init, first, procs, generator)
         if condition is not None:
-            state = condition.mix(self, state, n - 1, procs, generator, final_steps=False)
+            state = condition.mix(self, state, first, procs, generator, final_steps=False)
         out_lab = torch.zeros(batch_size, self.max_rooms, NUM_LABEL_CLASSES, device=device)
         score_sum = torch.zeros(batch_size, self.max_rooms * (self.max_rooms - 1) // 2)
         score_sum = score_sum.to(device)  # (B, P)
-        for i in reversed(range(n)):
+        for i in reversed(range(first + 1)):
             t = torch.full((batch_size,), i, dtype=torch.long)
             model_t = g.model_timesteps[t]
             out_lab, out_geom, out_edge = self.denoise(state, model_t)
             if i < EDGE_SCORE_STEPS:
                 score_sum = score_sum + self._edge_probability(g, state.edges, t, out_edge)
             x0_geom = g.x0_from_output(state.geometry, t, out_geom, self.geometry_target)
+            if guidance is not None and guidance.active(i, n):
+                occupancy = 1.0 - self._empty_probability(g, state.labels, t, out_lab)
+                belief = self._edge_probability(g, state.edges, t, out_edge)
+                x0_geom = x0_geom.clamp(-GEOMETRY_CLIP, GEOMETRY_CLIP)
+                fixed = None
+                if condition is not None:  # input rooms at their clean geometry, never moved
+                    fixed = (condition.known_rooms | condition.partial_rooms).to(x0_geom.device)
+                    known = condition.known_rooms.to(x0_geom.device)[..., None]
+                    x0_geom = torch.where(known, condition.geometry0.to(x0_geom), x0_geom)
+                    occupancy = torch.where(fixed, 1.0, occupancy)
+                x0_geom = guidance(x0_geom, occupancy, belief, i, n, fixed=fixed)
             geom = g.p_sample_x0(
                 state.geometry, t, x0_geom, generator, clip_x0=GEOMETRY_CLIP, eta=geometry_eta,
                 eps_scale=geometry_eps_scale,
@@ -415,8 +449,20 @@ class RoomDiffusion(nn.Module):
             label_scores=scores,
             geometry=state.geometry,
             edges=symmetric_from_upper(e, self.max_rooms),
-            edge_scores=symmetric_from_upper(score_sum / min(n, EDGE_SCORE_STEPS), self.max_rooms),
+            edge_scores=symmetric_from_upper(
+                score_sum / min(first + 1, EDGE_SCORE_STEPS), self.max_rooms
+            ),
         )
+
+    def _empty_probability(
+        self, g: GaussianDiffusion, xt_labels: Tensor, t: Tensor, out_lab: Tensor
+    ) -> Tensor:
+        """p(slot empty | G_t) (B, N) from the label head's output (continuous labels: 1 where
+        the clean estimate's largest entry is the empty class, else 0)."""
+        if self.variant.discrete_labels:
+            return torch.softmax(out_lab, dim=-1)[..., EMPTY_LABEL]
+        x0 = g.x0_from_output(xt_labels, t, out_lab, "eps")  # (B, N, 18)
+        return (x0.argmax(dim=-1) == EMPTY_LABEL).to(x0.dtype)
 
     def _edge_probability(
         self, g: GaussianDiffusion, xt_edges: Tensor, t: Tensor, out_edge: Tensor
@@ -427,6 +473,22 @@ class RoomDiffusion(nn.Module):
             return torch.softmax(out_edge, dim=-1)[..., 1]
         x0 = g.x0_from_output(xt_edges, t, out_edge[..., 0], "eps").clamp(-1.0, 1.0)
         return 0.5 * (x0 + 1.0)
+
+
+class GeometryGuidance(Protocol):
+    """Moves a clean geometry estimate during sampling (:mod:`sgpredict.rooms.guidance`)."""
+
+    def active(self, step: int, num_steps: int) -> bool: ...
+
+    def __call__(
+        self,
+        x0: Tensor,
+        occupancy: Tensor,
+        edge_belief: Tensor,
+        step: int,
+        num_steps: int,
+        fixed: Tensor | None = None,
+    ) -> Tensor: ...
 
 
 def with_replaced(state: GraphState, **fields: Tensor) -> GraphState:

@@ -1,0 +1,179 @@
+"""Layout guidance: steer the reverse chain towards rooms that fit together.
+
+Ours, not the paper's. The room network's raw layouts overlap (mean pairwise room IoU 6.5 %)
+because its sampled centres are under-dispersed (docs/results.md, "What limits the room
+model"); the clean-up after sampling can push rooms apart, but the network never sees the
+result, so the layout it leaves is ragged. Guidance acts inside the chain instead, in the way
+physics guidance of scene diffusion does (PhyScene, CVPR 2024) and "projected" diffusion
+samplers do: at every reverse step the network's clean estimate x_0 of the room centres is
+moved by one gradient step of a layout energy, and the reverse step x_t -> x_{t-1} is taken
+from the moved estimate, so the next network call adapts labels, shapes and the other rooms
+to it. No retraining.
+
+The energy, on the axis-aligned bounding boxes of the rooms (centre + the decoded shape's
+extent, metres), over pairs of slots i < j:
+
+* overlap: 1/2 w_i w_j max(0, min_a d_ij^a)^2, with d_ij^a = min(hi_i^a - lo_j^a,
+  hi_j^a - lo_i^a) the depth of penetration along axis a (the distance one box must move to
+  clear the other); its gradient is the minimum translation that separates two boxes, so a
+  step of ``overlap`` removes that fraction of every penetration (both rooms move);
+* attraction (``attract`` > 0): 1/2 p_ij sum_a max(0, -d_ij^a)^2, pulling rooms the network
+  believes connected (p_ij = p(e_ij = 1 | G_t)) until their boxes touch; with
+  ``contact_range`` > 0 also any two rooms whose boxes face each other (overlap along one axis)
+  across a gap narrower than that (p_ij = 1): rooms of a building share their walls;
+* gravity (``gravity`` > 0): 1/2 w_i |c_i - c_bar|^2 towards the occupancy-weighted mean
+  centre c_bar of the layout, so that, against the overlap term, rooms pack.
+
+w_i is the network's belief that slot i holds a room, 1 - p(empty | G_t). Shapes are only read
+(decoded with the shape autoencoder, no gradient): the network itself reshapes the rooms.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from .encoding import CENTRE_SCALE, symmetric_from_upper
+
+#: The setting ``RoomPredictor.use_guidance()`` (``--guide``) applies: every overlap removed,
+#: connected and facing rooms (gap < 1 m) pulled together, 10 gradient steps per reverse step,
+#: at every step (docs/results.md, "Layout guidance").
+DEFAULT_GUIDANCE: dict[str, float] = {
+    "overlap": 1.0,
+    "attract": 1.0,
+    "contact_range": 1.0,
+    "iterations": 10,
+}
+
+#: Decoder of shape codes: (R, D) codes in the room model's space -> (R, P, 2) room-centred
+#: boundary points in metres.
+DecodeCodes = Callable[[Tensor], Tensor]
+
+
+@dataclass
+class LayoutGuidance:
+    """The layout energy's gradient step on the centres of a clean estimate x_0.
+
+    ``overlap``: fraction of each box penetration removed per step (0..1); ``attract``: the
+    same for the gap between boxes of believed-connected rooms; ``last_fraction``: guidance
+    acts in the last this-fraction of the reverse steps (1 = all); ``iterations``: gradient
+    steps per reverse step.
+    """
+
+    decode: DecodeCodes
+    overlap: float = 1.0
+    attract: float = 0.0
+    gravity: float = 0.0
+    contact_range: float = 0.0
+    last_fraction: float = 1.0
+    iterations: int = 1
+    centre_scale: float = CENTRE_SCALE
+
+    def __post_init__(self) -> None:
+        if not all(0.0 <= v <= 1.0 for v in (self.overlap, self.attract, self.gravity)):
+            raise ValueError("overlap, attract and gravity must lie in [0, 1]")
+        if not 0.0 <= self.last_fraction <= 1.0:
+            raise ValueError("last_fraction must lie in [0, 1]")
+        if self.iterations < 1:
+            raise ValueError("iterations must be >= 1")
+
+    def active(self, step: int, num_steps: int) -> bool:
+        """Whether reverse step ``step`` (num_steps - 1 .. 0) is guided."""
+        on = self.overlap > 0 or self.attract > 0 or self.gravity > 0
+        return on and step < self.last_fraction * num_steps
+
+    def boxes(self, geometry: Tensor) -> tuple[Tensor, Tensor]:
+        """Offsets (B, N, 2) of each room's box corners from its centre, metres: lo, hi."""
+        B, N, G = geometry.shape
+        with torch.no_grad():
+            pts = self.decode(geometry[..., 2:].reshape(B * N, G - 2))  # (B*N, P, 2)
+        pts = pts.reshape(B, N, -1, 2).to(geometry.dtype)
+        return pts.min(dim=2).values, pts.max(dim=2).values
+
+    def energy(
+        self,
+        centres: Tensor,
+        lo: Tensor,
+        hi: Tensor,
+        occupancy: Tensor,
+        edge_belief: Tensor,
+        fixed: Tensor | None = None,
+        cohesion: bool = False,
+    ) -> Tensor:
+        """Layout energy (scalar) of centres (B, N, 2) m, box offsets lo / hi (B, N, 2),
+        occupancy (B, N) in [0, 1] and pair beliefs edge_belief (B, N, N), symmetric: the
+        overlap term, or with ``cohesion`` the attraction and gravity terms. Pairs of one
+        ``fixed`` (B, N) room and a free one count twice (the free one takes the whole step),
+        pairs of two fixed rooms not at all."""
+        a_lo, a_hi = centres + lo, centres + hi  # (B, N, 2)
+        # d[b, i, j, a]: penetration depth of boxes i and j along axis a (< 0: apart by -d)
+        d = torch.minimum(
+            a_hi[:, :, None] - a_lo[:, None, :], a_hi[:, None, :] - a_lo[:, :, None]
+        )  # (B, N, N, 2)
+        N = centres.shape[1]
+        upper = torch.triu(torch.ones(N, N, dtype=torch.bool, device=centres.device), 1)
+        pen = d.min(dim=-1).values.clamp_min(0.0)  # (B, N, N)
+        w = occupancy[:, :, None] * occupancy[:, None, :] * upper  # (B, N, N)
+        if fixed is not None:
+            free = (~fixed).to(w.dtype)  # (B, N)
+            n_free = free[:, :, None] + free[:, None, :]  # (B, N, N): 2, 1 or 0 free rooms
+            w = w * torch.where(n_free > 1.5, 1.0, 2.0 * n_free)
+        if not cohesion:
+            return self.overlap * 0.5 * (w * pen.pow(2)).sum()
+        e = centres.new_zeros(())
+        if self.attract > 0:
+            gap = (-d).clamp_min(0.0)  # (B, N, N, 2)
+            pull = edge_belief  # (B, N, N)
+            if self.contact_range > 0:
+                with torch.no_grad():  # facing across a narrow gap: along x with y overlap, ...
+                    narrow = (gap > 0) & (gap < self.contact_range)  # (B, N, N, 2)
+                    facing = (narrow & (d.flip(-1) > 0)).any(dim=-1)  # (B, N, N)
+                pull = torch.maximum(pull, facing.to(pull.dtype))
+            e = e + self.attract * 0.5 * (pull * w * upper * gap.pow(2).sum(dim=-1)).sum()
+        if self.gravity > 0:
+            occ = occupancy[..., None]  # (B, N, 1)
+            total = occ.sum(dim=1, keepdim=True).clamp_min(1e-6)  # (B, 1, 1)
+            mean = ((occ * centres).sum(dim=1, keepdim=True) / total).detach()  # (B, 1, 2)
+            # a step (0.5 x gradient) moves a room this fraction of the way to the mean
+            e = e + self.gravity * (occ * (centres - mean).pow(2)).sum()
+        return e
+
+    def __call__(
+        self,
+        x0: Tensor,
+        occupancy: Tensor,
+        edge_belief: Tensor,
+        step: int,
+        num_steps: int,
+        fixed: Tensor | None = None,
+    ) -> Tensor:
+        """The guided clean estimate (B, N, 2 + D): centres moved, codes unchanged.
+
+        ``x0`` (B, N, 2 + D) in the model's frame (centres / :data:`CENTRE_SCALE`),
+        ``occupancy`` (B, N), ``edge_belief`` (B, P) over the upper-triangle pairs; rooms
+        marked ``fixed`` (B, N) bool (the input rooms of a completion) push but never move."""
+        if not self.active(step, num_steps):
+            return x0
+        lo, hi = self.boxes(x0)
+        belief = symmetric_from_upper(edge_belief, x0.shape[1]).to(x0.dtype)  # (B, N, N)
+        occ = occupancy.to(x0.dtype)
+        c = x0[..., :2].detach() * self.centre_scale  # (B, N, 2) metres
+        # cohesion first, overlap last: the estimate handed on has the overlaps resolved
+        terms = ([True] if self.attract > 0 or self.gravity > 0 else []) + [False]
+        for _ in range(self.iterations):
+            for cohesion in terms:
+                c = c.detach().requires_grad_(True)
+                with torch.enable_grad():
+                    energy = self.energy(c, lo, hi, occ, belief, fixed, cohesion)
+                    (grad,) = torch.autograd.grad(energy, c)  # (B, N, 2)
+                if fixed is not None:
+                    grad = grad.masked_fill(fixed[..., None], 0.0)
+                # a unit step removes each pair's penetration (or gap) once over: both
+                # rooms move half
+                c = c - 0.5 * grad
+        out = x0.clone()
+        out[..., :2] = c.detach() / self.centre_scale
+        return out
