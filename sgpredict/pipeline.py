@@ -47,6 +47,12 @@ class Completer:
     #: objects are left as decoded (not squared to the walls or moved back into their room).
     #: Observed rooms and objects are kept exactly either way.
     raw: bool = False
+    #: Layout guidance inside the room layer's reverse chain (ours, not the paper's; see
+    #: :mod:`sgpredict.rooms.guidance`): rooms that do not overlap before any clean-up.
+    #: None = the measured best of each task: on for completion (FID 20.5 -> 18.7 on the
+    #: masked test split, 63.2 -> 58.3 on the real houses), off for unconditioned generation
+    #: (where the clean-up does better without it); docs/results.md, "Layout guidance".
+    guidance: bool | None = None
     _rooms: object | None = field(default=None, repr=False)
     _objects: object | None = field(default=None, repr=False)
 
@@ -116,6 +122,7 @@ class Completer:
             if self.method == "retrieval":
                 raise InputError("retrieval completion needs at least one observed or partial room")
         if self.method == "diffusion":
+            self._guide(completion=True)
             samples = self.rooms.complete(
                 scene, num_samples=num_samples, seed=seed, steps=self.steps
             )
@@ -143,6 +150,7 @@ class Completer:
                 raise InputError(
                     f"scene {i} has {len(sc.rooms)} rooms; the room model supports at most {limit}"
                 )
+        self._guide(completion=True)
         samples = self.rooms.complete_many(
             scenes, seed=seed, steps=self.steps, batch_size=batch_size
         )
@@ -155,6 +163,7 @@ class Completer:
         """Unconditioned generation of ``num_scenes`` buildings (diffusion only)."""
         if self.method != "diffusion":
             raise InputError("unconditioned generation needs --method diffusion")
+        self._guide(completion=False)
         scenes = self.rooms.generate(num_scenes, seed=seed, steps=self.steps, batch_size=batch_size)
         out = []
         for i, scene in enumerate(scenes):
@@ -162,6 +171,11 @@ class Completer:
                 scene = self.objects.furnish(scene, seed=seed + 7919 * (i + 1), steps=self.steps)
             out.append(self._finish(SceneGraph(), scene, i, seed))
         return out
+
+    def _guide(self, completion: bool) -> None:
+        """Layout guidance of the diffusion room predictor for the task at hand."""
+        on = completion if self.guidance is None else self.guidance
+        self.rooms.use_guidance(on)
 
     def _finish(self, source: SceneGraph, sample: SceneGraph, index: int, seed: int) -> SceneGraph:
         metadata = dict(sample.metadata)

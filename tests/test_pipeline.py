@@ -138,3 +138,73 @@ def test_cli_pipeline_import_hydra_complete_render(tmp_path):
     rendered = run_cli("render", "-", "-o", str(tmp_path / "g.png"), stdin=completed.stdout)
     assert rendered.returncode == 0, rendered.stderr
     assert (tmp_path / "g.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def _overlap_share(scenes) -> float:
+    """Area counted twice over the area covered, over all scenes (0 = no overlaps)."""
+    import shapely
+
+    double, covered = 0.0, 0.0
+    for s in scenes:
+        polys = [Polygon(r.polygon).buffer(0) for r in s.rooms]
+        covered += shapely.union_all(polys).area
+        double += sum(p.area for p in polys) - shapely.union_all(polys).area
+    return double / covered
+
+
+def test_guidance_makes_raw_layouts_overlap_far_less():
+    plain = Completer(steps=20, raw=True, with_objects=False).generate(16, seed=1)
+    guided = Completer(steps=20, raw=True, with_objects=False, guidance=True).generate(16, seed=1)
+    assert [len(s.rooms) for s in guided] != [] and len(guided) == 16
+    # the network alone double-counts 30-50 % of its area; guided, a few per cent at most
+    assert _overlap_share(guided) < 0.5 * _overlap_share(plain)
+    assert _overlap_share(guided) < 0.08
+
+
+def test_guided_completion_keeps_the_observation(partial):
+    guided = Completer(steps=5, guidance=True, with_objects=False)
+    observed = {r.id: r for r in partial.rooms if r.status == "observed"}
+    results = guided.complete(partial, num_samples=3, seed=4)
+    assert guided.rooms.guidance is not None
+    for s in results:
+        assert check_scene(s) == []
+        rooms = s.room_by_id()
+        assert all(rooms[k] == v for k, v in observed.items())
+    plain = Completer(steps=5, guidance=False, with_objects=False)
+    unguided = plain.complete(partial, num_samples=3, seed=4)
+    assert plain.rooms.guidance is None
+    assert [s.rooms for s in unguided] != [s.rooms for s in results]
+
+
+def test_guidance_default_is_on_for_completion_and_off_for_generation(partial):
+    completer = Completer(steps=5, with_objects=False)
+    completer.generate(1, seed=0)
+    assert completer.rooms.guidance is None
+    completer.complete(partial, num_samples=1, seed=0)
+    assert completer.rooms.guidance is not None
+    completer.complete_many([partial], seed=0)
+    assert completer.rooms.guidance is not None
+
+
+def test_unknown_guidance_setting_is_a_clear_error(completer):
+    with pytest.raises(InputError, match="unknown guidance"):
+        completer.rooms.use_guidance(strength=2.0)
+    with pytest.raises(InputError, match="guidance"):
+        completer.rooms.use_guidance(overlap=3.0)
+    completer.rooms.use_guidance(False)
+    assert completer.rooms.guidance is None
+
+
+def test_cli_guide_switches(tmp_path):
+    from .conftest import run_cli_inprocess
+
+    out = tmp_path / "g.jsonl"
+    for flag in ("--guide", "--no-guide"):
+        res = run_cli_inprocess("generate", "-n", "2", "--steps", "5", "--no-objects", flag,
+                                "-o", str(out))  # fmt: skip
+        assert res.returncode == 0, res.stderr
+        assert len(out.read_text().splitlines()) == 2
+    res = run_cli_inprocess("complete", str(EXAMPLES / "apartment_partial.json"), "-o",
+                            str(tmp_path / "c.json"), "--steps", "5", "--no-objects",
+                            "--no-guide")  # fmt: skip
+    assert res.returncode == 0, res.stderr

@@ -52,6 +52,12 @@ def register(app: typer.Typer) -> None:
         raw: bool = typer.Option(
             False, "--raw", help="no clean-up of ours: keep overlapping rooms, objects as decoded"
         ),
+        guide: bool = typer.Option(
+            None,
+            "--guide/--no-guide",
+            help="layout guidance while sampling rooms (ours): rooms that fit together before "
+            "any clean-up (default: on, the measured better)",
+        ),
     ) -> None:
         if samples < 1:
             raise InputError(f"--samples must be at least 1, got {samples}")
@@ -64,6 +70,7 @@ def register(app: typer.Typer) -> None:
             steps=steps,
             manhattan=default_manhattan(scene) if manhattan is None else manhattan,
             raw=raw,
+            guidance=guide,
         )
         with err_console.status(f"completing {samples} sample(s) with {method}"):
             results = completer.complete(scene, num_samples=samples, seed=seed)

@@ -30,6 +30,12 @@ def register(app: typer.Typer) -> None:
         raw: bool = typer.Option(
             False, "--raw", help="no clean-up of ours: keep overlapping rooms, objects as decoded"
         ),
+        guide: bool = typer.Option(
+            None,
+            "--guide/--no-guide",
+            help="layout guidance while sampling rooms (ours): rooms that fit together before "
+            "any clean-up (default: off, the measured better)",
+        ),
     ) -> None:
         from ..pipeline import Completer
 
@@ -41,6 +47,7 @@ def register(app: typer.Typer) -> None:
             with_objects=not no_objects,
             steps=steps,
             raw=raw,
+            guidance=guide,
         )
         with err_console.status(f"generating {count} scene(s)"):
             scenes = completer.generate(count, seed=seed, batch_size=batch_size)

@@ -84,6 +84,7 @@ from .encoding import (
     scene_origin,
     symmetric_from_upper,
 )
+from .guidance import DEFAULT_GUIDANCE, LayoutGuidance
 from .model import RoomDiffusion, SampleOutput
 from .variants import get_variant
 
@@ -151,6 +152,7 @@ class RoomPredictor:
         align_rooms: bool = False,
         align_tolerance: float = ALIGN_TOLERANCE,
         min_push_fraction: float = DEFAULT_MIN_PUSH_FRACTION,
+        guidance: LayoutGuidance | None = None,
     ) -> None:
         if int(codec.latent_dim) != model.latent_dim:
             raise InputError(
@@ -215,6 +217,26 @@ class RoomPredictor:
         #: of the smaller one's area; slighter overlaps are clipped (a push moves the whole
         #: room; 0, the default, pushes every overlap).
         self.min_push_fraction = min_push_fraction
+        #: Ours: layout guidance inside the reverse chain (:mod:`sgpredict.rooms.guidance`):
+        #: the network's clean estimate of the room centres is moved at every step so that
+        #: room boxes stop overlapping (and believed connections close their gaps), and the
+        #: network adapts the rest of the layout to it. None: the plain chain.
+        self.guidance = guidance
+
+    def use_guidance(self, on: bool = True, **settings: float) -> None:
+        """Turn layout guidance on (:data:`sgpredict.rooms.guidance.DEFAULT_GUIDANCE`,
+        overridden by ``settings``: the fields of :class:`LayoutGuidance`) or off."""
+        if not on:
+            self.guidance = None
+            return
+        unknown = set(settings) - set(LayoutGuidance.__dataclass_fields__) - {"decode"}
+        if unknown:
+            raise InputError(f"unknown guidance setting(s): {', '.join(sorted(unknown))}")
+        cfg = {**DEFAULT_GUIDANCE, **settings}
+        try:
+            self.guidance = LayoutGuidance(self.codec.decode, **cfg)  # type: ignore[arg-type]
+        except ValueError as exc:
+            raise InputError(f"guidance: {exc}") from exc
 
     def set_raw(self, raw: bool = True) -> None:
         """Turn every clean-up step of ours off (``raw``) or back on: overlap resolution,
@@ -291,7 +313,9 @@ class RoomPredictor:
         for start in range(0, num_scenes, batch_size):
             b = min(batch_size, num_scenes - start)
             t0 = time.perf_counter()
-            out = self.model.sample(b, steps=steps, generator=gen, device=self.device)
+            out = self.model.sample(
+                b, steps=steps, generator=gen, device=self.device, guidance=self.guidance
+            )
             sample_s = time.perf_counter() - t0
             for k in range(b):
                 scenes.append(self.decode_generated(out, k, steps, seed, start + k, sample_s / b))
@@ -346,8 +370,9 @@ class RoomPredictor:
             cond = prepared.condition(b, self)
             t0 = time.perf_counter()
             out = self.model.sample(
-                b, steps=steps, generator=gen, condition=cond, device=self.device
-            )
+                b, steps=steps, generator=gen, condition=cond, device=self.device,
+                guidance=self.guidance,
+            )  # fmt: skip
             sample_s = time.perf_counter() - t0
             for k in range(b):
                 results.append(self._decode_completion(scene, prepared, out, k, steps, seed,
@@ -381,8 +406,9 @@ class RoomPredictor:
             cond = Condition.concat([p.condition(1, self) for p in preps])
             t0 = time.perf_counter()
             out = self.model.sample(
-                len(chunk), steps=steps, generator=gen, condition=cond, device=self.device
-            )
+                len(chunk), steps=steps, generator=gen, condition=cond, device=self.device,
+                guidance=self.guidance,
+            )  # fmt: skip
             per = (time.perf_counter() - t0) / len(chunk)
             for k, (sc, prep) in enumerate(zip(chunk, preps, strict=True)):
                 results.append(self._decode_completion(sc, prep, out, k, steps, seed, 0, per))
