@@ -20,6 +20,9 @@ with the same arguments), then decodes them with every clean-up in ``--cleanups`
 * ``connect+align-clipF`` (F 0.1, 0.3, 0.5): as ``connect+align``, overlaps of at most F of
   the smaller room clipped instead of pushed apart (``RoomPredictor.min_push_fraction``).
 
+``--guide-overlap`` / ``--guide-attract`` / ``--guide-gravity`` / ``--guide-last`` /
+``--guide-iters`` sample with layout guidance (:class:`sgpredict.rooms.guidance.LayoutGuidance`).
+
 Each is evaluated against ``--ref`` with the metrics of ``sgpredict evaluate`` (``--fid`` adds
 FID/KID) plus the mean gap between connected rooms; one JSON line per clean-up is printed and
 all are written to ``OUT/cleanups.json``. Also printed: the share of scenes whose room graph
@@ -47,6 +50,7 @@ from sgpredict.geometry.polygons import to_shapely
 from sgpredict.io.json import dumps_scene
 from sgpredict.metrics.graph import adjacency
 from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
+from sgpredict.rooms.guidance import LayoutGuidance
 from sgpredict.rooms.model import SampleOutput
 from sgpredict.rooms.predictor import RoomPredictor
 
@@ -112,6 +116,37 @@ def main() -> None:
     )
     ap.add_argument("--eps-scale", type=float, default=1.0,
                     help="epsilon scaling of the geometry steps (1: none)")  # fmt: skip
+    ap.add_argument(
+        "--guide-overlap",
+        type=float,
+        default=0.0,
+        help="layout guidance: share of box overlaps removed per step (0: off)",
+    )
+    ap.add_argument(
+        "--guide-attract",
+        type=float,
+        default=0.0,
+        help="layout guidance: share of gaps of believed connections closed per step",
+    )
+    ap.add_argument(
+        "--guide-gravity",
+        type=float,
+        default=0.0,
+        help="layout guidance: pull towards the layout's mean centre per step",
+    )
+    ap.add_argument(
+        "--guide-last",
+        type=float,
+        default=1.0,
+        help="layout guidance acts in this last fraction of the reverse steps",
+    )
+    ap.add_argument("--guide-iters", type=int, default=1)
+    ap.add_argument(
+        "--guide-contact",
+        type=float,
+        default=0.0,
+        help="layout guidance: attraction also between rooms facing across a gap below this (m)",
+    )
     ap.add_argument("--fid", action="store_true")
     ap.add_argument("--samples", default=None,
                     help="decode these cached samples (an OUT/samples.pt of an earlier run, its "
@@ -126,6 +161,10 @@ def main() -> None:
     key = {"checkpoint": pred.info.get("sha256"), "n": args.n, "steps": steps, "seed": args.seed,
            "eta": args.eta, "eps_scale": args.eps_scale,
            "fields": [f.name for f in dataclasses.fields(SampleOutput)]}  # fmt: skip
+    guide = [args.guide_overlap, args.guide_attract, args.guide_gravity, args.guide_last,
+             args.guide_iters] + ([args.guide_contact] if args.guide_contact else [])  # fmt: skip
+    if any(guide[:3]):  # (unguided runs keep the cache key of earlier runs)
+        key["guidance"] = guide
     samples = None
     if args.samples:
         saved = torch.load(args.samples, weights_only=True)["out"]
@@ -136,12 +175,20 @@ def main() -> None:
             samples = SampleOutput(**saved["out"])
     if samples is None:
         gen = torch.Generator().manual_seed(args.seed)
+        guidance = None
+        if any(guide[:3]):
+            guidance = LayoutGuidance(pred.codec.decode, overlap=args.guide_overlap,
+                                      attract=args.guide_attract, gravity=args.guide_gravity,
+                                      last_fraction=args.guide_last,
+                                      iterations=args.guide_iters,
+                                      contact_range=args.guide_contact)  # fmt: skip
         parts = []
         t0 = time.perf_counter()
         for start in range(0, args.n, 64):
             b = min(64, args.n - start)
             parts.append(pred.model.sample(b, steps=steps, generator=gen, geometry_eta=args.eta,
-                                           geometry_eps_scale=args.eps_scale))  # fmt: skip
+                                           geometry_eps_scale=args.eps_scale,
+                                           guidance=guidance))  # fmt: skip
         print(f"sampled {args.n} scenes in {time.perf_counter() - t0:.1f} s", flush=True)
         samples = SampleOutput(
             **{

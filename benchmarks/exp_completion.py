@@ -89,12 +89,18 @@ def run_method(
     manhattan: dict[str, bool],
     steps: int | None,
     checkpoints: Path | None = None,
+    guidance: bool = False,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
     completers = {
         m: Completer(
-            method=method, with_objects=False, steps=steps, manhattan=m, checkpoints=checkpoints
+            method=method,
+            with_objects=False,
+            steps=steps,
+            manhattan=m,
+            checkpoints=checkpoints,
+            guidance=guidance and method == "diffusion",
         )
         for m in set(manhattan.values()) or {True}
     }
@@ -192,6 +198,9 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--no-fid", action="store_true")
     parser.add_argument(
+        "--guide", action="store_true", help="diffusion with layout guidance (Completer.guidance)"
+    )
+    parser.add_argument(
         "--checkpoints", type=Path, default=None,
         help="folder with rooms.pt and shape_ae.pt (default: the bundled checkpoints/)",
     )  # fmt: skip
@@ -235,7 +244,7 @@ def main() -> None:
     for method in args.methods.split(","):
         gen_dir = folder / method
         runs[method] = run_method(
-            method, partial_dir, gen_dir, manhattan, args.steps, args.checkpoints
+            method, partial_dir, gen_dir, manhattan, args.steps, args.checkpoints, args.guide
         )
         print(
             f"{method}: {runs[method]['completed']} completed, "

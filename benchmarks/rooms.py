@@ -7,11 +7,13 @@ no checkpoint exists or ``--fresh`` is given):
 * training steps per second at batch 64 (synthetic slot batches, so no data is needed);
 * network-only sampling time per scene at batch 1 and per batch of 64, for each number of
   reverse steps in ``--steps`` (respaced from T = 1000);
+* with ``--guide``, the same with the default layout guidance
+  (:data:`sgpredict.rooms.guidance.DEFAULT_GUIDANCE`);
 * with ``--decode``, the end-to-end generate() time including shape decoding and
   post-processing (needs the shape autoencoder).
 
 Usage:
-    .venv/bin/python benchmarks/rooms.py [--threads 1] [--steps 1000 100 50] [--fresh]
+    .venv/bin/python benchmarks/rooms.py [--threads 1] [--steps 1000 100 50] [--fresh] [--guide]
 """
 
 from __future__ import annotations
@@ -70,6 +72,11 @@ def main() -> None:
     ap.add_argument("--variant", default="cont-label-disc-edge")
     ap.add_argument("--latent-dim", type=int, default=32)
     ap.add_argument("--decode", action="store_true", help="also time generate() end to end")
+    ap.add_argument(
+        "--guide",
+        action="store_true",
+        help="also time sampling with the default layout guidance (bundled shape autoencoder)",
+    )
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     model, source = load_model(args.fresh, args.variant, args.latent_dim)
@@ -98,19 +105,27 @@ def main() -> None:
     dt = (time.perf_counter() - t0) / args.train_steps
     print(f"training: {1 / dt:.2f} steps/s at batch 64 ({dt:.3f} s per step)")
 
-    # Sampling (network + noise processes only).
+    # Sampling (network + noise processes only; with --guide also with layout guidance).
     model.eval()
+    guidances: list[tuple[str, object]] = [("", None)]
+    if args.guide:
+        from sgpredict.rooms.guidance import DEFAULT_GUIDANCE, LayoutGuidance
+        from sgpredict.rooms.predictor import RoomPredictor
+
+        codec = RoomPredictor.from_checkpoint().codec
+        guidances.append((" guided", LayoutGuidance(codec.decode, **DEFAULT_GUIDANCE)))
     for steps in args.steps:
         for B in args.batches:
             if steps * B > args.max_work:
                 print(f"sampling {steps:4d} steps, batch {B:2d}: skipped (--max-work)")
                 continue
-            gen = torch.Generator().manual_seed(0)
-            t0 = time.perf_counter()
-            model.sample(B, steps=steps, generator=gen)
-            dt = time.perf_counter() - t0
-            print(f"sampling {steps:4d} steps, batch {B:2d}: {dt:7.2f} s per batch, "
-                  f"{dt / B:6.3f} s per scene")  # fmt: skip
+            for name, guidance in guidances:
+                gen = torch.Generator().manual_seed(0)
+                t0 = time.perf_counter()
+                model.sample(B, steps=steps, generator=gen, guidance=guidance)
+                dt = time.perf_counter() - t0
+                print(f"sampling{name} {steps:4d} steps, batch {B:2d}: {dt:7.2f} s per batch, "
+                      f"{dt / B:6.3f} s per scene")  # fmt: skip
 
     if args.decode:
         from sgpredict.rooms.predictor import RoomPredictor
