@@ -89,7 +89,7 @@ def run_method(
     manhattan: dict[str, bool],
     steps: int | None,
     checkpoints: Path | None = None,
-    guidance: bool = False,
+    guidance: bool | None = None,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
@@ -100,7 +100,7 @@ def run_method(
             steps=steps,
             manhattan=m,
             checkpoints=checkpoints,
-            guidance=guidance and method == "diffusion",
+            guidance=guidance if method == "diffusion" else None,
         )
         for m in set(manhattan.values()) or {True}
     }
@@ -197,9 +197,14 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--no-fid", action="store_true")
-    parser.add_argument(
-        "--guide", action="store_true", help="diffusion with layout guidance (Completer.guidance)"
-    )
+    guide = parser.add_mutually_exclusive_group()
+    guide.add_argument(
+        "--guide", dest="guide", action="store_true", default=None,
+        help="diffusion with layout guidance (default: Completer's, on for completion)",
+    )  # fmt: skip
+    guide.add_argument("--no-guide", dest="guide", action="store_false",
+                       help="diffusion without layout guidance")  # fmt: skip
+    parser.set_defaults(guide=None)
     parser.add_argument(
         "--checkpoints", type=Path, default=None,
         help="folder with rooms.pt and shape_ae.pt (default: the bundled checkpoints/)",
