@@ -140,6 +140,12 @@ def main() -> None:
         default=1.0,
         help="layout guidance acts in this last fraction of the reverse steps",
     )
+    ap.add_argument(
+        "--guide-free",
+        type=float,
+        default=0.0,
+        help="layout guidance stops for this last fraction of the reverse steps",
+    )
     ap.add_argument("--guide-iters", type=int, default=1)
     ap.add_argument(
         "--guide-contact",
@@ -161,9 +167,11 @@ def main() -> None:
     key = {"checkpoint": pred.info.get("sha256"), "n": args.n, "steps": steps, "seed": args.seed,
            "eta": args.eta, "eps_scale": args.eps_scale,
            "fields": [f.name for f in dataclasses.fields(SampleOutput)]}  # fmt: skip
-    guide = [args.guide_overlap, args.guide_attract, args.guide_gravity, args.guide_last,
-             args.guide_iters] + ([args.guide_contact] if args.guide_contact else [])  # fmt: skip
-    if any(guide[:3]):  # (unguided runs keep the cache key of earlier runs)
+    guide = {"overlap": args.guide_overlap, "attract": args.guide_attract,
+             "gravity": args.guide_gravity, "last": args.guide_last, "free": args.guide_free,
+             "iterations": args.guide_iters, "contact": args.guide_contact}  # fmt: skip
+    guided = args.guide_overlap > 0 or args.guide_attract > 0 or args.guide_gravity > 0
+    if guided:  # (unguided runs keep the cache key of earlier runs)
         key["guidance"] = guide
     samples = None
     if args.samples:
@@ -176,10 +184,11 @@ def main() -> None:
     if samples is None:
         gen = torch.Generator().manual_seed(args.seed)
         guidance = None
-        if any(guide[:3]):
+        if guided:
             guidance = LayoutGuidance(pred.codec.decode, overlap=args.guide_overlap,
                                       attract=args.guide_attract, gravity=args.guide_gravity,
                                       last_fraction=args.guide_last,
+                                      free_fraction=args.guide_free,
                                       iterations=args.guide_iters,
                                       contact_range=args.guide_contact)  # fmt: skip
         parts = []

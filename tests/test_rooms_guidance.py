@@ -52,6 +52,8 @@ def test_partial_strength_empty_slots_and_inactive_steps() -> None:
     assert torch.equal(out[0, 2], x0[0, 2])
     late = LayoutGuidance(CODEC.decode, overlap=1.0, last_fraction=0.3)
     assert late.active(2, 10) and not late.active(3, 10)
+    window = LayoutGuidance(CODEC.decode, overlap=1.0, last_fraction=0.5, free_fraction=0.2)
+    assert [window.active(i, 10) for i in range(10)] == [False] * 2 + [True] * 3 + [False] * 5
     assert torch.equal(late(x0, occupancy, torch.zeros(1, 3), step=5, num_steps=10), x0)
 
 
@@ -71,6 +73,8 @@ def test_invalid_settings_are_refused() -> None:
         LayoutGuidance(CODEC.decode, overlap=1.5)
     with pytest.raises(ValueError):
         LayoutGuidance(CODEC.decode, iterations=0)
+    with pytest.raises(ValueError):
+        LayoutGuidance(CODEC.decode, last_fraction=0.3, free_fraction=0.5)
 
 
 def test_guided_sampling_runs_and_changes_only_what_guidance_touches() -> None:

@@ -6,7 +6,7 @@ model"); the clean-up after sampling can push rooms apart, but the network never
 result, so the layout it leaves is ragged. Guidance acts inside the chain instead, in the way
 physics guidance of scene diffusion does (PhyScene, CVPR 2024) and "projected" diffusion
 samplers do: at every reverse step the network's clean estimate x_0 of the room centres is
-moved by one gradient step of a layout energy, and the reverse step x_t -> x_{t-1} is taken
+moved by a few gradient steps of a layout energy, and the reverse step x_t -> x_{t-1} is taken
 from the moved estimate, so the next network call adapts labels, shapes and the other rooms
 to it. No retraining.
 
@@ -59,8 +59,9 @@ class LayoutGuidance:
 
     ``overlap``: fraction of each box penetration removed per step (0..1); ``attract``: the
     same for the gap between boxes of believed-connected rooms; ``last_fraction``: guidance
-    acts in the last this-fraction of the reverse steps (1 = all); ``iterations``: gradient
-    steps per reverse step.
+    acts in the last this-fraction of the reverse steps (1 = all), and not in the last
+    ``free_fraction`` of them (0 = none: the network alone finishes the layout);
+    ``iterations``: gradient steps per reverse step.
     """
 
     decode: DecodeCodes
@@ -69,21 +70,22 @@ class LayoutGuidance:
     gravity: float = 0.0
     contact_range: float = 0.0
     last_fraction: float = 1.0
+    free_fraction: float = 0.0
     iterations: int = 1
     centre_scale: float = CENTRE_SCALE
 
     def __post_init__(self) -> None:
         if not all(0.0 <= v <= 1.0 for v in (self.overlap, self.attract, self.gravity)):
             raise ValueError("overlap, attract and gravity must lie in [0, 1]")
-        if not 0.0 <= self.last_fraction <= 1.0:
-            raise ValueError("last_fraction must lie in [0, 1]")
+        if not 0.0 <= self.free_fraction <= self.last_fraction <= 1.0:
+            raise ValueError("need 0 <= free_fraction <= last_fraction <= 1")
         if self.iterations < 1:
             raise ValueError("iterations must be >= 1")
 
     def active(self, step: int, num_steps: int) -> bool:
         """Whether reverse step ``step`` (num_steps - 1 .. 0) is guided."""
         on = self.overlap > 0 or self.attract > 0 or self.gravity > 0
-        return on and step < self.last_fraction * num_steps
+        return on and self.free_fraction * num_steps <= step < self.last_fraction * num_steps
 
     def boxes(self, geometry: Tensor) -> tuple[Tensor, Tensor]:
         """Offsets (B, N, 2) of each room's box corners from its centre, metres: lo, hi."""
