@@ -98,24 +98,8 @@ def mean_room_area(scenes) -> float:
     return float(np.mean(areas)) if areas else float("nan")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("checkpoint")
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--ref", required=True)
-    ap.add_argument("--n", type=int, default=128)
-    ap.add_argument("--steps", type=int, default=None)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--cleanups", default=",".join(CLEANUPS))
-    ap.add_argument(
-        "--eta",
-        type=float,
-        default=1.0,
-        help="DDIM noise scale of the geometry steps (1: DDPM, 0: deterministic)",
-    )
-    ap.add_argument("--eps-scale", type=float, default=1.0,
-                    help="epsilon scaling of the geometry steps (1: none)")  # fmt: skip
+def add_guidance_arguments(ap: argparse.ArgumentParser) -> None:
+    """The ``--guide-*`` flags of layout guidance (all off by default)."""
     ap.add_argument(
         "--guide-overlap",
         type=float,
@@ -153,6 +137,47 @@ def main() -> None:
         default=0.0,
         help="layout guidance: attraction also between rooms facing across a gap below this (m)",
     )
+
+
+def guidance_settings(args: argparse.Namespace) -> dict | None:
+    """The :class:`LayoutGuidance` fields of the ``--guide-*`` flags (None: unguided)."""
+    if not (args.guide_overlap > 0 or args.guide_attract > 0 or args.guide_gravity > 0):
+        return None
+    return {"overlap": args.guide_overlap, "attract": args.guide_attract,
+            "gravity": args.guide_gravity, "last_fraction": args.guide_last,
+            "free_fraction": args.guide_free, "iterations": args.guide_iters,
+            "contact_range": args.guide_contact}  # fmt: skip
+
+
+def concat_samples(parts: list[SampleOutput]) -> SampleOutput:
+    """One :class:`SampleOutput` from batches of them, in order."""
+    return SampleOutput(
+        **{
+            f.name: torch.cat([getattr(p, f.name) for p in parts])
+            for f in dataclasses.fields(SampleOutput)
+        }
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("checkpoint")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--ref", required=True)
+    ap.add_argument("--n", type=int, default=128)
+    ap.add_argument("--steps", type=int, default=None)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--cleanups", default=",".join(CLEANUPS))
+    ap.add_argument(
+        "--eta",
+        type=float,
+        default=1.0,
+        help="DDIM noise scale of the geometry steps (1: DDPM, 0: deterministic)",
+    )
+    ap.add_argument("--eps-scale", type=float, default=1.0,
+                    help="epsilon scaling of the geometry steps (1: none)")  # fmt: skip
+    add_guidance_arguments(ap)
     ap.add_argument("--fid", action="store_true")
     ap.add_argument("--samples", default=None,
                     help="decode these cached samples (an OUT/samples.pt of an earlier run, its "
@@ -167,11 +192,8 @@ def main() -> None:
     key = {"checkpoint": pred.info.get("sha256"), "n": args.n, "steps": steps, "seed": args.seed,
            "eta": args.eta, "eps_scale": args.eps_scale,
            "fields": [f.name for f in dataclasses.fields(SampleOutput)]}  # fmt: skip
-    guide = {"overlap": args.guide_overlap, "attract": args.guide_attract,
-             "gravity": args.guide_gravity, "last": args.guide_last, "free": args.guide_free,
-             "iterations": args.guide_iters, "contact": args.guide_contact}  # fmt: skip
-    guided = args.guide_overlap > 0 or args.guide_attract > 0 or args.guide_gravity > 0
-    if guided:  # (unguided runs keep the cache key of earlier runs)
+    guide = guidance_settings(args)
+    if guide is not None:  # (unguided runs keep the cache key of earlier runs)
         key["guidance"] = guide
     samples = None
     if args.samples:
@@ -183,14 +205,7 @@ def main() -> None:
             samples = SampleOutput(**saved["out"])
     if samples is None:
         gen = torch.Generator().manual_seed(args.seed)
-        guidance = None
-        if guided:
-            guidance = LayoutGuidance(pred.codec.decode, overlap=args.guide_overlap,
-                                      attract=args.guide_attract, gravity=args.guide_gravity,
-                                      last_fraction=args.guide_last,
-                                      free_fraction=args.guide_free,
-                                      iterations=args.guide_iters,
-                                      contact_range=args.guide_contact)  # fmt: skip
+        guidance = None if guide is None else LayoutGuidance(pred.codec.decode, **guide)
         parts = []
         t0 = time.perf_counter()
         for start in range(0, args.n, 64):
@@ -199,12 +214,7 @@ def main() -> None:
                                            geometry_eps_scale=args.eps_scale,
                                            guidance=guidance))  # fmt: skip
         print(f"sampled {args.n} scenes in {time.perf_counter() - t0:.1f} s", flush=True)
-        samples = SampleOutput(
-            **{
-                f.name: torch.cat([getattr(p, f.name) for p in parts])
-                for f in dataclasses.fields(SampleOutput)
-            }
-        )
+        samples = concat_samples(parts)
         torch.save({"key": key, "out": dataclasses.asdict(samples)}, cache)
     results = {}
     for name in args.cleanups.split(","):

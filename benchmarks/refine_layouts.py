@@ -16,7 +16,6 @@ Usage:
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import itertools
 import json
 import time
@@ -25,6 +24,9 @@ from pathlib import Path
 import torch
 from cleanup_ablation import (  # benchmarks/, the script's folder, is on sys.path
     CLEANUPS,
+    add_guidance_arguments,
+    concat_samples,
+    guidance_settings,
     mean_connected_gap,
     mean_room_area,
     share_connected,
@@ -34,7 +36,6 @@ from sgpredict.io.json import dumps_scene, load_scenes
 from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
 from sgpredict.rooms.encoding import collate, encode_scene
 from sgpredict.rooms.guidance import LayoutGuidance
-from sgpredict.rooms.model import SampleOutput
 from sgpredict.rooms.predictor import RoomPredictor
 
 
@@ -51,9 +52,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--cleanups", default="raw,connect")
-    ap.add_argument("--guide-overlap", type=float, default=0.0)
-    ap.add_argument("--guide-attract", type=float, default=0.0)
-    ap.add_argument("--guide-gravity", type=float, default=0.0)
+    add_guidance_arguments(ap)
     ap.add_argument("--fid", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -62,14 +61,8 @@ def main() -> None:
     pred = RoomPredictor.from_checkpoint(args.checkpoint)
     steps = pred._steps(args.steps)
     scenes = [s for _, s in itertools.islice(load_scenes(args.scenes), args.n)]
-    guidance = None
-    if args.guide_overlap > 0 or args.guide_attract > 0 or args.guide_gravity > 0:
-        guidance = LayoutGuidance(
-            pred.codec.decode,
-            overlap=args.guide_overlap,
-            attract=args.guide_attract,
-            gravity=args.guide_gravity,
-        )
+    guide = guidance_settings(args)
+    guidance = None if guide is None else LayoutGuidance(pred.codec.decode, **guide)
     gen = torch.Generator().manual_seed(args.seed)
     parts = []
     t0 = time.perf_counter()
@@ -80,12 +73,7 @@ def main() -> None:
         parts.append(pred.model.sample(len(chunk), steps=steps, generator=gen, init=init,
                                        init_step=args.level, guidance=guidance))  # fmt: skip
     print(f"redrew {len(scenes)} scenes in {time.perf_counter() - t0:.1f} s", flush=True)
-    samples = SampleOutput(
-        **{
-            f.name: torch.cat([getattr(p, f.name) for p in parts])
-            for f in dataclasses.fields(SampleOutput)
-        }
-    )
+    samples = concat_samples(parts)
     n = len(scenes)
     results = {}
     for name in args.cleanups.split(","):

@@ -23,6 +23,15 @@ def box_geometry(centres_m: list[tuple[float, float]], sizes_m: list[tuple[float
     return g
 
 
+def tiny_model() -> RoomDiffusion:
+    """A small untrained room model over 5 slots (eval mode: no dropout)."""
+    torch.manual_seed(0)
+    net = {"num_layers": 1, "dx": 16, "de": 4, "dy": 8, "heads": 2}
+    model = RoomDiffusion(get_variant("disc-label-disc-edge"), latent_dim=4, max_rooms=5,
+                          num_steps=20, net=net)  # fmt: skip
+    return model.eval()
+
+
 def penetration(x0: torch.Tensor, i: int, j: int, size: float) -> float:
     """Overlap depth along x of two equal size-wide boxes on one row (m)."""
     gap = abs(float(x0[0, i, 0] - x0[0, j, 0])) * CENTRE_SCALE
@@ -78,10 +87,7 @@ def test_invalid_settings_are_refused() -> None:
 
 
 def test_guided_sampling_runs_and_changes_only_what_guidance_touches() -> None:
-    torch.manual_seed(0)
-    model = RoomDiffusion(get_variant("disc-label-disc-edge"), latent_dim=4, max_rooms=5,
-                          num_steps=20, net={"num_layers": 1, "dx": 16, "de": 4, "dy": 8,
-                                             "heads": 2}).eval()  # fmt: skip
+    model = tiny_model()
     plain = model.sample(3, steps=5, generator=torch.Generator().manual_seed(1))
     off = LayoutGuidance(CODEC.decode, overlap=1.0, last_fraction=0.0)
     same = model.sample(3, steps=5, generator=torch.Generator().manual_seed(1), guidance=off)
@@ -106,10 +112,7 @@ def test_fixed_rooms_push_but_never_move() -> None:
 
 
 def test_sampling_from_a_noised_clean_graph_runs_only_the_last_steps() -> None:
-    torch.manual_seed(0)
-    model = RoomDiffusion(get_variant("disc-label-disc-edge"), latent_dim=4, max_rooms=5,
-                          num_steps=20, net={"num_layers": 1, "dx": 16, "de": 4, "dy": 8,
-                                             "heads": 2}).eval()  # fmt: skip
+    model = tiny_model()
     prior = model.sample(2, steps=10, generator=torch.Generator().manual_seed(0))
     init = GraphState(prior.labels, prior.geometry, prior.edges[:, *upper_triangle(5)])
     calls = []

@@ -28,7 +28,6 @@ mask of the network is all ones here: the number of rooms is itself generated.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Protocol
 
 import torch
 from torch import Tensor, nn
@@ -45,6 +44,7 @@ from .encoding import (
     symmetric_from_upper,
     upper_triangle,
 )
+from .guidance import LayoutGuidance
 from .variants import Variant
 
 #: Number of edge classes of the discrete edge process: absent, present.
@@ -366,7 +366,7 @@ class RoomDiffusion(nn.Module):
         device: torch.device | str = "cpu",
         geometry_eta: float = 1.0,
         geometry_eps_scale: float = 1.0,
-        guidance: GeometryGuidance | None = None,
+        guidance: LayoutGuidance | None = None,
         init: GraphState | None = None,
         init_step: int | None = None,
     ) -> SampleOutput:
@@ -375,7 +375,7 @@ class RoomDiffusion(nn.Module):
         mixed in at every step (paper, Partial Conditioning). ``geometry_eta`` is the DDIM
         noise scale of the centres and shape codes (1: ancestral DDPM, 0: deterministic),
         ``geometry_eps_scale`` their epsilon scaling (1: none; see
-        :meth:`GaussianDiffusion.p_sample_x0`). ``guidance`` (e.g.
+        :meth:`GaussianDiffusion.p_sample_x0`). ``guidance`` (a
         :class:`~sgpredict.rooms.guidance.LayoutGuidance`) moves the clean geometry estimate of
         every step before the reverse step is taken from it. With ``init`` (a clean graph
         G_0 of ``batch_size`` scenes) the chain starts from q(G_s | init) at respaced step
@@ -473,22 +473,6 @@ class RoomDiffusion(nn.Module):
             return torch.softmax(out_edge, dim=-1)[..., 1]
         x0 = g.x0_from_output(xt_edges, t, out_edge[..., 0], "eps").clamp(-1.0, 1.0)
         return 0.5 * (x0 + 1.0)
-
-
-class GeometryGuidance(Protocol):
-    """Moves a clean geometry estimate during sampling (:mod:`sgpredict.rooms.guidance`)."""
-
-    def active(self, step: int, num_steps: int) -> bool: ...
-
-    def __call__(
-        self,
-        x0: Tensor,
-        occupancy: Tensor,
-        edge_belief: Tensor,
-        step: int,
-        num_steps: int,
-        fixed: Tensor | None = None,
-    ) -> Tensor: ...
 
 
 def with_replaced(state: GraphState, **fields: Tensor) -> GraphState:
