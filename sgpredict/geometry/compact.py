@@ -293,14 +293,9 @@ def _fill_holes(
     for hole in holes:
         if not 1e-6 < hole.area <= max_hole:
             continue
-        rim = hole.boundary
-        best, best_len = -1, 1e-6
-        for i in range(n):
-            if is_fixed[i]:
-                continue
-            shared = geoms[i].buffer(1e-6, join_style="mitre").intersection(rim).length
-            if shared > best_len:
-                best, best_len = i, shared
+        best = neighbour_sharing_most(
+            [g.buffer(1e-6, join_style="mitre") for g in geoms], is_fixed, hole.boundary
+        )
         if best < 0:
             continue
         merged = geoms[best].union(hole.buffer(1e-9, join_style="mitre"))
@@ -310,6 +305,19 @@ def _fill_holes(
         if ring is not None:
             out[best], geoms[best] = ring, to_shapely(ring).buffer(0)
     return out
+
+
+def neighbour_sharing_most(widened: Sequence, fixed: Sequence[bool], rim) -> int:
+    """Index of the movable room whose outline, ``widened`` by a hair (so touching counts),
+    covers the longest stretch of ``rim`` (a line geometry); -1 when none touches it."""
+    best, best_len = -1, 1e-6
+    for i, geom in enumerate(widened):
+        if fixed[i]:
+            continue
+        shared = geom.intersection(rim).length
+        if shared > best_len:
+            best, best_len = i, shared
+    return best
 
 
 def _snap_pass(
