@@ -15,6 +15,9 @@ with the same arguments), then decodes them with every clean-up in ``--cleanups`
   (``RoomPredictor.min_edge_belief = 0.5``);
 * ``connect``: as ``belief``, the room graph made connected
   (:func:`sgpredict.rooms.connectivity.connect_components`): the predictor's default;
+* ``connect+fillA`` (A 6, 8, 10, 20, 40): as ``connect``, then free regions of the layout's
+  bounding box up to A m^2 given to the rooms around them
+  (:func:`sgpredict.geometry.footprint.fill_notches`, ``RoomPredictor.fill_notch_area``);
 * ``NAME+align`` (any of the above): nearly coincident walls aligned first
   (:func:`sgpredict.geometry.align.align_walls`, ``RoomPredictor.align_rooms``);
 * ``connect+align-clipF`` (F 0.1, 0.3, 0.5): as ``connect+align``, overlaps of at most F of
@@ -62,6 +65,7 @@ _OFF = {
     "min_edge_belief": 0.0,
     "align_rooms": False,
     "min_push_fraction": 0.0,
+    "fill_notch_area": 0.0,
 }
 _ON = {"resolve_overlaps": True, "separate_overlaps": True, "compact_layout": True}
 CLEANUPS = {
@@ -76,6 +80,8 @@ CLEANUPS = {
 CLEANUPS.update({f"{k}+align": {**v, "align_rooms": True} for k, v in list(CLEANUPS.items())})
 CLEANUPS.update({f"connect+align-clip{f}": {**CLEANUPS["connect+align"], "min_push_fraction": f}
                  for f in (0.1, 0.3, 0.5)})  # fmt: skip
+CLEANUPS.update({f"connect+fill{a}": {**CLEANUPS["connect"], "fill_notch_area": float(a)}
+                 for a in (6, 8, 10, 20, 40)})  # fmt: skip
 
 
 def mean_connected_gap(scenes) -> float:

@@ -159,12 +159,18 @@ class Completer:
         return [self._finish(sc, sample, 0, seed) for sc, sample in zip(scenes, samples,
                                                                         strict=True)]  # fmt: skip
 
-    def generate(self, num_scenes: int, seed: int = 0, batch_size: int = 64) -> list[SceneGraph]:
-        """Unconditioned generation of ``num_scenes`` buildings (diffusion only)."""
+    def generate(
+        self, num_scenes: int, seed: int = 0, batch_size: int = 64, candidates: int | None = None
+    ) -> list[SceneGraph]:
+        """Unconditioned generation of ``num_scenes`` buildings (diffusion only); ``candidates``
+        layouts sampled per building, the most compact kept (default: the room predictor's,
+        :attr:`sgpredict.rooms.predictor.RoomPredictor.candidates`)."""
         if self.method != "diffusion":
             raise InputError("unconditioned generation needs --method diffusion")
         self._guide(completion=False)
-        scenes = self.rooms.generate(num_scenes, seed=seed, steps=self.steps, batch_size=batch_size)
+        scenes = self.rooms.generate(
+            num_scenes, seed=seed, steps=self.steps, batch_size=batch_size, candidates=candidates
+        )
         out = []
         for i, scene in enumerate(scenes):
             if self.with_objects:

@@ -208,3 +208,40 @@ def test_cli_guide_switches(tmp_path):
                             str(tmp_path / "c.json"), "--steps", "5", "--no-objects",
                             "--no-guide")  # fmt: skip
     assert res.returncode == 0, res.stderr
+
+
+def test_best_of_k_generation_keeps_the_most_compact_candidate():
+    from sgpredict.geometry.footprint import footprint_compactness
+
+    completer = Completer(steps=5, with_objects=False)
+    scenes = completer.generate(3, seed=2, candidates=3)
+    assert len(scenes) == 3
+    for s in scenes:
+        assert check_scene(s) == []
+        info = s.metadata["room_predictor"]["candidates"]
+        assert info["count"] == 3 and len(info["compactness"]) == 3
+        assert info["chosen"] == max(range(3), key=lambda j: (info["compactness"][j], -j))
+        polys = [r.polygon for r in s.rooms]
+        chosen = info["compactness"][info["chosen"]]
+        assert footprint_compactness(polys) == pytest.approx(chosen, abs=1e-4)
+        # same-count selection: a candidate of another room count is never eligible (-1)
+        assert all(c == -1.0 or 0.0 <= c <= 1.0 for c in info["compactness"])
+    single = completer.generate(2, seed=2, candidates=1)
+    assert all("candidates" not in s.metadata["room_predictor"] for s in single)
+    with pytest.raises(InputError, match="candidates"):
+        completer.generate(1, seed=0, candidates=0)
+
+
+def test_cli_generate_candidates(tmp_path):
+    from .conftest import run_cli_inprocess
+
+    out = tmp_path / "g.jsonl"
+    r = run_cli_inprocess(
+        "generate", "-n", "2", "--steps", "4", "--no-objects", "--candidates", "2", "-o", str(out)
+    )
+    assert r.returncode == 0, r.stderr
+    lines = out.read_text().splitlines()
+    assert len(lines) == 2 and all('"candidates"' in line for line in lines)
+    bad = run_cli_inprocess("generate", "-n", "1", "--candidates", "0", "-o", str(tmp_path / "x"))
+    assert bad.returncode != 0 and "--candidates" in bad.stderr
+    assert "Traceback" not in bad.stderr and not (tmp_path / "x").exists()

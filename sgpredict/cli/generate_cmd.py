@@ -36,11 +36,19 @@ def register(app: typer.Typer) -> None:
             help="layout guidance while sampling rooms (ours): rooms that fit together before "
             "any clean-up (default: off, the measured better)",
         ),
+        candidates: int = typer.Option(
+            None,
+            "--candidates",
+            help="room layouts sampled per scene, the most compact footprint kept (ours; "
+            "default: the bundled model card's)",
+        ),
     ) -> None:
         from ..pipeline import Completer
 
         if count < 1:
             raise InputError(f"-n must be at least 1, got {count}")
+        if candidates is not None and candidates < 1:
+            raise InputError(f"--candidates must be at least 1, got {candidates}")
         completer = Completer(
             checkpoints=checkpoints,
             device=device,
@@ -50,7 +58,9 @@ def register(app: typer.Typer) -> None:
             guidance=guide,
         )
         with err_console.status(f"generating {count} scene(s)"):
-            scenes = completer.generate(count, seed=seed, batch_size=batch_size)
+            scenes = completer.generate(
+                count, seed=seed, batch_size=batch_size, candidates=candidates
+            )
         if output.suffix == ".jsonl":
             atomic_write_text(output, "".join(dumps_scene(s, indent=None) for s in scenes))
         else:

@@ -56,13 +56,17 @@ from ..checkpoints import (
     find_by_sha256,
     load_checkpoint,
     save_checkpoint,
+    verify_file,
 )
 from ..errors import InputError
 from ..geometry.align import ALIGN_TOLERANCE, align_walls
 from ..geometry.compact import DOOR_WIDTH, compact_rooms, snap_walls
+from ..geometry.footprint import NOTCH_MAX_AREA, fill_notches
 from ..geometry.polygons import clean_polygon, hole_free_piece, to_shapely
 from ..geometry.separate import separate_rooms
 from ..schema import Connection, Room, SceneGraph
+from .candidates import FILENAME as CALIBRATION_FILENAME
+from .candidates import CandidateCalibration, candidate_scores, load_calibration
 from .conditioning import (
     DEFAULT_RHO_STEPS,
     Condition,
@@ -153,6 +157,9 @@ class RoomPredictor:
         align_tolerance: float = ALIGN_TOLERANCE,
         min_push_fraction: float = DEFAULT_MIN_PUSH_FRACTION,
         guidance: LayoutGuidance | None = None,
+        fill_notch_area: float = NOTCH_MAX_AREA,
+        candidates: int = 1,
+        calibration: CandidateCalibration | None = None,
     ) -> None:
         if int(codec.latent_dim) != model.latent_dim:
             raise InputError(
@@ -222,6 +229,21 @@ class RoomPredictor:
         #: room boxes stop overlapping (and believed connections close their gaps), and the
         #: network adapts the rest of the layout to it. None: the plain chain.
         self.guidance = guidance
+        #: Ours, generation only: after the wall snapping, free regions of the layout's
+        #: bounding box of up to this many m^2 (notches of the footprint, enclosed voids) are
+        #: handed to the rooms around them, strip by strip
+        #: (:func:`sgpredict.geometry.footprint.fill_notches`); 0 turns it off. Only with
+        #: :attr:`snap_gaps`. Completion does not fill (not measured there).
+        self.fill_notch_area = fill_notch_area
+        #: Ours, generation only (best-of-K, :mod:`sgpredict.rooms.candidates`): each scene is
+        #: sampled and cleaned up this many times and the candidate with the most compact
+        #: footprint for its room count is kept. Costs ``candidates`` times the sampling and
+        #: decoding. :meth:`from_checkpoint` sets it from the calibration file next to the
+        #: checkpoint (1 without one).
+        self.candidates = candidates
+        #: Compactness quantiles per room count of this model's samples (count-neutral
+        #: scoring); None: candidates are compared only with those of the first's room count.
+        self.calibration = calibration
 
     def use_guidance(self, on: bool = True, **settings: float) -> None:
         """Turn layout guidance on (:data:`sgpredict.rooms.guidance.DEFAULT_GUIDANCE`,
@@ -241,11 +263,15 @@ class RoomPredictor:
     def set_raw(self, raw: bool = True) -> None:
         """Turn every clean-up step of ours off (``raw``) or back on: overlap resolution,
         separation, compaction, wall snapping, the edge-belief filter and the connectivity
-        repair. The paper's post-processing of each room's shape is kept."""
+        repair, and best-of-K generation (:attr:`candidates`). The paper's post-processing of
+        each room's shape is kept."""
         self.resolve_overlaps = self.separate_overlaps = self.compact_layout = not raw
         self.snap_gaps = self.connect_rooms = not raw
         self.align_rooms = False  # off in both: not a default step (see :attr:`align_rooms`)
         self.min_edge_belief = 0.0 if raw else DEFAULT_MIN_EDGE_BELIEF
+        # best-of-K scores cleaned layouts: raw samples are returned one per scene
+        default_k = self.calibration.candidates if self.calibration is not None else 1
+        self.candidates = 1 if raw else default_k
 
     # ------------------------------------------------------------------ loading / saving
     @classmethod
@@ -284,7 +310,7 @@ class RoomPredictor:
             )
         if cfg.get("code_mean") is not None:  # trained on standardised codes
             codec = NormalisedCodec(codec, cfg["code_mean"], float(cfg["code_scale"]))
-        return cls(
+        predictor = cls(
             model,
             codec,
             manhattan=bool(cfg.get("manhattan", True)),
@@ -292,6 +318,14 @@ class RoomPredictor:
             device=device,
             info={"checkpoint": str(p), "sha256": ckpt.sha256, **ckpt.meta},
         )
+        calibration_file = p.parent / CALIBRATION_FILENAME
+        if calibration_file.is_file():  # best-of-K generation, when made for this checkpoint
+            verify_file(calibration_file)  # against the manifest, when it lists the file
+            calibration = load_calibration(calibration_file)
+            if calibration.checkpoint_sha256 == ckpt.sha256:
+                predictor.calibration = calibration
+                predictor.candidates = calibration.candidates
+        return predictor
 
     @property
     def max_rooms(self) -> int:
@@ -305,21 +339,54 @@ class RoomPredictor:
         seed: int = 0,
         steps: int | None = None,
         batch_size: int = 64,
+        candidates: int | None = None,
     ) -> list[SceneGraph]:
-        """``num_scenes`` unconditioned room layouts (rooms + connections), centred at 0."""
+        """``num_scenes`` unconditioned room layouts (rooms + connections), centred at 0.
+
+        ``candidates`` (default :attr:`candidates`): layouts sampled and cleaned up per scene,
+        of which the one with the most compact footprint for its room count is returned
+        (:mod:`sgpredict.rooms.candidates`); 1 returns every sample as it comes."""
         steps = self._steps(steps)
+        k_cand = int(self.candidates if candidates is None else candidates)
+        if k_cand < 1:
+            raise InputError(f"candidates must be at least 1, got {k_cand}")
         gen = torch.Generator().manual_seed(int(seed))
         scenes: list[SceneGraph] = []
         for start in range(0, num_scenes, batch_size):
             b = min(batch_size, num_scenes - start)
             t0 = time.perf_counter()
             out = self.model.sample(
-                b, steps=steps, generator=gen, device=self.device, guidance=self.guidance
-            )
+                b * k_cand, steps=steps, generator=gen, device=self.device, guidance=self.guidance
+            )  # sample j * b + i: candidate j of scene start + i
             sample_s = time.perf_counter() - t0
-            for k in range(b):
-                scenes.append(self.decode_generated(out, k, steps, seed, start + k, sample_s / b))
+            for i in range(b):
+                tried = [
+                    self.decode_generated(out, j * b + i, steps, seed, start + i, sample_s / b)
+                    for j in range(k_cand)
+                ]
+                scenes.append(self._pick(tried))
         return scenes
+
+    def _pick(self, tried: list[SceneGraph]) -> SceneGraph:
+        """The best of the candidate layouts ``tried`` of one scene
+        (:func:`sgpredict.rooms.candidates.candidate_scores`; the first on ties)."""
+        if len(tried) == 1:
+            return tried[0]
+        layouts = [[np.asarray(r.polygon, dtype=np.float64) for r in s.rooms] for s in tried]
+        scores, comp, rule = candidate_scores(layouts, self.calibration)
+        best = max(range(len(tried)), key=lambda j: (scores[j], comp[j], -j))
+        chosen = tried[best]
+        meta = dict(chosen.metadata)
+        info = dict(meta.get("room_predictor", {}))
+        info["candidates"] = {
+            "count": len(tried),
+            "chosen": best,
+            "rule": rule,
+            "score": [round(float(x), 4) for x in scores],
+            "compactness": [round(float(x), 4) for x in comp],
+        }
+        meta["room_predictor"] = info
+        return chosen.model_copy(update={"metadata": meta})
 
     def decode_generated(
         self,
@@ -338,7 +405,7 @@ class RoomPredictor:
         rooms, slot_room, dropped = self._decode_free(
             out, k, np.zeros(2), set(), observed_space=space, edges=edges
         )
-        self._snap(rooms, fixed=[False] * len(rooms))
+        self._snap(rooms, fixed=[False] * len(rooms), fill=True)
         conns = self._edges_between(edges, slot_room, set())
         conns += self._connecting_edges(out, k, rooms, conns, slot_room)
         return SceneGraph(
@@ -583,14 +650,17 @@ class RoomPredictor:
             edges[out.edge_scores[k].cpu().numpy() < self.min_edge_belief] = 0
         return edges
 
-    def _snap(self, rooms: list[Room], fixed: list[bool]) -> None:
-        """Close narrow gaps between ``rooms`` in place (see :attr:`snap_gaps`)."""
+    def _snap(self, rooms: list[Room], fixed: list[bool], fill: bool = False) -> None:
+        """Close narrow gaps between ``rooms`` in place (see :attr:`snap_gaps`); with ``fill``
+        (generation) also the notches of the footprint (:attr:`fill_notch_area`)."""
         if not (self.snap_gaps and self.compact_layout and self.separate_overlaps):
             return
         if not self.resolve_overlaps or len(rooms) < 2:
             return
-        polys = [np.asarray(r.polygon, dtype=np.float64) for r in rooms]
-        for room, poly, keep in zip(rooms, snap_walls(polys, fixed=fixed), fixed, strict=True):
+        polys = snap_walls([np.asarray(r.polygon, dtype=np.float64) for r in rooms], fixed=fixed)
+        if fill and self.fill_notch_area > 0:
+            polys = fill_notches(polys, fixed=fixed, max_area=self.fill_notch_area)
+        for room, poly, keep in zip(rooms, polys, fixed, strict=True):
             if not keep:
                 room.polygon = [tuple(map(float, p)) for p in poly]
 

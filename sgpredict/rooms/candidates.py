@@ -1,0 +1,133 @@
+"""Best-of-K generation: which of K cleaned-up candidate layouts to keep (ours).
+
+A generated layout the clean-up could not make compact is a poor sample: apartments tile a
+compact footprint (the synthetic ones cover 97 % of their bounding box, the bundled model's
+cleaned samples 73 %). Sampling K layouts per scene and keeping the most compact one makes
+the set look far more like real plans (docs/results.md, session 8), but compactness falls
+with the number of rooms, so keeping the plain maximum favours small layouts (rooms per scene
+7.07 -> 6.66 at K = 4, room-count KL 2.7 -> 8.2).
+
+The score is therefore the candidate's compactness *ranked among the model's own samples with
+as many rooms* (the empirical CDF per room count, from a calibration set of the same model and
+clean-up, :class:`CandidateCalibration`): every candidate's rank is uniform whatever its room
+count, so the kept candidate's room count has the model's distribution, and within a count the
+most compact wins. Without a calibration only candidates with as many rooms as the first are
+compared (also count-neutral, but fewer candidates take part).
+
+The calibration is a small JSON file next to the room checkpoint (``rooms_candidates.json``),
+bound to the checkpoint by its SHA-256 and made by ``benchmarks/calibrate_candidates.py``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from ..errors import InputError
+from ..geometry.footprint import footprint_compactness
+
+FORMAT = "sgpredict.candidate_calibration"
+FILENAME = "rooms_candidates.json"
+
+
+class CandidateCalibration(BaseModel):
+    """Quantiles of the compactness of a room model's cleaned samples, per room count."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    format: Literal["sgpredict.candidate_calibration"] = FORMAT
+    version: Literal[1] = 1
+    checkpoint_sha256: str = Field(min_length=64, max_length=64)
+    candidates: int = Field(ge=1, le=64, description="the default K of best-of-K generation")
+    scenes: int = Field(ge=1, description="calibration samples")
+    made_by: str
+    settings: dict[str, float | int | bool | str | None] = {}
+    #: room count -> ascending quantiles of the compactness (in [0, 1]) of samples with it
+    compactness: dict[int, list[float]]
+
+    @field_validator("compactness")
+    @classmethod
+    def _sorted(cls, v: dict[int, list[float]]) -> dict[int, list[float]]:
+        if not v:
+            raise ValueError("needs at least one room count")
+        for count, q in v.items():
+            if len(q) < 2 or any(b < a for a, b in zip(q, q[1:], strict=False)):
+                raise ValueError(f"quantiles of room count {count} must be >= 2 ascending values")
+            if q[0] < 0 or q[-1] > 1:
+                raise ValueError(f"quantiles of room count {count} must lie in [0, 1]")
+        return v
+
+    def rank(self, count: int, compactness: float) -> float:
+        """Share of the calibration samples with ``count`` rooms (the nearest count that has
+        quantiles) that are less compact, ties counted half, in [0, 1]."""
+        counts = np.array(sorted(self.compactness))
+        nearest = int(counts[np.argmin(np.abs(counts - count))])
+        q = np.asarray(self.compactness[nearest])
+        return float(((q < compactness).sum() + 0.5 * (q == compactness).sum()) / len(q))
+
+
+def build_calibration(
+    scenes: Sequence[Sequence[np.ndarray]],
+    checkpoint_sha256: str,
+    candidates: int,
+    made_by: str,
+    settings: dict | None = None,
+    quantiles: int = 41,
+    min_samples: int = 20,
+) -> CandidateCalibration:
+    """A calibration from the room polygons of cleaned samples (one list of (V, 2) arrays per
+    scene): ``quantiles`` evenly spaced quantiles of the compactness of each room count with
+    at least ``min_samples`` samples."""
+    by_count: dict[int, list[float]] = {}
+    for polys in scenes:
+        by_count.setdefault(len(polys), []).append(footprint_compactness(polys))
+    table = {
+        c: [round(float(x), 6) for x in np.quantile(v, np.linspace(0, 1, quantiles))]
+        for c, v in sorted(by_count.items())
+        if len(v) >= min_samples and c > 0
+    }
+    if not table:
+        raise InputError(f"no room count has {min_samples} calibration samples")
+    return CandidateCalibration(
+        checkpoint_sha256=checkpoint_sha256,
+        candidates=candidates,
+        scenes=len(scenes),
+        made_by=made_by,
+        settings=dict(settings or {}),
+        compactness=table,
+    )
+
+
+def load_calibration(path: str | Path) -> CandidateCalibration:
+    """Read a calibration file (InputError with one line when it is not one)."""
+    p = Path(path)
+    try:
+        return CandidateCalibration.model_validate_json(p.read_text())
+    except OSError as exc:
+        raise InputError(f"cannot read candidate calibration {p}: {exc.strerror}") from exc
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(x) for x in first["loc"])
+        raise InputError(f"{p} is not a candidate calibration: {where}: {first['msg']}") from exc
+
+
+def candidate_scores(
+    layouts: Sequence[Sequence[np.ndarray]], calibration: CandidateCalibration | None
+) -> tuple[list[float], list[float], str]:
+    """(scores, compactness, rule) of candidate layouts (room polygons each): the higher the
+    score the better; rule ``count_rank`` with a calibration, else ``same_count`` (-1 for a
+    candidate with another room count than the first)."""
+    comp = [footprint_compactness(p) for p in layouts]
+    if calibration is not None:
+        return (
+            [calibration.rank(len(p), c) for p, c in zip(layouts, comp, strict=True)],
+            comp,
+            ("count_rank"),
+        )
+    first = len(layouts[0]) if layouts else 0
+    scores = [c if len(p) == first else -1.0 for p, c in zip(layouts, comp, strict=True)]
+    return scores, comp, "same_count"

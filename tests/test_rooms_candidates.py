@@ -1,0 +1,74 @@
+"""Best-of-K generation: count-neutral scores of candidate layouts and their calibration file."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sgpredict.errors import InputError
+from sgpredict.rooms.candidates import (
+    CandidateCalibration,
+    build_calibration,
+    candidate_scores,
+    load_calibration,
+)
+
+SHA = "ab" * 32
+
+
+def box(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+    return np.array([(x0, y0), (x1, y0), (x1, y1), (x0, y1)], dtype=np.float64)
+
+
+def layout(rooms: int, ragged: float) -> list[np.ndarray]:
+    """``rooms`` unit-height rooms in a row, every other one shifted up by ``ragged`` m."""
+    return [box(i, (i % 2) * ragged, i + 1, 1 + (i % 2) * ragged) for i in range(rooms)]
+
+
+def calibration() -> CandidateCalibration:
+    rng = np.random.default_rng(0)
+    # two-room layouts are compact (their shifts small), five-room ones ragged
+    scenes = [layout(2, float(s)) for s in rng.uniform(0.0, 0.2, 50)]
+    scenes += [layout(5, float(s)) for s in rng.uniform(0.3, 0.9, 50)]
+    return build_calibration(scenes, SHA, candidates=4, made_by="test")
+
+
+def test_rank_is_the_share_of_less_compact_samples_of_the_same_room_count():
+    cal = calibration()
+    assert sorted(cal.compactness) == [2, 5]
+    assert cal.rank(2, 1.0) > 0.95 and cal.rank(2, 0.0) == 0.0
+    assert cal.rank(5, 0.7) > cal.rank(5, 0.6)
+    q5 = cal.compactness[5]
+    assert cal.rank(5, q5[len(q5) // 2]) == pytest.approx(0.5, abs=0.05)
+    assert cal.rank(6, 0.7) == cal.rank(5, 0.7)  # a count without quantiles: the nearest
+
+
+def test_count_neutral_scores_prefer_the_best_for_its_room_count_not_the_smallest():
+    cal = calibration()
+    small_but_poor = layout(2, 0.19)  # compactness 0.84: poor for two rooms
+    big_but_good = layout(5, 0.31)  # compactness ~0.83: good for five
+    scores, comp, rule = candidate_scores([small_but_poor, big_but_good], cal)
+    assert rule == "count_rank" and comp[0] > comp[1] and scores[1] > scores[0]
+    # without a calibration only candidates of the first's room count compete
+    scores, _, rule = candidate_scores([small_but_poor, big_but_good, layout(2, 0.0)], None)
+    assert rule == "same_count" and scores[1] == -1.0 and scores[2] > scores[0]
+
+
+def test_calibration_file_round_trip_and_clear_errors(tmp_path):
+    cal = calibration()
+    path = tmp_path / "rooms_candidates.json"
+    path.write_text(cal.model_dump_json())
+    back = load_calibration(path)
+    assert back == cal and back.candidates == 4
+    path.write_text(cal.model_dump_json().replace('"version":1', '"version":2'))
+    with pytest.raises(InputError, match="not a candidate calibration: version"):
+        load_calibration(path)
+    bad = cal.model_dump()
+    bad["compactness"] = {3: [0.9, 0.5]}
+    path.write_text(CandidateCalibration.model_construct(**bad).model_dump_json())
+    with pytest.raises(InputError, match="ascending"):
+        load_calibration(path)
+    with pytest.raises(InputError, match="cannot read"):
+        load_calibration(tmp_path / "missing.json")
+    with pytest.raises(InputError, match="calibration samples"):
+        build_calibration([layout(2, 0.0)], SHA, candidates=4, made_by="test")
