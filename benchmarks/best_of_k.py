@@ -23,9 +23,8 @@ import json
 from pathlib import Path
 
 import numpy as np
-from shapely.geometry import Polygon
-from shapely.ops import unary_union
 
+from sgpredict.geometry.footprint import footprint_compactness
 from sgpredict.io.json import dumps_scene, load_scenes
 from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
 from sgpredict.schema import SceneGraph
@@ -33,12 +32,7 @@ from sgpredict.schema import SceneGraph
 
 def compactness(scene: SceneGraph) -> float:
     """Union of the rooms over the area of its bounding box (1: a rectangular footprint)."""
-    polys = [Polygon(r.polygon).buffer(0) for r in scene.rooms]
-    if not polys:
-        return 0.0
-    union = unary_union(polys)
-    x0, y0, x1, y1 = union.bounds
-    return float(union.area / max((x1 - x0) * (y1 - y0), 1e-9))
+    return footprint_compactness([np.asarray(r.polygon, dtype=np.float64) for r in scene.rooms])
 
 
 def main() -> None:

@@ -162,9 +162,9 @@ class Completer:
     def generate(
         self, num_scenes: int, seed: int = 0, batch_size: int = 64, candidates: int | None = None
     ) -> list[SceneGraph]:
-        """Unconditioned generation of ``num_scenes`` buildings (diffusion only); ``candidates``
-        layouts sampled per building, the most compact kept (default: the room predictor's,
-        :attr:`sgpredict.rooms.predictor.RoomPredictor.candidates`)."""
+        """Unconditioned generation of ``num_scenes`` buildings (diffusion only). ``candidates``:
+        layouts sampled per building, the most compact for its room count kept (default: the
+        room predictor's, :attr:`sgpredict.rooms.predictor.RoomPredictor.candidates`)."""
         if self.method != "diffusion":
             raise InputError("unconditioned generation needs --method diffusion")
         self._guide(completion=False)
