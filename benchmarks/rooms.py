@@ -131,6 +131,7 @@ def main() -> None:
         from sgpredict.rooms.predictor import RoomPredictor
 
         pred = RoomPredictor.from_checkpoint()
+        pred.candidates = 1  # one sample per scene: docs/benchmarks.md times best-of-K
         for steps in args.steps:
             t0 = time.perf_counter()
             scenes = pred.generate(64, seed=0, steps=steps, batch_size=64)

@@ -47,6 +47,8 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     pred = RoomPredictor.from_checkpoint(args.checkpoint, shape_ae=args.shape_ae)
     pred.set_raw(args.raw)
+    # as in the documented runs: session 8's notch filling and best-of-K off
+    pred.fill_notch_area, pred.candidates = 0.0, 1
     if args.no_separate:  # the session-2 clean-up
         pred.separate_overlaps = pred.compact_layout = pred.snap_gaps = False
         pred.connect_rooms, pred.min_edge_belief = False, 0.0
