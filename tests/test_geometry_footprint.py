@@ -71,3 +71,27 @@ def test_a_room_that_is_not_one_polygon_is_left_as_it_is():
     out = fill_notches(rooms, max_area=6.0)
     assert np.array_equal(out[2], rooms[2])
     assert all(is_valid_polygon(p) for p in out[:2])
+
+
+def test_predictor_fills_notches_of_generated_layouts_and_keeps_their_connections():
+    from sgpredict.geometry.footprint import footprint_compactness
+    from sgpredict.rooms.predictor import RoomPredictor
+    from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
+
+    from .test_rooms_model import tiny_model
+
+    model = tiny_model("disc-label-disc-edge")
+    pred = RoomPredictor(model, BoxCodec(4), to_polygon=box_points_to_polygon, default_steps=8)
+
+    def run(area: float):
+        pred.fill_notch_area = area
+        return pred.generate(6, seed=3)
+
+    plain, filled = run(0.0), run(40.0)
+    assert [s.connections for s in plain] == [s.connections for s in filled]
+    polys = [[np.asarray(r.polygon) for r in s.rooms] for s in filled]
+    assert all(total_overlap(p) == pytest.approx(0.0, abs=1e-6) for p in polys)
+    before = [footprint_compactness([np.asarray(r.polygon) for r in s.rooms]) for s in plain]
+    after = [footprint_compactness(p) for p in polys]
+    assert all(a >= b - 1e-9 for a, b in zip(after, before, strict=True))
+    assert sum(after) > sum(before)  # at least one notch filled
