@@ -60,8 +60,6 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     pred = RoomPredictor.from_checkpoint(args.checkpoint)
-    # as in the documented runs: session 8's notch filling off
-    pred.fill_notch_area = 0.0
     scenes = [s for _, s in load_scenes(args.scenes)][: args.n]
     truth = encode_truth(pred, scenes)
     steps = pred._steps(None)

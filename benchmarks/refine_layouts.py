@@ -59,8 +59,6 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     pred = RoomPredictor.from_checkpoint(args.checkpoint)
-    # as in the documented runs: session 8's notch filling off
-    pred.fill_notch_area = 0.0
     steps = pred._steps(args.steps)
     scenes = [s for _, s in itertools.islice(load_scenes(args.scenes), args.n)]
     guide = guidance_settings(args)
