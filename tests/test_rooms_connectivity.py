@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import shapely
 from scipy.sparse.csgraph import connected_components
 
 from sgpredict.metrics.graph import adjacency
-from sgpredict.rooms.connectivity import connect_components, touching_pairs
+from sgpredict.rooms.connectivity import (
+    JOIN_RULES,
+    connect_components,
+    spanning_forest,
+    touching_pairs,
+)
 from sgpredict.rooms.encoding import EMPTY_LABEL
 from sgpredict.rooms.predictor import RoomPredictor
 from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
@@ -77,6 +83,7 @@ def test_edges_the_network_does_not_believe_in_are_dropped(monkeypatch):
         return out
 
     monkeypatch.setattr(model, "sample", doubtful_sample)
+    pred.break_cycles = False  # (with it the filter only steers compaction: test below)
     pred.min_edge_belief = 0.0
     kept = sum(len(s.connections) for s in pred.generate(4, seed=2))
     pred.min_edge_belief = 0.5
@@ -138,3 +145,65 @@ def test_completion_never_connects_two_observed_rooms_the_input_left_apart(monke
     pred.min_edge_belief = 0.0  # a generated scene may join the same two rooms
     scene = pred.generate(1, seed=0)[0]
     assert len(scene.rooms) == 2 and len(scene.connections) == 1
+
+
+def test_spanning_forest_drops_the_least_believed_edge_of_every_cycle():
+    # a triangle 0-1-2 (0-2 least believed) and a separate edge 3-4
+    edges = np.zeros((5, 5), dtype=int)
+    for a, b in [(0, 1), (1, 2), (0, 2), (3, 4)]:
+        edges[a, b] = edges[b, a] = 1
+    scores = np.full((5, 5), 0.9)
+    scores[0, 2] = scores[2, 0] = 0.4
+    forest = spanning_forest(edges, scores)
+    assert (forest == forest.T).all() and not forest[0, 2] and not forest[2, 0]
+    assert forest[0, 1] and forest[1, 2] and forest[3, 4]
+    assert connected_components(forest)[0] == connected_components(edges)[0] == 2
+    scores[0, 1] = scores[1, 0] = 0.1  # now 0-1 is the weakest: it goes instead
+    forest = spanning_forest(edges, scores)
+    assert forest[0, 2] and not forest[0, 1]
+    assert not spanning_forest(np.zeros((3, 3)), scores[:3, :3]).any()
+
+
+def test_join_rules_order_walls_degrees_and_beliefs_differently():
+    # pieces {0 - 1 - 2} (1 the hub) and {3}; 3 shares a wall with leaf 0 only, and the
+    # network believes most in 2-3
+    touching = np.zeros((4, 4), dtype=bool)
+    touching[0, 3] = touching[3, 0] = True
+    scores = np.zeros((4, 4))
+    scores[2, 3] = scores[3, 2] = 0.9
+    pairs = [(0, 1), (1, 2)]
+    assert connect_components(4, pairs, scores, touching, rule="hubs") == [(1, 3)]
+    assert connect_components(4, pairs, scores, touching, rule="wall-hubs") == [(0, 3)]
+    assert connect_components(4, pairs, scores, touching, rule="belief") == [(2, 3)]
+    assert set(JOIN_RULES) >= {"hubs", "wall-hubs", "wall-belief", "belief", "leaves"}
+    with pytest.raises(ValueError, match="unknown join rule"):
+        connect_components(4, pairs, scores, rule="nearest")
+
+
+def test_generated_room_graphs_are_trees_with_cycle_breaking(monkeypatch):
+    model = tiny_model("disc-label-disc-edge")
+    pred = RoomPredictor(model, BoxCodec(4), to_polygon=box_points_to_polygon, default_steps=8)
+    sample = model.sample
+
+    def dense_sample(*args, **kwargs):  # every pair sampled connected: cycles everywhere
+        out = sample(*args, **kwargs)
+        out.labels[:, :5] = 1
+        out.edges[:] = 1
+        out.edge_scores[:] = 0.9
+        return out
+
+    monkeypatch.setattr(model, "sample", dense_sample)
+
+    def graphs(break_cycles: bool) -> list[np.ndarray]:
+        pred.break_cycles = break_cycles
+        return [adjacency(s) for s in pred.generate(3, seed=4) if len(s.rooms) > 2]
+
+    for adj in graphs(True):
+        n = len(adj)
+        assert connected_components(adj)[0] == 1 and adj.sum() // 2 == n - 1  # a tree
+    dense = graphs(False)
+    assert dense and all(adj.sum() // 2 > len(adj) - 1 for adj in dense)  # cycles kept
+    pred.set_raw()
+    assert not pred.break_cycles
+    pred.set_raw(False)
+    assert pred.break_cycles

@@ -14,9 +14,23 @@ removed. Ours, not the paper's; the rule was chosen on the degree statistics
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
+
+#: A joining rule: the sort key of a candidate pair from (degree sum, shares a wall, belief);
+#: the pair with the largest key is added first.
+JoinKey = Callable[[int, bool, float], tuple]
+
+#: The rules :func:`connect_components` knows, by name. ``hubs`` is the default.
+JOIN_RULES: dict[str, JoinKey] = {
+    "hubs": lambda degree, wall, belief: (degree, wall, belief),
+    "wall-hubs": lambda degree, wall, belief: (wall, degree, belief),
+    "wall-belief": lambda degree, wall, belief: (wall, belief),
+    "belief": lambda degree, wall, belief: (belief,),
+    "leaves": lambda degree, wall, belief: (-degree, wall, belief),
+}
+DEFAULT_JOIN_RULE = "hubs"
 
 
 class _UnionFind:
@@ -43,16 +57,21 @@ def connect_components(
     scores: np.ndarray,
     touching: np.ndarray | None = None,
     allowed: np.ndarray | None = None,
+    rule: str = DEFAULT_JOIN_RULE,
 ) -> list[tuple[int, int]]:
     """Edges (i < j) to add to the graph on ``n`` nodes with ``edges`` so it is connected.
 
     Each added edge joins two components and is, among such pairs, the one with the largest
     sum of the two nodes' current degrees, then sharing a wall (``touching`` (n, n) bool), then
-    with the highest ``scores`` (n, n). Only pairs with ``allowed`` (n, n) bool (default: all)
+    with the highest ``scores`` (n, n) (``rule="hubs"``; the other :data:`JOIN_RULES` order
+    the same three facts differently). Only pairs with ``allowed`` (n, n) bool (default: all)
     are candidates, e.g. not two observed rooms known to be unconnected; when no candidate is
     left the graph stays in pieces. Returns the added edges, at most (number of components - 1)
     of them, in the order chosen.
     """
+    if rule not in JOIN_RULES:
+        raise ValueError(f"unknown join rule {rule!r}; known: {', '.join(JOIN_RULES)}")
+    join_key = JOIN_RULES[rule]
     uf = _UnionFind(n)
     degree = np.zeros(n, dtype=np.int64)
     for a, b in edges:
@@ -70,7 +89,7 @@ def connect_components(
             for j in range(i + 1, n):
                 if not ok[i, j] or uf.find(i) == uf.find(j):
                     continue
-                key = (int(degree[i] + degree[j]), bool(wall[i, j]), float(scores[i, j]))
+                key = join_key(int(degree[i] + degree[j]), bool(wall[i, j]), float(scores[i, j]))
                 if best_key is None or key > best_key:
                     best, best_key = (i, j), key
         if best is None:
@@ -96,3 +115,23 @@ def touching_pairs(geoms: list, door_width: float, tolerance: float = 0.05) -> n
             shared = grown.intersection(geoms[j].boundary).length
             out[i, j] = out[j, i] = shared >= door_width
     return out
+
+
+def spanning_forest(edges: np.ndarray, scores: np.ndarray) -> np.ndarray:
+    """The maximum-belief spanning forest (n, n) bool, symmetric, of the graph ``edges``.
+
+    ``edges`` (n, n) is a 0/1 (or bool) adjacency, ``scores`` (n, n) the network's belief in
+    each pair, in [0, 1]. Of every cycle the least believed edge is dropped (Kruskal on
+    ``2 - belief``, ties broken by scipy's order), so each piece of the graph keeps the same
+    rooms and becomes a tree. Used by generation, where each pair's edge is sampled on its own
+    and the sampled graphs close a cycle 3x as often as the training plans
+    (docs/results.md, "Room graphs as trees").
+    """
+    from scipy.sparse.csgraph import minimum_spanning_tree
+
+    e = np.triu(np.asarray(edges).astype(bool), 1)  # (n, n) upper triangle
+    if not e.any():
+        return np.zeros(e.shape, dtype=bool)
+    weight = np.where(e, 2.0 - np.clip(np.asarray(scores, dtype=np.float64), 0.0, 1.0), 0.0)
+    forest = minimum_spanning_tree(weight).toarray() > 0  # (n, n), one direction per edge
+    return forest | forest.T

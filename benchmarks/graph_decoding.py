@@ -1,0 +1,169 @@
+"""How the sampled traversability edges are decoded into a room graph, on several seeds.
+
+The room graph of a generated scene is the network's sampled edges with a belief of at least
+``min_edge_belief`` (``RoomPredictor.min_edge_belief``), plus the edges
+:func:`sgpredict.rooms.connectivity.connect_components` adds so every room is reachable
+(``--rules``: which pair joins two pieces first). This script decodes cached raw samples
+(``samples.pt`` files of ``cleanup_ablation.py``, one per seed) once with the predictor's
+generation defaults, keeps for every scene the slot of each decoded room and which rooms share
+a wall, and then rebuilds the room graph under every (threshold, rule) pair without decoding
+again. ``--trees`` also tries dropping the sampled edges that close a cycle unless the
+network believes in them at least that much (the kept edges are a maximum-belief spanning
+forest, plus those confident cycle edges, before joining; 2 keeps none).
+
+Degree MMD^2 against ``--ref`` is noisy at 1,024 scenes (the same generator gives 0.011-0.038
+on random 1,024-scene subsets of 4,096), so every variant is reported per samples file, as
+the mean and spread over files, and pooled. Also printed: clustering MMD^2 and the share of
+graphs with a cycle. Geometry is the same in every variant (only connections change).
+
+Usage:
+    .venv/bin/python benchmarks/graph_decoding.py checkpoints/rooms.pt --ref $R \\
+        --samples runs/s4/abl1024_hub/samples.pt runs/s8/seed1/samples.pt --out runs/graphs
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
+
+from sgpredict.geometry.polygons import to_shapely
+from sgpredict.metrics import graph
+from sgpredict.metrics.report import load_scene_set
+from sgpredict.rooms.connectivity import JOIN_RULES, connect_components, touching_pairs
+from sgpredict.rooms.model import SampleOutput
+from sgpredict.rooms.predictor import DOOR_WIDTH, RoomPredictor
+
+
+def capture(pred: RoomPredictor, samples: SampleOutput, n: int) -> list[dict]:
+    """Decode ``n`` samples with ``pred``; per scene the slots of its rooms and the touching
+    matrix of the final rooms (the inputs of the connection step)."""
+    records: dict[int, dict] = {}
+    original = pred._connecting_edges
+
+    def hook(out, k, rooms, conns, slot_room, known=None):
+        slot_of = {rid: slot for slot, rid in slot_room.items()}
+        geoms = [to_shapely(np.asarray(r.polygon, dtype=np.float64)).buffer(0) for r in rooms]
+        records[k] = {
+            "slots": [slot_of[r.id] for r in rooms],
+            "touching": touching_pairs(geoms, DOOR_WIDTH) if len(rooms) > 1 else np.zeros((1, 1)),
+        }
+        return original(out, k, rooms, conns, slot_room, known)
+
+    pred._connecting_edges = hook
+    try:
+        for k in range(n):
+            scene = pred.decode_generated(samples, k, 0, 0, k)
+            records.setdefault(k, {"slots": [], "touching": np.zeros((0, 0))})
+            assert len(records[k]["slots"]) == len(scene.rooms)
+    finally:
+        pred._connecting_edges = original
+    return [records[k] for k in range(n)]
+
+
+def room_graph(rec: dict, edges: np.ndarray, scores: np.ndarray, threshold: float, rule: str,
+               tree: float | None) -> np.ndarray:  # fmt: skip
+    """Adjacency (n, n) of one scene under a decoding variant; ``tree``: None keeps every
+    kept sampled edge, a number keeps the maximum-belief spanning forest plus the edges
+    closing a cycle whose belief is at least that number."""
+    slots = rec["slots"]
+    n = len(slots)
+    adj = np.zeros((n, n), dtype=np.int64)
+    if n < 2:
+        return adj
+    s = np.asarray(slots)
+    e = edges[np.ix_(s, s)].astype(bool) & (scores[np.ix_(s, s)] >= threshold)
+    e = np.triu(e, 1)
+    b = scores[np.ix_(s, s)]
+    if tree is not None and e.any():
+        # maximum-belief spanning forest of the kept edges: weights 2 - belief > 0
+        w = np.where(e, 2.0 - b, 0.0)
+        e = (minimum_spanning_tree(w).toarray() > 0) | (e & (b >= tree))
+    adj[e] = 1
+    adj = np.maximum(adj, adj.T)
+    pairs = list(zip(*np.nonzero(np.triu(adj, 1)), strict=True))
+    for i, j in connect_components(n, pairs, b, rec["touching"], rule=rule):
+        adj[i, j] = adj[j, i] = 1
+    return adj
+
+
+def has_cycle(adj: np.ndarray) -> bool:
+    n = len(adj)
+    return n > 0 and adj.sum() // 2 - n + connected_components(adj)[0] > 0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("checkpoint")
+    ap.add_argument("--ref", required=True)
+    ap.add_argument("--samples", nargs="+", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--n", type=int, default=1024)
+    ap.add_argument("--thresholds", default="0.5", help="comma-separated min_edge_belief values")
+    ap.add_argument("--rules", default=",".join(JOIN_RULES))
+    ap.add_argument("--trees", default="",
+                    help="comma-separated cycle beliefs: also try spanning forests keeping the "
+                         "cycle edges at least this likely (2: pure trees)")  # fmt: skip
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    ref = [graph.adjacency(s) for _, s in load_scene_set(args.ref, "reference")]
+    pred = RoomPredictor.from_checkpoint(args.checkpoint)
+    pred.set_raw(False)
+    pred.candidates = 1
+    data = []
+    for i, path in enumerate(args.samples):
+        saved = torch.load(path, weights_only=True)["out"]
+        samples = SampleOutput(**{k: v[: args.n] for k, v in saved.items()})
+        cache = out / f"capture_{i}.pt"
+        key = {"samples": str(path), "n": args.n, "checkpoint": pred.info.get("sha256")}
+        recs = None
+        if cache.exists():
+            saved_c = torch.load(cache, weights_only=False)
+            if saved_c["key"] == key:
+                recs = saved_c["records"]
+        if recs is None:
+            recs = capture(pred, samples, args.n)
+            torch.save({"key": key, "records": recs}, cache)
+        data.append((recs, samples.edges.numpy(), samples.edge_scores.numpy()))
+        print(f"captured {path}: {len(recs)} scenes", flush=True)
+    results = []
+    thresholds = [float(t) for t in args.thresholds.split(",")]
+    for threshold in thresholds:
+        for rule in args.rules.split(","):
+            trees = [None] + [float(t) for t in args.trees.split(",") if t]
+            for tree in trees:
+                per_file, clus, cyc, pooled = [], [], [], []
+                for recs, edges, scores in data:
+                    adjs = [room_graph(r, edges[k], scores[k], threshold, rule, tree)
+                            for k, r in enumerate(recs)]  # fmt: skip
+                    per_file.append(100 * graph.degree_mmd(ref, adjs))
+                    clus.append(100 * graph.clustering_mmd(ref, adjs))
+                    cyc.append(float(np.mean([has_cycle(a) for a in adjs if len(a)])))
+                    pooled += adjs
+                row = {
+                    "threshold": threshold,
+                    "rule": rule,
+                    "tree": tree,
+                    "degree_mmd_x0.01": [round(v, 4) for v in per_file],
+                    "degree_mean": round(float(np.mean(per_file)), 4),
+                    "degree_std": round(float(np.std(per_file)), 4),
+                    "degree_pooled": round(100 * graph.degree_mmd(ref, pooled), 4),
+                    "clustering_mean": round(float(np.mean(clus)), 4),
+                    "cycle_share": round(float(np.mean(cyc)), 4),
+                }
+                results.append(row)
+                print(json.dumps(row), flush=True)
+    ref_cyc = float(np.mean([has_cycle(a) for a in ref if len(a)]))
+    (out / "graph_decoding.json").write_text(
+        json.dumps({"reference_cycle_share": ref_cyc, "rows": results}, indent=1)
+    )
+
+
+if __name__ == "__main__":
+    main()
