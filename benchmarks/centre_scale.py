@@ -38,8 +38,8 @@ def main() -> None:
     saved = torch.load(args.samples, weights_only=True)["out"]
     pred = RoomPredictor.from_checkpoint(args.checkpoint)
     pred.set_raw(args.raw)
-    # as in the documented runs: session 8's notch filling off
-    pred.fill_notch_area = 0.0
+    # as in the documented runs: session 8's notch filling and session 9's cycle breaking off
+    pred.fill_notch_area, pred.break_cycles = 0.0, False
     steps = pred._steps(None)
     for scale in (float(s) for s in args.scales.split(",")):
         geometry = saved["geometry"].clone()

@@ -18,6 +18,10 @@ with the same arguments), then decodes them with every clean-up in ``--cleanups`
 * ``connect+fillA`` (A 6, 8, 10, 20, 40): as ``connect``, then free regions of the layout's
   bounding box up to A m^2 given to the rooms around them
   (:func:`sgpredict.geometry.footprint.fill_notches`, ``RoomPredictor.fill_notch_area``);
+* ``generate``: as ``connect+fill8``, the sampled connections reduced to their
+  maximum-belief spanning forest and pieces joined through shared walls first
+  (``RoomPredictor.break_cycles``, ``generation_join_rule``): what ``sgpredict generate``
+  decodes (with one candidate);
 * ``NAME+align`` (any of the above): nearly coincident walls aligned first
   (:func:`sgpredict.geometry.align.align_walls`, ``RoomPredictor.align_rooms``);
 * ``connect+align-clipF`` (F 0.1, 0.3, 0.5): as ``connect+align``, overlaps of at most F of
@@ -66,6 +70,7 @@ _OFF = {
     "align_rooms": False,
     "min_push_fraction": 0.0,
     "fill_notch_area": 0.0,
+    "break_cycles": False,
 }
 _ON = {"resolve_overlaps": True, "separate_overlaps": True, "compact_layout": True}
 CLEANUPS = {
@@ -82,6 +87,9 @@ CLEANUPS.update({f"connect+align-clip{f}": {**CLEANUPS["connect+align"], "min_pu
                  for f in (0.1, 0.3, 0.5)})  # fmt: skip
 CLEANUPS.update({f"connect+fill{a}": {**CLEANUPS["connect"], "fill_notch_area": float(a)}
                  for a in (6, 8, 10, 20, 40)})  # fmt: skip
+# the generation default since session 9: notches filled, cycles broken, joined through walls
+CLEANUPS["generate"] = {**CLEANUPS["connect+fill8"], "break_cycles": True,
+                        "generation_join_rule": "wall-hubs"}  # fmt: skip
 
 
 def mean_connected_gap(scenes) -> float:

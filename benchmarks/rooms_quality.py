@@ -47,8 +47,9 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     pred = RoomPredictor.from_checkpoint(args.checkpoint, shape_ae=args.shape_ae)
     pred.set_raw(args.raw)
-    # as in the documented runs: session 8's notch filling and best-of-K off
-    pred.fill_notch_area, pred.candidates = 0.0, 1
+    # as in the documented runs: session 8's notch filling and best-of-K and session 9's
+    # cycle breaking off
+    pred.fill_notch_area, pred.candidates, pred.break_cycles = 0.0, 1, False
     if args.no_separate:  # the session-2 clean-up
         pred.separate_overlaps = pred.compact_layout = pred.snap_gaps = False
         pred.connect_rooms, pred.min_edge_belief = False, 0.0

@@ -44,6 +44,9 @@ def main() -> None:
         saved["edge_scores"] = saved["edges"].float()
     out = SampleOutput(**saved)
     pred = RoomPredictor.from_checkpoint(args.checkpoint)
+    # as in the documented (session-4) runs: session 8's notch filling and session 9's cycle
+    # breaking off
+    pred.fill_notch_area, pred.break_cycles = 0.0, False
     steps = pred._steps(None)
     for text in args.settings:
         cfg = json.loads(text)

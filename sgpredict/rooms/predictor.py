@@ -74,7 +74,7 @@ from .conditioning import (
     covering_union,
     known_edge_mask,
 )
-from .connectivity import connect_components, touching_pairs
+from .connectivity import DEFAULT_JOIN_RULE, connect_components, spanning_forest, touching_pairs
 from .encoding import (
     CENTRE_SCALE,
     EMPTY_LABEL,
@@ -97,6 +97,10 @@ CHECKPOINT_KIND = "rooms"
 DEFAULT_SAMPLING_STEPS = 100
 #: Default :attr:`RoomPredictor.min_edge_belief`: keep sampled connections more likely than not.
 DEFAULT_MIN_EDGE_BELIEF = 0.5
+#: Default :attr:`RoomPredictor.generation_join_rule` (see
+#: :data:`sgpredict.rooms.connectivity.JOIN_RULES`): pieces of a generated room graph are
+#: joined through rooms that share a wall first, then through hubs.
+GENERATION_JOIN_RULE = "wall-hubs"
 #: Default :attr:`RoomPredictor.min_push_fraction`: every overlap is pushed apart. Clipping
 #: the slight ones helps re-decoded real layouts but not sampled ones (docs/results.md, "What
 #: the decoding costs").
@@ -160,6 +164,8 @@ class RoomPredictor:
         fill_notch_area: float = NOTCH_MAX_AREA,
         candidates: int = 1,
         calibration: CandidateCalibration | None = None,
+        break_cycles: bool = True,
+        generation_join_rule: str = GENERATION_JOIN_RULE,
     ) -> None:
         if int(codec.latent_dim) != model.latent_dim:
             raise InputError(
@@ -244,6 +250,17 @@ class RoomPredictor:
         #: Compactness quantiles per room count of this model's samples (count-neutral
         #: scoring); None: candidates are compared only with those of the first's room count.
         self.calibration = calibration
+        #: Ours, generation only: the connections of a generated scene are the sampled ones
+        #: reduced to their maximum-belief spanning forest (of every cycle the least believed
+        #: connection is dropped, :func:`sgpredict.rooms.connectivity.spanning_forest`), then
+        #: joined with :attr:`generation_join_rule`. The belief filter
+        #: (:attr:`min_edge_belief`) then only decides which rooms the compaction pulls
+        #: together. ``False``: the believed sampled connections, joined through hubs (the
+        #: decoding before session 9). Completion keeps every believed connection.
+        self.break_cycles = break_cycles
+        #: Generation only: how pieces of the room graph are joined
+        #: (:data:`sgpredict.rooms.connectivity.JOIN_RULES`; completion uses ``hubs``).
+        self.generation_join_rule = generation_join_rule
 
     def use_guidance(self, on: bool = True, **settings: float) -> None:
         """Turn layout guidance on (:data:`sgpredict.rooms.guidance.DEFAULT_GUIDANCE`,
@@ -263,10 +280,10 @@ class RoomPredictor:
     def set_raw(self, raw: bool = True) -> None:
         """Turn every clean-up step of ours off (``raw``) or back on: overlap resolution,
         separation, compaction, wall snapping, the edge-belief filter and the connectivity
-        repair, and best-of-K generation (:attr:`candidates`). The paper's post-processing of
-        each room's shape is kept."""
+        repair (with the cycle breaking of generation), and best-of-K generation
+        (:attr:`candidates`). The paper's post-processing of each room's shape is kept."""
         self.resolve_overlaps = self.separate_overlaps = self.compact_layout = not raw
-        self.snap_gaps = self.connect_rooms = not raw
+        self.snap_gaps = self.connect_rooms = self.break_cycles = not raw
         self.align_rooms = False  # off in both: not a default step (see :attr:`align_rooms`)
         self.min_edge_belief = 0.0 if raw else DEFAULT_MIN_EDGE_BELIEF
         # best-of-K scores cleaned layouts: raw samples are returned one per scene
@@ -406,8 +423,19 @@ class RoomPredictor:
             out, k, np.zeros(2), set(), observed_space=space, edges=edges
         )
         self._snap(rooms, fixed=[False] * len(rooms), fill=True)
+        rule = DEFAULT_JOIN_RULE
+        if self.break_cycles:
+            # the output graph: every sampled connection between the decoded rooms, cycles
+            # broken by belief (N, N)
+            slots = np.asarray(sorted(slot_room), dtype=np.int64)
+            sub = np.ix_(slots, slots)
+            edges = np.zeros_like(edges)
+            edges[sub] = spanning_forest(
+                out.edges[k].cpu().numpy()[sub], out.edge_scores[k].cpu().numpy()[sub]
+            )
+            rule = self.generation_join_rule
         conns = self._edges_between(edges, slot_room, set())
-        conns += self._connecting_edges(out, k, rooms, conns, slot_room)
+        conns += self._connecting_edges(out, k, rooms, conns, slot_room, rule=rule)
         return SceneGraph(
             rooms=rooms,
             connections=conns,
@@ -672,11 +700,13 @@ class RoomPredictor:
         conns: list[Connection],
         slot_room: dict[int, str],
         known: np.ndarray | None = None,
+        rule: str = DEFAULT_JOIN_RULE,
     ) -> list[Connection]:
         """With :attr:`connect_rooms`: the predicted connections that make the final room
-        graph (``rooms``, ``conns``) connected, rooms sharing a wall first, then by the
-        network's edge belief of sample ``k`` (see :mod:`sgpredict.rooms.connectivity`);
-        slot pairs marked in ``known`` (N, N) bool are never added."""
+        graph (``rooms``, ``conns``) connected, chosen by join ``rule`` from the rooms'
+        degrees, shared walls and the network's edge belief of sample ``k`` (see
+        :mod:`sgpredict.rooms.connectivity`); slot pairs marked in ``known`` (N, N) bool are
+        never added."""
         if not self.connect_rooms or len(rooms) < 2:
             return []
         index = {r.id: i for i, r in enumerate(rooms)}
@@ -698,7 +728,7 @@ class RoomPredictor:
                     allowed[a, b] = known is None or not known[sa, sb]
         geoms = [to_shapely(np.asarray(r.polygon, dtype=np.float64)).buffer(0) for r in rooms]
         touching = touching_pairs(geoms, DOOR_WIDTH)
-        added = connect_components(n, pairs, scores, touching, allowed)
+        added = connect_components(n, pairs, scores, touching, allowed, rule=rule)
         return [
             Connection(source=rooms[a].id, target=rooms[b].id, status="predicted") for a, b in added
         ]
