@@ -16,6 +16,11 @@ on random 1,024-scene subsets of 4,096), so every variant is reported per sample
 the mean and spread over files, and pooled. Also printed: clustering MMD^2 and the share of
 graphs with a cycle. Geometry is the same in every variant (only connections change).
 
+``--selection SEL --candidate-files F1 .. FK`` also scores a best-of-K selection: ``Fi`` are
+the scene files decoded (with the same geometry) from the ``i``-th ``--samples`` file and
+``SEL`` the scenes ``best_of_k.py`` kept from them; the kept candidate of every scene is found
+by its rooms and its graph rebuilt under each variant (``selected`` in the output).
+
 Usage:
     .venv/bin/python benchmarks/graph_decoding.py checkpoints/rooms.pt --ref $R \\
         --samples runs/s4/abl1024_hub/samples.pt runs/s8/seed1/samples.pt --out runs/graphs
@@ -108,6 +113,8 @@ def main() -> None:
     ap.add_argument("--trees", default="",
                     help="comma-separated cycle beliefs: also try spanning forests keeping the "
                          "cycle edges at least this likely (2: pure trees)")  # fmt: skip
+    ap.add_argument("--selection", default=None, help="best_of_k.py output over --candidate-files")
+    ap.add_argument("--candidate-files", nargs="*", default=[])
     args = ap.parse_args()
     torch.set_num_threads(1)
     out = Path(args.out)
@@ -132,16 +139,30 @@ def main() -> None:
             torch.save({"key": key, "records": recs}, cache)
         data.append((recs, samples.edges.numpy(), samples.edge_scores.numpy()))
         print(f"captured {path}: {len(recs)} scenes", flush=True)
+    pick = None
+    if args.selection:
+        if len(args.candidate_files) > len(args.samples):
+            raise SystemExit("--candidate-files: at most one per --samples file")
+        files = args.candidate_files
+        rooms_of = [[s.rooms for _, s in load_scene_set(f, "candidates")] for f in files]
+        pick = []
+        for i, (_, scene) in enumerate(load_scene_set(args.selection, "selection")):
+            match = [j for j, rooms in enumerate(rooms_of) if rooms[i] == scene.rooms]
+            if not match:
+                raise SystemExit(f"selection scene {i} is none of the candidates")
+            pick.append(match[0])
+        print(f"selection: candidates kept {np.bincount(pick, minlength=len(rooms_of))}")
     results = []
     thresholds = [float(t) for t in args.thresholds.split(",")]
     for threshold in thresholds:
         for rule in args.rules.split(","):
             trees = [None] + [float(t) for t in args.trees.split(",") if t]
             for tree in trees:
-                per_file, clus, cyc, pooled = [], [], [], []
+                per_file, clus, cyc, pooled, graphs = [], [], [], [], []
                 for recs, edges, scores in data:
                     adjs = [room_graph(r, edges[k], scores[k], threshold, rule, tree)
                             for k, r in enumerate(recs)]  # fmt: skip
+                    graphs.append(adjs)
                     per_file.append(100 * graph.degree_mmd(ref, adjs))
                     clus.append(100 * graph.clustering_mmd(ref, adjs))
                     cyc.append(float(np.mean([has_cycle(a) for a in adjs if len(a)])))
@@ -157,6 +178,9 @@ def main() -> None:
                     "clustering_mean": round(float(np.mean(clus)), 4),
                     "cycle_share": round(float(np.mean(cyc)), 4),
                 }
+                if pick is not None:
+                    kept = [graphs[j][i] for i, j in enumerate(pick)]
+                    row["selected_degree_mmd_x0.01"] = round(100 * graph.degree_mmd(ref, kept), 4)
                 results.append(row)
                 print(json.dumps(row), flush=True)
     ref_cyc = float(np.mean([has_cycle(a) for a in ref if len(a)]))
