@@ -34,12 +34,17 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
+from scipy.sparse.csgraph import connected_components
 
 from sgpredict.geometry.polygons import to_shapely
 from sgpredict.metrics import graph
 from sgpredict.metrics.report import load_scene_set
-from sgpredict.rooms.connectivity import JOIN_RULES, connect_components, touching_pairs
+from sgpredict.rooms.connectivity import (
+    JOIN_RULES,
+    connect_components,
+    spanning_forest,
+    touching_pairs,
+)
 from sgpredict.rooms.model import SampleOutput
 from sgpredict.rooms.predictor import DOOR_WIDTH, RoomPredictor
 
@@ -84,10 +89,9 @@ def room_graph(rec: dict, edges: np.ndarray, scores: np.ndarray, threshold: floa
     e = edges[np.ix_(s, s)].astype(bool) & (scores[np.ix_(s, s)] >= threshold)
     e = np.triu(e, 1)
     b = scores[np.ix_(s, s)]
-    if tree is not None and e.any():
-        # maximum-belief spanning forest of the kept edges: weights 2 - belief > 0
-        w = np.where(e, 2.0 - b, 0.0)
-        e = (minimum_spanning_tree(w).toarray() > 0) | (e & (b >= tree))
+    if tree is not None:
+        # the predictor's forest (RoomPredictor.break_cycles), plus the confident cycle edges
+        e = np.triu(spanning_forest(e, b), 1) | (e & (b >= tree))
     adj[e] = 1
     adj = np.maximum(adj, adj.T)
     pairs = list(zip(*np.nonzero(np.triu(adj, 1)), strict=True))

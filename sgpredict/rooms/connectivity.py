@@ -7,9 +7,15 @@ other. :func:`connect_components` adds the missing edges one at a time until the
 connected, each time the pair across two components whose rooms already have the most
 connections (rooms are reached through circulation spaces, the hubs of the graph: a hallway,
 a living room), then rooms that share a wall (a door needs one), then by the network's belief
-in the edge (:attr:`sgpredict.rooms.model.SampleOutput.edge_scores`). Sampled edges are never
-removed. Ours, not the paper's; the rule was chosen on the degree statistics
-(docs/results.md, "Clean-up steps").
+in the edge (:attr:`sgpredict.rooms.model.SampleOutput.edge_scores`) (the ``hubs`` rule of
+:data:`JOIN_RULES`; completion's). Sampled edges are never removed by it. Ours, not the
+paper's; the rule was chosen on the degree statistics (docs/results.md, "Clean-up steps").
+
+Generation (session 9) first reduces the sampled edges to their maximum-belief spanning
+forest (:func:`spanning_forest`: the training plans are trees 96 % of the time, the sampled
+graphs close cycles 3x as often) and joins the pieces through rooms that share a wall first
+(``wall-hubs``), which brings the degree statistics closest to the data's (docs/results.md,
+"Room graphs as trees").
 """
 
 from __future__ import annotations

@@ -35,7 +35,9 @@ rooms are pushed apart (:mod:`sgpredict.geometry.separate`); the room graph is m
 (:mod:`sgpredict.rooms.connectivity`); rooms are translated so connected rooms share a wall
 (:func:`sgpredict.geometry.compact.compact_rooms`) and pushed apart again; what still overlaps
 is clipped, smallest room first; gaps are closed and outer walls lined up by moving walls
-(:func:`sgpredict.geometry.compact.snap_walls`); the final graph is made connected again.
+(:func:`sgpredict.geometry.compact.snap_walls`); the final graph is made connected again
+(in generation, from the maximum-belief spanning forest of the sampled connections, joined
+through shared walls first: :attr:`~RoomPredictor.break_cycles`).
 Input rooms never move or change.
 """
 
