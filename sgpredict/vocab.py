@@ -12,12 +12,17 @@ Alias tables map the source datasets' own names to ours:
   ``R`` lines of a ``.house`` file, see the Matterport3D data organisation notes).
 * ``FRONT3D_OBJECT_ALIASES``: lower-case keywords searched in a 3D-FRONT furniture
   ``category`` or ``title`` (first match wins, most specific keywords first).
-* ``MPCAT40_OBJECT_ALIASES``: mpcat40 category names.
+* ``MPCAT40_OBJECT_ALIASES``: mpcat40 category names (``MPCAT40_NAMES`` by index).
+* ``HYDRA_LABELSPACES``: Hydra's shipped object label spaces (label id -> name).
+* ``ROOM_NAME_SYNONYMS`` / ``OBJECT_NAME_SYNONYMS``: free-form names (Hydra label spaces) that
+  the tables above miss; :func:`room_label_from_name` and :func:`object_label_from_name` use
+  them all.
 """
 
 from __future__ import annotations
 
 import difflib
+import re
 from typing import Final
 
 # ---------------------------------------------------------------------------------------------
@@ -284,3 +289,125 @@ def front3d_object_label(category: str | None, title: str | None) -> str | None:
             if keyword in lowered:
                 return label
     return None
+
+
+# ---------------------------------------------------------------------------------------------
+# Matterport3D's mpcat40 categories and the label spaces of Hydra scene graphs
+
+# The 42 mpcat40 categories by index (Matterport3D's mpcat40.tsv, column "mpcat40").
+MPCAT40_NAMES: Final[tuple[str, ...]] = (
+    "void", "wall", "floor", "chair", "door", "table", "picture", "cabinet", "cushion", "window",
+    "sofa", "bed", "curtain", "chest_of_drawers", "plant", "sink", "stairs", "ceiling", "toilet",
+    "stool", "towel", "mirror", "tv_monitor", "shower", "column", "bathtub", "counter",
+    "fireplace", "lighting", "beam", "railing", "shelving", "blinds", "gym_equipment", "seating",
+    "board_panel", "furniture", "appliances", "clothes", "objects", "misc", "unlabeled",
+)  # fmt: skip
+
+# Object label spaces that Hydra ships as configuration (label id -> name), for graphs whose
+# file carries none. Names as in Hydra's config/label_spaces/*.yaml (Hydra's mpcat40 table
+# calls its last entry "unknown").
+HYDRA_LABELSPACES: Final[dict[str, dict[int, str]]] = {
+    "uhumans2_apartment": {
+        0: "unknown", 1: "appliance", 2: "books", 3: "floor", 4: "ceiling", 5: "chair",
+        6: "vase", 7: "couch", 8: "plant", 9: "furniture", 10: "computer", 11: "lamp",
+        12: "painting", 13: "plant", 14: "bed", 15: "stairs", 16: "table", 17: "screens",
+        18: "trashcan", 19: "wall", 20: "human",
+    },
+    "mpcat40": {i: name for i, name in enumerate(MPCAT40_NAMES[:-1] + ("unknown",))},
+}  # fmt: skip
+
+# Room names (normalised: lower case, '_' for spaces) that the alias tables above miss.
+ROOM_NAME_SYNONYMS: Final[dict[str, str | None]] = {
+    "living": "living_room",
+    "livingroom": "living_room",
+    "family_room": "lounge",
+    "dining": "dining_room",
+    "bed_room": "bedroom",
+    "master_bed_room": "master_bedroom",
+    "bath": "bathroom",
+    "bath_room": "bathroom",
+    "restroom": "toilet",
+    "wc": "toilet",
+    "corridor": "hallway",
+    "hall": "hallway",
+    "entryway": "hallway",
+    "foyer": "hallway",
+    "entrance": "hallway",
+    "office": "study",
+    "library": "study",
+    "closet": "storage",
+    "stairs": "stairwell",
+    "staircase": "stairwell",
+    "terrace": "balcony",
+    "porch": "balcony",
+    "garage": "other_room",
+    "unknown": None,
+    "room": None,
+}
+
+# Object names (normalised) that the alias tables above miss.
+OBJECT_NAME_SYNONYMS: Final[dict[str, str | None]] = {
+    "couch": "sofa",
+    "bed": "double_bed",
+    "fridge": "refrigerator",
+    "appliance": "refrigerator",
+    "tv": "tv_stand",
+    "television": "tv_stand",
+    "screens": "tv_stand",
+    "potted_plant": "plant",
+    "nightstand": "nightstand",
+    "night_stand": "nightstand",
+    "bookcase": "bookshelf",
+    "oven": "stove",
+    "washer": "washing_machine",
+    "tub": "bathtub",
+}
+
+CEILING_LAMP_HEIGHT: Final[float] = 1.0  # m: a lamp whose bottom is this high is a ceiling lamp
+
+
+def normalise_name(name: str) -> str:
+    """Lower case, runs of spaces, dashes and slashes as one ``_``."""
+    return re.sub(r"[\s\-/]+", "_", name.strip().lower())
+
+
+def room_label_from_name(name: str | None) -> str | None:
+    """Our room category for a free-form room name (None = not meaningful).
+
+    Our names, then :data:`ROOM_NAME_SYNONYMS`, then the 3D-FRONT type names.
+    """
+    if not name:
+        return None
+    key = normalise_name(name)
+    if key in ROOM_LABELS:
+        return key
+    if key in ROOM_NAME_SYNONYMS:
+        return ROOM_NAME_SYNONYMS[key]
+    for alias, label in FRONT3D_ROOM_ALIASES.items():
+        if normalise_name(alias) == key or alias.lower() == key.replace("_", ""):
+            return label
+    return None
+
+
+def object_label_from_name(name: str | None, bottom_above_floor: float | None = None) -> str | None:
+    """Our object category for a free-form object name (None = unmapped).
+
+    ``lamp``/``lighting`` is a ceiling lamp when its box bottom is at least
+    :data:`CEILING_LAMP_HEIGHT` above the floor (or the height is unknown), else a floor lamp.
+    Then our names, :data:`OBJECT_NAME_SYNONYMS`, :data:`MPCAT40_OBJECT_ALIASES` and the
+    3D-FRONT keyword table.
+    """
+    if not name:
+        return None
+    key = normalise_name(name)
+    if key in ("lamp", "lighting", "light"):
+        if bottom_above_floor is not None and bottom_above_floor >= CEILING_LAMP_HEIGHT:
+            return "ceiling_lamp"
+        return "floor_lamp" if bottom_above_floor is not None else "ceiling_lamp"
+    if key in OBJECT_LABELS:
+        return key
+    if key in OBJECT_NAME_SYNONYMS:
+        return OBJECT_NAME_SYNONYMS[key]
+    if key in MPCAT40_OBJECT_ALIASES:
+        return MPCAT40_OBJECT_ALIASES[key]
+    return front3d_object_label(name.replace("_", " "), None)

@@ -301,3 +301,63 @@ def test_tampered_export_metadata_is_skipped_not_a_traceback(apartment, tmp_path
     G.save(str(out), include_mesh=False)
     with pytest.raises(InputError, match="no room with places or a polygon"):
         load_hydra(out)  # the only room's metadata is unusable and it has no places
+
+
+def _numeric_label_graph(tmp_path, labels, own_labelspace=None) -> Path:
+    """One room of three places, one object per label hanging off the middle place."""
+    G = dsg.DynamicSceneGraph()
+    room = _room(G, 0)
+    places = [_place(G, k, 0.8 * k, 0.0) for k in range(3)]
+    for p in places:
+        G.insert_edge(room, p)
+    for u, v in zip(places, places[1:], strict=False):
+        G.insert_edge(u, v)
+    for j, label in enumerate(labels):
+        obj = dsg.ObjectNodeAttributes()
+        obj.position = np.array([0.8, 0.0, 0.5])
+        obj.semantic_label = label
+        obj.bounding_box = dsg.BoundingBox(
+            np.array([0.5, 0.5, 1.0], dtype=np.float32),
+            np.array([0.8, 0.0, 0.5], dtype=np.float32),
+        )
+        G.add_node(2, dsg.NodeSymbol("O", j), obj)
+        G.insert_edge(places[1], dsg.NodeSymbol("O", j))
+    if own_labelspace is not None:
+        G.set_labelspace(dsg.Labelspace(own_labelspace), 2)
+    path = tmp_path / "numeric.json"
+    G.save(str(path), include_mesh=False)
+    return path
+
+
+def test_numeric_object_labels_warn_with_the_labelspace_that_names_them(tmp_path):
+    # mpcat40 ids as in Hydra-GNN's Matterport3D graphs: 3 chair, 10 sofa, 25 bathtub, 36 furniture
+    path = _numeric_label_graph(tmp_path, [3, 10, 25, 36])
+    scene = load_hydra(path)
+    assert scene.objects == []
+    warnings = " | ".join(scene.metadata["import_warnings"])
+    assert "4 object(s) with numeric labels (3, 10, 25, 36) cannot be named" in warnings
+    # 36 is beyond uHumans2's table (0-20): only mpcat40 fits
+    assert "--labelspace mpcat40 would name them" in warnings
+    assert "uhumans2_apartment or" not in warnings
+    named = load_hydra(path, labelspace="mpcat40")
+    assert [o.label for o in named.objects] == ["chair", "sofa", "bathtub", "cabinet"]
+    assert not any("cannot be named" in w for w in named.metadata["import_warnings"])
+
+
+def test_numeric_labels_outside_every_labelspace_point_to_a_file(tmp_path):
+    scene = load_hydra(_numeric_label_graph(tmp_path, [3, 97]))
+    warnings = " | ".join(scene.metadata["import_warnings"])
+    assert "(3, 97) cannot be named; --labelspace FILE" in warnings
+
+
+def test_cli_numeric_labels_warning_on_stderr(tmp_path):
+    path = _numeric_label_graph(tmp_path, [3, 10])
+    proc = run_cli("import", "hydra", str(path), "-o", str(tmp_path / "o.json"))
+    assert proc.returncode == 0
+    assert b"--labelspace mpcat40" in proc.stderr
+
+
+def test_given_labelspace_wins_over_the_graph_own(tmp_path):
+    path = _numeric_label_graph(tmp_path, [3], own_labelspace={3: "gadget"})
+    assert load_hydra(path).objects == []  # the graph's own table: 'gadget' is unmapped
+    assert [o.label for o in load_hydra(path, labelspace="mpcat40").objects] == ["chair"]

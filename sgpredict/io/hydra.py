@@ -45,6 +45,7 @@ import sys
 import tempfile
 from collections import deque
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -54,13 +55,13 @@ from pydantic import ValidationError
 from ..errors import InputError
 from ..schema import Building, Connection, Room, SceneGraph, SceneObject, check_scene
 from ..vocab import (
-    FRONT3D_ROOM_ALIASES,
-    MPCAT40_OBJECT_ALIASES,
+    HYDRA_LABELSPACES,
     OBJECT_INDEX,
     OBJECT_LABELS,
     ROOM_INDEX,
     ROOM_LABELS,
-    front3d_object_label,
+    object_label_from_name,
+    room_label_from_name,
 )
 
 # spark_dsg layer ids (fixed by spark_dsg)
@@ -70,115 +71,10 @@ DISC_QUAD_SEGS = 4  # segments per quarter circle: each place disc is a 16-gon
 CLOSE_RADIUS = 0.05  # closing of the union of discs (m)
 SIMPLIFY_TOL = 0.05  # Douglas-Peucker tolerance of the room outline (m)
 MIN_PIECE_AREA = 0.05  # m^2: smaller separate pieces / holes are dropped silently
-CEILING_LAMP_HEIGHT = 1.0  # a lamp whose bottom is this far above the floor is a ceiling lamp
 METADATA_VERSION = 1
 
-# Object labelspaces that Hydra ships as configuration (label id -> name), for graphs whose
-# file carries none. Names as in Hydra's config/label_spaces/*.yaml.
-LABELSPACES: dict[str, dict[int, str]] = {
-    "uhumans2_apartment": {
-        0: "unknown", 1: "appliance", 2: "books", 3: "floor", 4: "ceiling", 5: "chair",
-        6: "vase", 7: "couch", 8: "plant", 9: "furniture", 10: "computer", 11: "lamp",
-        12: "painting", 13: "plant", 14: "bed", 15: "stairs", 16: "table", 17: "screens",
-        18: "trashcan", 19: "wall", 20: "human",
-    },
-    "mpcat40": {
-        i: name
-        for i, name in enumerate(
-            "void wall floor chair door table picture cabinet cushion window sofa bed curtain "
-            "chest_of_drawers plant sink stairs ceiling toilet stool towel mirror tv_monitor "
-            "shower column bathtub counter fireplace lighting beam railing shelving blinds "
-            "gym_equipment seating board_panel furniture appliances clothes objects misc "
-            "unknown".split()
-        )
-    },
-}  # fmt: skip
-
-# Names (normalised: lower case, '_' for spaces) that our tables do not already cover.
-_ROOM_SYNONYMS: dict[str, str | None] = {
-    "living": "living_room",
-    "livingroom": "living_room",
-    "family_room": "lounge",
-    "dining": "dining_room",
-    "bed_room": "bedroom",
-    "master_bed_room": "master_bedroom",
-    "bath": "bathroom",
-    "bath_room": "bathroom",
-    "restroom": "toilet",
-    "wc": "toilet",
-    "corridor": "hallway",
-    "hall": "hallway",
-    "entryway": "hallway",
-    "foyer": "hallway",
-    "entrance": "hallway",
-    "office": "study",
-    "library": "study",
-    "closet": "storage",
-    "stairs": "stairwell",
-    "staircase": "stairwell",
-    "terrace": "balcony",
-    "porch": "balcony",
-    "garage": "other_room",
-    "unknown": None,
-    "room": None,
-}
-_OBJECT_SYNONYMS: dict[str, str | None] = {
-    "couch": "sofa",
-    "bed": "double_bed",
-    "fridge": "refrigerator",
-    "appliance": "refrigerator",
-    "tv": "tv_stand",
-    "television": "tv_stand",
-    "screens": "tv_stand",
-    "potted_plant": "plant",
-    "nightstand": "nightstand",
-    "night_stand": "nightstand",
-    "bookcase": "bookshelf",
-    "oven": "stove",
-    "washer": "washing_machine",
-    "tub": "bathtub",
-}
-
-
-def _norm(name: str) -> str:
-    return re.sub(r"[\s\-/]+", "_", name.strip().lower())
-
-
-def room_label_from_name(name: str | None) -> str | None:
-    """Our room category for a room name from a Hydra labelspace (None = not meaningful)."""
-    if not name:
-        return None
-    key = _norm(name)
-    if key in ROOM_LABELS:
-        return key
-    if key in _ROOM_SYNONYMS:
-        return _ROOM_SYNONYMS[key]
-    for alias, label in FRONT3D_ROOM_ALIASES.items():
-        if _norm(alias) == key or alias.lower() == key.replace("_", ""):
-            return label
-    return None
-
-
-def object_label_from_name(name: str | None, bottom_above_floor: float | None = None) -> str | None:
-    """Our object category for an object name from a Hydra labelspace (None = unmapped).
-
-    ``lamp``/``lighting`` is a ceiling lamp when its box bottom is at least
-    :data:`CEILING_LAMP_HEIGHT` above the floor estimate, else a floor lamp.
-    """
-    if not name:
-        return None
-    key = _norm(name)
-    if key in ("lamp", "lighting", "light"):
-        if bottom_above_floor is not None and bottom_above_floor >= CEILING_LAMP_HEIGHT:
-            return "ceiling_lamp"
-        return "floor_lamp" if bottom_above_floor is not None else "ceiling_lamp"
-    if key in OBJECT_LABELS:
-        return key
-    if key in _OBJECT_SYNONYMS:
-        return _OBJECT_SYNONYMS[key]
-    if key in MPCAT40_OBJECT_ALIASES:
-        return MPCAT40_OBJECT_ALIASES[key]
-    return front3d_object_label(name.replace("_", " "), None)
+# Object label spaces that Hydra ships as configuration (see sgpredict.vocab).
+LABELSPACES = HYDRA_LABELSPACES
 
 
 def _require_spark_dsg():
@@ -316,126 +212,190 @@ def _box_yaw(bbox) -> float:
     return math.atan2(R[1, 0], R[0, 0])
 
 
-def hydra_to_scene(
-    G, name: str = "<input>", labelspace: dict[int, str] | None = None
-) -> SceneGraph:
-    """Partial sgpredict scene graph of a loaded spark_dsg ``DynamicSceneGraph``.
+@dataclass
+class _RoomLayer:
+    """The imported rooms and how the Hydra nodes map onto them."""
 
-    ``labelspace`` (label id -> name) is used for objects when the graph has no object
-    labelspace of its own.
-    """
-    dsg = _require_spark_dsg()
-    from shapely.geometry import Point, Polygon
+    rooms: list[Room] = field(default_factory=list)
+    room_id_of: dict[int, str] = field(default_factory=dict)  # Hydra room node id -> room id
+    shapes: dict[str, Any] = field(default_factory=dict)  # room id -> shapely polygon
+    place_room: dict[int, str] = field(default_factory=dict)  # place node id -> room id
+    source_ids: dict[str, str] = field(default_factory=dict)  # room id -> Hydra node name
+    from_export: int = 0  # rooms read back from sgpredict metadata
 
-    from .front3d import outline_coords
 
-    warnings: list[str] = []
+def _check_layers(G, name: str) -> None:
     for layer in (PLACES, ROOMS):
         if not G.has_layer(layer):
             raise InputError(f"{name}: the scene graph has no layer {layer} (places/rooms)")
-    room_nodes = sorted(G.get_layer(ROOMS).nodes, key=lambda n: int(n.id.value))
-    if not room_nodes:
+    if not _layer_nodes(G, ROOMS):
         raise InputError(f"{name}: the scene graph has no room nodes")
-    room_names = _labelspace(G, ROOMS)
-    object_names = _labelspace(G, OBJECTS) or dict(labelspace or {})
-    if not _labelspace(G, OBJECTS) and not labelspace:
-        warnings.append(
-            "the graph has no object labelspace and none was given (e.g. --labelspace "
-            "uhumans2_apartment or mpcat40): object labels cannot be read"
-        )
 
-    # Floor estimate for lamps: 5th percentile of (place height - free-space radius).
+
+def _layer_nodes(G, layer: int) -> list:
+    """The nodes of a layer in order of node id (none when the graph lacks the layer)."""
+    if not G.has_layer(layer):
+        return []
+    return sorted(G.get_layer(layer).nodes, key=lambda n: int(n.id.value))
+
+
+def _numeric_labels(G) -> list[int]:
+    """The semantic labels of the objects that carry no sgpredict metadata."""
+    labels = []
+    for node in _layer_nodes(G, OBJECTS):
+        meta = _meta(node.attributes)
+        if meta.get("sgpredict_id") is None or meta.get("label") not in OBJECT_LABELS:
+            labels.append(int(node.attributes.semantic_label))
+    return labels
+
+
+def _object_names(G, labelspace: dict[int, str] | None, warnings: list[str]) -> dict[int, str]:
+    """The object label space: the one given (``--labelspace``), else the graph's own.
+
+    Without either, numeric labels cannot be named; the warning says which ``--labelspace``
+    would read them (Hydra-GNN's Matterport3D graphs use mpcat40 ids, uHumans2 its own table).
+    """
+    if labelspace:
+        return dict(labelspace)
+    own = _labelspace(G, OBJECTS)
+    if own:
+        return own
+    labels = _numeric_labels(G)
+    if not labels:
+        return {}
+    ids = sorted(set(labels))
+    shown = ", ".join(str(i) for i in ids[:8]) + (", ..." if len(ids) > 8 else "")
+    fits = sorted(
+        (n for n, space in LABELSPACES.items() if all(i in space for i in ids)),
+        key=lambda n: n != "mpcat40",
+    )
+    if fits:
+        hint = " or ".join(f"--labelspace {n}" for n in fits) + (
+            " would name them (mpcat40: Hydra-GNN's Matterport3D graphs; uhumans2_apartment: "
+            "the uHumans2 scenes)"
+        )
+    else:
+        hint = "--labelspace FILE (a Hydra label-space YAML, or JSON {id: name}) would name them"
+    warnings.append(
+        f"the graph has no object labelspace and none was given: {len(labels)} object(s) with "
+        f"numeric labels ({shown}) cannot be named; {hint}"
+    )
+    return {}
+
+
+def _floor_estimate(G) -> float | None:
+    """5th percentile of (place height - free-space radius): the floor, for lamps."""
     lows = [
         float(n.attributes.position[2]) - float(n.attributes.distance)
         for n in G.get_layer(PLACES).nodes
         if hasattr(n.attributes, "distance") and _finite(n.attributes.position)
     ]
-    floor_estimate = float(np.percentile(lows, 5)) if lows else None
+    return float(np.percentile(lows, 5)) if lows else None
 
-    rooms: list[Room] = []
-    room_id_of: dict[int, str] = {}  # Hydra room node id -> our room id
-    shapes: dict[str, Any] = {}
-    place_room: dict[int, str] = {}  # place node id -> our room id
-    source_ids: dict[str, str] = {}
-    from_export = 0
-    for node in room_nodes:
+
+# Rooms --------------------------------------------------------------------------------------
+
+
+def _room_from_export(meta: dict, rid: str, where: str, warnings: list[str]) -> Room | None:
+    """A room written by :func:`save_hydra`, its sgpredict fields taken back exactly."""
+    status = meta.get("status")
+    try:
+        return Room(
+            id=str(meta.get("sgpredict_id") or rid),
+            label=meta.get("label") if meta.get("label") in ROOM_LABELS else None,
+            polygon=_points(meta.get("polygon")),
+            floor_height=meta.get("floor_height"),
+            ceiling_height=meta.get("ceiling_height"),
+            status=status if status in ("observed", "partial", "predicted") else "partial",
+            observed_polygon=_points(meta.get("observed_polygon")),
+        )
+    except ValidationError as exc:
+        why = exc.errors(include_url=False)[0]["msg"]
+        warnings.append(f"{where}: unusable sgpredict metadata ({why}): room skipped")
+        return None
+
+
+def _room_label(attrs, room_names: dict[int, str], where: str, warnings: list[str]) -> str | None:
+    sem = int(attrs.semantic_label)
+    if sem == attrs.NO_SEMANTIC_LABEL or sem not in room_names:
+        return None
+    label = room_label_from_name(room_names[sem])
+    if label is None:
+        warnings.append(
+            f"{where}: room label {room_names[sem]!r} has no sgpredict category, kept as unknown"
+        )
+    return label
+
+
+def _room_from_places(
+    attrs, places: list, rid: str, where: str, room_names: dict[int, str], dsg, warnings: list[str]
+) -> Room | None:
+    """A partial room whose outline is the free space of its places (None: skipped)."""
+    from .front3d import outline_coords
+
+    if not places:
+        warnings.append(f"{where}: has no places, so no observed geometry: room skipped")
+        return None
+    feet = [f for f in (_place_footprint(p.attributes, dsg) for p in places) if f is not None]
+    if len(feet) < len(places):
+        warnings.append(
+            f"{where}: ignored {len(places) - len(feet)} of {len(places)} places with "
+            "a non-finite position or no free-space radius"
+        )
+    outline, notes = places_outline(feet) if feet else (None, [])
+    warnings.extend(f"{where}: {n}" for n in notes)
+    coords = outline_coords(outline) if outline is not None else None
+    if coords is None:
+        warnings.append(f"{where}: its places give a degenerate outline: room skipped")
+        return None
+    label = _room_label(attrs, room_names, where, warnings)
+    return Room(id=rid, label=label, polygon=coords, status="partial")
+
+
+def _import_rooms(G, dsg, name: str, warnings: list[str]) -> _RoomLayer:
+    """Stage 1: every room node with places (or sgpredict metadata) becomes a room."""
+    from shapely.geometry import Polygon
+
+    layer = _RoomLayer()
+    room_names = _labelspace(G, ROOMS)
+    for node in _layer_nodes(G, ROOMS):
         hid = int(node.id.value)
         where = f"room {_str_id(dsg, hid)}"
-        attrs = node.attributes
-        meta = _meta(attrs)
-        rid = f"R{len(rooms)}"
-        children = [G.get_node(c) for c in node.children()]
-        places = [c for c in children if c.layer == PLACES]
-        exported = _points(meta.get("polygon"))
-        if exported is not None:
-            # A graph written by save_hydra: take the sgpredict fields back exactly.
-            label = meta.get("label") if meta.get("label") in ROOM_LABELS else None
-            status = (
-                meta.get("status")
-                if meta.get("status") in ("observed", "partial", "predicted")
-                else "partial"
-            )
-            try:
-                room = Room(
-                    id=str(meta.get("sgpredict_id") or rid),
-                    label=label,
-                    polygon=exported,
-                    floor_height=meta.get("floor_height"),
-                    ceiling_height=meta.get("ceiling_height"),
-                    status=status,
-                    observed_polygon=_points(meta.get("observed_polygon")),
-                )
-            except ValidationError as exc:
-                why = exc.errors(include_url=False)[0]["msg"]
-                warnings.append(f"{where}: unusable sgpredict metadata ({why}): room skipped")
-                continue
-            from_export += 1
+        meta = _meta(node.attributes)
+        rid = f"R{len(layer.rooms)}"
+        places = [G.get_node(c) for c in node.children()]
+        places = [c for c in places if c.layer == PLACES]
+        if _points(meta.get("polygon")) is not None:
+            room = _room_from_export(meta, rid, where, warnings)
+            layer.from_export += room is not None
         else:
-            if not places:
-                warnings.append(f"{where}: has no places, so no observed geometry: room skipped")
-                continue
-            feet = [
-                f for f in (_place_footprint(p.attributes, dsg) for p in places) if f is not None
-            ]
-            if len(feet) < len(places):
-                warnings.append(
-                    f"{where}: ignored {len(places) - len(feet)} of {len(places)} places with "
-                    "a non-finite position or no free-space radius"
-                )
-            outline, notes = places_outline(feet) if feet else (None, [])
-            warnings.extend(f"{where}: {n}" for n in notes)
-            coords = outline_coords(outline) if outline is not None else None
-            if coords is None:
-                warnings.append(f"{where}: its places give a degenerate outline: room skipped")
-                continue
-            label = None
-            sem = int(attrs.semantic_label)
-            if sem != attrs.NO_SEMANTIC_LABEL and sem in room_names:
-                label = room_label_from_name(room_names[sem])
-                if label is None:
-                    warnings.append(
-                        f"{where}: room label {room_names[sem]!r} has no sgpredict category, "
-                        "kept as unknown"
-                    )
-            room = Room(id=rid, label=label, polygon=coords, status="partial")
-        rooms.append(room)
-        room_id_of[hid] = room.id
-        shapes[room.id] = Polygon(room.polygon)
-        source_ids[room.id] = _str_id(dsg, hid)
+            room = _room_from_places(node.attributes, places, rid, where, room_names, dsg, warnings)
+        if room is None:
+            continue
+        layer.rooms.append(room)
+        layer.room_id_of[hid] = room.id
+        layer.shapes[room.id] = Polygon(room.polygon)
+        layer.source_ids[room.id] = _str_id(dsg, hid)
         for p in places:
-            place_room[int(p.id.value)] = room.id
-    if not rooms:
+            layer.place_room[int(p.id.value)] = room.id
+    if not layer.rooms:
         raise InputError(f"{name}: no room with places or a polygon: nothing to import")
+    return layer
 
-    # Connections: place-place edges across rooms, plus Hydra's room-room edges -----------
-    order = {r.id: i for i, r in enumerate(rooms)}
+
+# Connections ------------------------------------------------------------------------------
+
+
+def _import_connections(G, layer: _RoomLayer) -> list[Connection]:
+    """Stage 2: place-place edges across rooms, plus Hydra's room-room edges."""
+    order = {r.id: i for i, r in enumerate(layer.rooms)}
     edges: dict[frozenset[str], str] = {}
     for edge in G.get_layer(PLACES).edges:
-        a, b = place_room.get(int(edge.source)), place_room.get(int(edge.target))
+        a, b = layer.place_room.get(int(edge.source)), layer.place_room.get(int(edge.target))
         if a and b and a != b:
             edges.setdefault(frozenset((a, b)), "observed")
     for edge in G.get_layer(ROOMS).edges:
-        a, b = room_id_of.get(int(edge.source)), room_id_of.get(int(edge.target))
+        a, b = layer.room_id_of.get(int(edge.source)), layer.room_id_of.get(int(edge.target))
         if a and b and a != b:
             status = _meta(edge.info).get("status")
             edges[frozenset((a, b))] = status if status in ("observed", "predicted") else "observed"
@@ -443,95 +403,140 @@ def hydra_to_scene(
     for key, status in sorted(edges.items(), key=lambda kv: sorted(order[r] for r in kv[0])):
         a, b = sorted(key, key=order.__getitem__)
         connections.append(Connection(source=a, target=b, status=status))
+    return connections
 
-    # Objects: through their places ------------------------------------------------------
-    def nearest_room_through_places(start: int) -> str | None:
-        seen, queue = {start}, deque([start])
-        while queue:
-            pid = queue.popleft()
-            if pid in place_room:
-                return place_room[pid]
-            node = G.get_node(pid)
-            for nb in node.siblings():
-                nb = int(nb)
-                if nb not in seen:
-                    seen.add(nb)
-                    queue.append(nb)
+
+# Objects ----------------------------------------------------------------------------------
+
+
+class _Tally:
+    """Counts of skipped objects by reason and of unmapped label names."""
+
+    def __init__(self) -> None:
+        self.skipped: dict[str, int] = {}
+        self.unmapped: dict[str, int] = {}
+        self.via_nearest = 0
+
+    def skip(self, why: str) -> None:
+        self.skipped[why] = self.skipped.get(why, 0) + 1
+
+    def warnings(self) -> list[str]:
+        out = []
+        if self.via_nearest:
+            out.append(
+                f"{self.via_nearest} object(s) hang off places that belong to no room: attached "
+                "to the room of the nearest place (through place edges) that has one"
+            )
+        if self.skipped:
+            parts = ", ".join(f"{n} {why}" for why, n in sorted(self.skipped.items()))
+            out.append(f"skipped {sum(self.skipped.values())} object(s): {parts}")
+        if self.unmapped:
+            top = sorted(self.unmapped.items(), key=lambda kv: (-kv[1], kv[0]))
+            out.append("unmapped object labels: " + ", ".join(f"{k!r} x{n}" for k, n in top))
+        return out
+
+
+def _nearest_room_through_places(G, layer: _RoomLayer, start: int) -> str | None:
+    """The room of the nearest place (fewest place-layer edges) that has one."""
+    seen, queue = {start}, deque([start])
+    while queue:
+        pid = queue.popleft()
+        if pid in layer.place_room:
+            return layer.place_room[pid]
+        for nb in G.get_node(pid).siblings():
+            nb = int(nb)
+            if nb not in seen:
+                seen.add(nb)
+                queue.append(nb)
+    return None
+
+
+def _object_parent_room(G, node, layer: _RoomLayer, tally: _Tally) -> str | None:
+    """The room of an object through its parent: a room, or a place (or its nearest roomed)."""
+    parent = node.get_parent()
+    if parent is None:
         return None
+    pnode = G.get_node(parent)
+    if pnode.layer == ROOMS:
+        return layer.room_id_of.get(int(parent))
+    if pnode.layer != PLACES:
+        return None
+    rid = layer.place_room.get(int(parent))
+    if rid is None:
+        rid = _nearest_room_through_places(G, layer, int(parent))
+        tally.via_nearest += rid is not None
+    return rid
 
+
+def _object_box(attrs, meta: dict, exported: bool) -> tuple[tuple, tuple, float] | None:
+    """(position, size, yaw): the exported fields, else the node's bounding box."""
+    if (
+        exported
+        and _finite(meta.get("position"), 3)
+        and _finite(meta.get("size"), 3)
+        and _finite([meta.get("yaw", 0.0)], 1)
+    ):
+        position = tuple(float(v) for v in meta["position"])
+        size = tuple(float(v) for v in meta["size"])
+        return position, size, float(meta.get("yaw", 0.0))
+    bbox = attrs.bounding_box
+    try:
+        centre = np.asarray(bbox.world_P_center, dtype=float)
+        dims = np.asarray(bbox.dimensions, dtype=float)
+    except Exception:  # noqa: BLE001
+        return None
+    if not (_finite(centre) and _finite(dims) and np.all(dims > 1e-3)):
+        return None
+    yaw = _box_yaw(bbox)
+    return tuple(float(v) for v in centre), tuple(float(v) for v in dims), yaw
+
+
+def _object_label(
+    attrs, position, size, names: dict[int, str], floor: float | None, tally: _Tally
+) -> str | None:
+    """Our category of an object's semantic label through the label space (None: unmapped)."""
+    sem = int(attrs.semantic_label)
+    text = names.get(sem)
+    bottom = position[2] - size[2] / 2
+    label = object_label_from_name(text, None if floor is None else bottom - floor)
+    if label is None:
+        tally.skip("label we do not map")
+        key = text if text else f"label {sem}"
+        tally.unmapped[key] = tally.unmapped.get(key, 0) + 1
+    return label
+
+
+def _import_objects(
+    G, layer: _RoomLayer, names: dict[int, str], warnings: list[str]
+) -> list[SceneObject]:
+    """Stage 3: objects re-attached to rooms through their places, labelled, boxed."""
+    from shapely.geometry import Point
+
+    floor = _floor_estimate(G)
+    tally = _Tally()
     objects: list[SceneObject] = []
-    skipped: dict[str, int] = {}
-    unmapped: dict[str, int] = {}
-    via_nearest = 0
-
-    def skip(why: str) -> None:
-        skipped[why] = skipped.get(why, 0) + 1
-
-    object_nodes = (
-        sorted(G.get_layer(OBJECTS).nodes, key=lambda n: int(n.id.value))
-        if G.has_layer(OBJECTS)
-        else []
-    )
-    used_ids = {r.id for r in rooms}
-    for node in object_nodes:
+    used_ids = {r.id for r in layer.rooms}
+    for node in _layer_nodes(G, OBJECTS):
         attrs = node.attributes
         meta = _meta(attrs)
-        bbox = attrs.bounding_box
         exported = meta.get("sgpredict_id") is not None and meta.get("label") in OBJECT_LABELS
-        # Room, through the parent --------------------------------------------------------
-        rid = None
-        parent = node.get_parent()
-        if parent is not None:
-            pnode = G.get_node(parent)
-            if pnode.layer == ROOMS:
-                rid = room_id_of.get(int(parent))
-            elif pnode.layer == PLACES:
-                rid = place_room.get(int(parent))
-                if rid is None:
-                    rid = nearest_room_through_places(int(parent))
-                    via_nearest += rid is not None
-        # Geometry --------------------------------------------------------------------
-        if (
-            exported
-            and _finite(meta.get("position"), 3)
-            and _finite(meta.get("size"), 3)
-            and _finite([meta.get("yaw", 0.0)], 1)
-        ):
-            position = tuple(float(v) for v in meta["position"])
-            size = tuple(float(v) for v in meta["size"])
-            yaw = float(meta.get("yaw", 0.0))
-        else:
-            try:
-                centre = np.asarray(bbox.world_P_center, dtype=float)
-                dims = np.asarray(bbox.dimensions, dtype=float)
-            except Exception:  # noqa: BLE001
-                centre, dims = np.asarray([np.nan] * 3), np.asarray([np.nan] * 3)
-            if not (_finite(centre) and _finite(dims) and np.all(dims > 1e-3)):
-                skip("no usable bounding box")
-                continue
-            position = tuple(float(v) for v in centre)
-            size = tuple(float(v) for v in dims)
-            yaw = _box_yaw(bbox)
+        rid = _object_parent_room(G, node, layer, tally)
+        box = _object_box(attrs, meta, exported)
+        if box is None:
+            tally.skip("no usable bounding box")
+            continue
+        position, size, yaw = box
         if rid is None:
-            hits = [r for r, shp in shapes.items() if shp.contains(Point(position[0], position[1]))]
-            if not hits:
-                skip("not attached to any room")
+            point = Point(position[0], position[1])
+            rid = next((r for r, shp in layer.shapes.items() if shp.contains(point)), None)
+            if rid is None:
+                tally.skip("not attached to any room")
                 continue
-            rid = hits[0]
-        # Label -----------------------------------------------------------------------
         if exported:
             label = meta["label"]
         else:
-            sem = int(attrs.semantic_label)
-            text = object_names.get(sem)
-            bottom = position[2] - size[2] / 2
-            label = object_label_from_name(
-                text, None if floor_estimate is None else bottom - floor_estimate
-            )
+            label = _object_label(attrs, position, size, names, floor, tally)
             if label is None:
-                skip("label we do not map")
-                key = text if text else f"label {sem}"
-                unmapped[key] = unmapped.get(key, 0) + 1
                 continue
         status = meta.get("status") if meta.get("status") in ("observed", "predicted") else None
         if status is None:
@@ -551,37 +556,47 @@ def hydra_to_scene(
                 status=status,
             )
         except ValidationError:
-            skip("invalid box values")
+            tally.skip("invalid box values")
             continue
         objects.append(obj)
-    if via_nearest:
-        warnings.append(
-            f"{via_nearest} object(s) hang off places that belong to no room: attached to the "
-            "room of the nearest place (through place edges) that has one"
-        )
-    if skipped:
-        parts = ", ".join(f"{n} {why}" for why, n in sorted(skipped.items()))
-        warnings.append(f"skipped {sum(skipped.values())} object(s): {parts}")
-    if unmapped:
-        top = sorted(unmapped.items(), key=lambda kv: (-kv[1], kv[0]))
-        warnings.append("unmapped object labels: " + ", ".join(f"{k!r} x{n}" for k, n in top))
+    warnings.extend(tally.warnings())
+    return objects
 
-    building_name = Path(name).stem if name not in ("<stdin>", "<input>") else None
-    for node in G.get_layer(BUILDINGS).nodes if G.has_layer(BUILDINGS) else []:
+
+def _building_name(G, name: str) -> str | None:
+    """The exported building name, else the file stem."""
+    for node in _layer_nodes(G, BUILDINGS):
         bname = _meta(node.attributes).get("building_name")
         if isinstance(bname, str):
-            building_name = bname
-            break
+            return bname
+    return Path(name).stem if name not in ("<stdin>", "<input>") else None
+
+
+def hydra_to_scene(
+    G, name: str = "<input>", labelspace: dict[int, str] | None = None
+) -> SceneGraph:
+    """Partial sgpredict scene graph of a loaded spark_dsg ``DynamicSceneGraph``.
+
+    ``labelspace`` (label id -> name) names the objects; without it the graph's own object
+    labelspace is used. The stages: rooms, connections, objects, building.
+    """
+    dsg = _require_spark_dsg()
+    _check_layers(G, name)
+    warnings: list[str] = []
+    object_names = _object_names(G, labelspace, warnings)
+    layer = _import_rooms(G, dsg, name, warnings)
+    connections = _import_connections(G, layer)
+    objects = _import_objects(G, layer, object_names, warnings)
     scene = SceneGraph(
-        building=Building(id="B0", name=building_name),
-        rooms=rooms,
+        building=Building(id="B0", name=_building_name(G, name)),
+        rooms=layer.rooms,
         connections=connections,
         objects=objects,
         metadata={
             "source": "hydra",
             "source_file": name,
-            "hydra_room_ids": source_ids,
-            "from_sgpredict_export": from_export == len(rooms),
+            "hydra_room_ids": layer.source_ids,
+            "from_sgpredict_export": layer.from_export == len(layer.rooms),
             "import_warnings": warnings,
         },
     )
