@@ -17,7 +17,17 @@ from .conftest import run_cli
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
 TINY = FIXTURES / "mp3d_tiny.txt"
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
+SHARED = next(
+    (
+        p
+        for p in (
+            Path(__file__).resolve().parents[2] / "shared" / "data",
+            Path("/work/shared/data"),
+        )
+        if p.is_dir()
+    ),
+    Path(__file__).resolve().parents[2] / "shared" / "data",
+)
 
 
 @pytest.fixture
@@ -58,9 +68,51 @@ def test_skipped_regions_are_named():
 
 def test_door_object_connects_the_two_rooms_it_lies_between():
     level0, _ = load_mp3d(TINY)
-    assert [(c.source, c.target) for c in level0.connections] == [("R0", "R1")]
-    # the kitchen has no door object: reported as a separate group
-    assert any("2 separate groups" in w and "{R2}" in w for w in level0.metadata["import_warnings"])
+    assert level0.metadata["connections_from_doors"] == 1  # bedroom-hallway, through the door
+    pairs = [(c.source, c.target) for c in level0.connections]
+    assert ("R0", "R1") in pairs
+
+
+def _with_wall(text: str, *pieces: tuple[float, float]) -> str:
+    """The tiny house plus a wall object between the hallway and the kitchen (x 6.0-6.1),
+    its mesh segments covering the given y ranges at 0-2.5 m height."""
+    cat = "C  6  7 wall  1 wall  0 0 0 0 0\n"
+    obj = "O  6 1 6  6.05 1.5 1.25  0 1 0  0 0 1  1.5 1.25 0.05  0 0 0 0 0 0 0 0\n"
+    segs = "".join(
+        f"E  {k + 1} 6 0  1.0  6.05 {(y0 + y1) / 2} 1.25  6.0 {y0} 0.0  6.1 {y1} 2.5  0 0 0 0 0\n"
+        for k, (y0, y1) in enumerate(pieces)
+    )
+    return text.replace("\nO  0 ", "\n" + cat + "O  0 ", 1).rstrip("\n") + "\n" + obj + segs
+
+
+def test_doorless_opening_joins_rooms_that_run_alongside_without_a_wall(text):
+    # no wall mesh in the file: the 3 m the hallway and kitchen run alongside is an opening
+    level0, _ = parse_mp3d(text, name="t.house")
+    assert [(c.source, c.target) for c in level0.connections] == [("R0", "R1"), ("R1", "R2")]
+    assert level0.metadata["connections_from_openings"] == 1
+    assert any("no wall mesh segments" in w for w in level0.metadata["import_warnings"])
+    # a wall along the whole shared stretch keeps the kitchen apart
+    walled, _ = parse_mp3d(_with_wall(text, (0.0, 3.0)), name="t.house")
+    assert [(c.source, c.target) for c in walled.connections] == [("R0", "R1")]
+    warnings = walled.metadata["import_warnings"]
+    assert any("2 separate groups" in w and "{R2}" in w for w in warnings)
+    # a doorway-sized (0.6 m) gap in the wall is not an opening; a 1.4 m gap is
+    door_gap, _ = parse_mp3d(_with_wall(text, (0.0, 1.2), (1.8, 3.0)), name="t.house")
+    assert len(door_gap.connections) == 1
+    wide_gap, _ = parse_mp3d(_with_wall(text, (0.0, 0.8), (2.2, 3.0)), name="t.house")
+    assert [(c.source, c.target) for c in wide_gap.connections] == [("R0", "R1"), ("R1", "R2")]
+
+
+def test_open_boundary_run_is_the_longest_contiguous_wall_free_stretch():
+    from shapely.geometry import box
+
+    from sgpredict.io.mp3d import open_boundary_run
+
+    a, b = box(0, 0, 4, 3), box(4.1, 0, 6, 3)  # 3 m side by side, 10 cm apart
+    assert open_boundary_run(a, b) == pytest.approx(3.0, abs=0.11)
+    wall = box(3.9, 1.0, 4.2, 1.5)  # splits the stretch into 1 m and 1.5 m
+    assert open_boundary_run(a, b, wall) == pytest.approx(1.5, abs=0.11)
+    assert open_boundary_run(a, box(4.5, 0, 6, 3)) == 0.0  # 50 cm apart: not alongside
 
 
 def test_portal_lines_connect_rooms_when_present(text):
@@ -182,7 +234,18 @@ def test_real_house_17DRP5sb8fy():
         ]
     )
     pairs = {(c.source, c.target) for c in scene.connections}
-    assert pairs == {("R0", "R1"), ("R1", "R8"), ("R2", "R7"), ("R3", "R6"), ("R4", "R6")}
+    doors = {("R0", "R1"), ("R1", "R8"), ("R2", "R7"), ("R3", "R6"), ("R4", "R6")}
+    # doorless openings (measured in docs/importers.md): the open-plan dining room, kitchen,
+    # living room and entryway, and the bedroom wing
+    openings = {("R0", "R7"), ("R0", "R8"), ("R5", "R6"), ("R5", "R9"), ("R7", "R9")}
+    assert pairs == doors | openings
+    assert scene.metadata["connections_from_doors"] == 6  # door objects between two rooms
+    assert scene.metadata["connections_from_openings"] == len(openings)
+    # every room of the level is reachable
+    from sgpredict.io.mp3d import room_groups
+
+    assert room_groups(scene.rooms, scene.connections) == [[r.id for r in scene.rooms]]
+    assert not any("separate groups" in w for w in scene.metadata["import_warnings"])
     assert len(scene.objects) == 61
 
 
