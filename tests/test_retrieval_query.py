@@ -102,13 +102,16 @@ def test_sample_paths():
 def test_query_probabilities(apartment, partial):
     office = load_scene(EXAMPLES / "office_floor.json")
     samples = RetrievalCompleter(RetrievalIndex([office, apartment])).complete(partial, 2)
-    result = query(samples, object_label="sofa", cell=0.5)
+    result = query(samples, object_label="sofa", cell=0.5, include_observed=True)
     # The apartment sample adds a kitchen beyond the frontier; so does the office sample.
     assert result.room_probability["kitchen"] == 1.0
     assert result.room_probability["master_bedroom"] == 0.5
-    assert result.room_probability["bedroom"] == 0.0  # observed, not beyond the frontier
+    assert result.room_probability["bedroom"] == 1.0  # observed: counted with include_observed
+    beyond = query(samples, object_label="sofa", cell=0.5)
+    assert beyond.room_probability["kitchen"] == 1.0
+    assert beyond.room_probability["bedroom"] == 0.0  # observed, not beyond the frontier
     assert 0.0 < result.occupancy.mean() < 1.0 and result.occupancy.max() == 1.0
-    # The observed sofa is in both samples: certainty at its cell.
+    # The observed sofa is in both samples: certainty at its cell (when observed ones count).
     report = result.to_json()
     cell = report["object"]["most_likely_cell"]
     assert cell["probability"] == 1.0
