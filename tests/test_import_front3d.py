@@ -24,7 +24,17 @@ from .conftest import run_cli
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
 TINY = FIXTURES / "front3d_tiny.json"
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
+SHARED = next(
+    (
+        p
+        for p in (
+            Path(__file__).resolve().parents[2] / "shared" / "data",
+            Path("/work/shared/data"),
+        )
+        if p.is_dir()
+    ),
+    Path(__file__).resolve().parents[2] / "shared" / "data",
+)
 
 
 @pytest.fixture

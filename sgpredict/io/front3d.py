@@ -37,6 +37,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -330,9 +331,27 @@ def parse_front3d(
         ) from exc
 
 
-def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
-    from shapely.geometry import MultiPoint
+@dataclass
+class _House:
+    """The parts of a 3D-FRONT house file the stages read, indexed."""
 
+    rooms_raw: list
+    meshes: list
+    mesh_by_uid: dict[str, dict]
+    furn_by_uid: dict[str, dict]
+    door_refs: set[str]
+
+
+@dataclass
+class _RoomLayer:
+    rooms: list[Room] = field(default_factory=list)
+    shapes: dict[str, Any] = field(default_factory=dict)  # room id -> cleaned outline
+    source_ids: dict[str, str] = field(default_factory=dict)  # room id -> instanceid
+    room_of_source: dict[int, str] = field(default_factory=dict)  # scene.room index -> room id
+
+
+def _read_house(raw: Any) -> _House:
+    """Stage 0: the top-level structure, checked, with meshes and furniture by uid."""
     if not isinstance(raw, dict):
         raise InputError(f"expected a JSON object at the top level, got {type(raw).__name__}")
     scene_raw = _require(raw, "scene", "house", dict)
@@ -341,145 +360,188 @@ def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
     furniture = raw.get("furniture", [])
     if not isinstance(furniture, list):
         raise InputError(f"house.furniture should be list, got {type(furniture).__name__}")
-    warnings: list[str] = []
-    mesh_by_uid = {
-        m["uid"]: m for m in meshes if isinstance(m, dict) and isinstance(m.get("uid"), str)
-    }
-    furn_by_uid = {
-        f["uid"]: f for f in furniture if isinstance(f, dict) and isinstance(f.get("uid"), str)
-    }
-
     door_refs: set[str] = set()
     ext = raw.get("extension")
     if isinstance(ext, dict) and isinstance(ext.get("door"), list):
         for entry in ext["door"]:
             if isinstance(entry, dict) and isinstance(entry.get("ref"), list):
                 door_refs.update(r for r in entry["ref"] if isinstance(r, str))
+    return _House(
+        rooms_raw=rooms_raw,
+        meshes=meshes,
+        mesh_by_uid={
+            m["uid"]: m for m in meshes if isinstance(m, dict) and isinstance(m.get("uid"), str)
+        },
+        furn_by_uid={
+            f["uid"]: f for f in furniture if isinstance(f, dict) and isinstance(f.get("uid"), str)
+        },
+        door_refs=door_refs,
+    )
 
-    # Rooms -------------------------------------------------------------------------------
+
+def _room_children(room_raw: Any) -> list:
+    """A room entry's children (none when the entry or its list is malformed)."""
+    if not isinstance(room_raw, dict) or not isinstance(room_raw.get("children"), list):
+        return []
+    return [c for c in room_raw["children"] if isinstance(c, dict)]
+
+
+# Rooms --------------------------------------------------------------------------------------
+
+
+def _room_surfaces(
+    children: list, house: _House, where: str, warnings: list[str]
+) -> tuple[list, list[float], list[float], int]:
+    """(floor triangles, floor heights, ceiling heights, number of floor meshes) of a room."""
+    tris: list = []
+    heights: list[float] = []
+    ceilings: list[float] = []
+    n_floor_meshes = 0
+    for child in children:
+        mesh = house.mesh_by_uid.get(_ref(child))
+        if mesh is None:
+            continue
+        mwhere = f"{where} mesh {mesh.get('uid')!r}"
+        if mesh.get("type") == "Floor":
+            n_floor_meshes += 1
+            try:
+                t, h = _floor_triangles(mesh, mwhere, warnings)
+            except ValueError as exc:
+                warnings.append(f"{exc}; floor mesh skipped")
+                continue
+            tris.extend(t)
+            if h is not None:
+                heights.append(h)
+        elif mesh.get("type") == "Ceiling":
+            try:
+                v, _ = _mesh_points(mesh, mwhere)
+            except ValueError:
+                continue
+            ys = v[:, 1][np.isfinite(v[:, 1]) & (np.abs(v[:, 1]) < MAX_COORD)]
+            if ys.size:
+                ceilings.append(float(np.median(ys)))
+    return tris, heights, ceilings, n_floor_meshes
+
+
+def _room_label(rtype: str | None, where: str, warnings: list[str]) -> str:
+    if rtype in FRONT3D_ROOM_ALIASES:
+        return FRONT3D_ROOM_ALIASES[rtype]
+    warnings.append(f"{where}: unknown room type {rtype!r}, labelled other_room")
+    return "other_room"
+
+
+def _room_of_entry(
+    room_raw: dict, ri: int, rid: str, house: _House, warnings: list[str]
+) -> tuple[Room, Any] | None:
+    """One ``scene.room[]`` entry as a room and its outline (None: skipped, with a warning)."""
     from shapely.ops import unary_union
 
-    rooms: list[Room] = []
-    shapes: dict[str, Any] = {}
-    source_ids: dict[str, str] = {}
-    room_of_source: dict[int, str] = {}  # index in scene.room -> our room id
-    for ri, room_raw in enumerate(rooms_raw):
-        where = f"scene.room[{ri}]"
-        if not isinstance(room_raw, dict):
-            warnings.append(f"{where}: not an object, skipped")
-            continue
-        rtype = room_raw.get("type") if isinstance(room_raw.get("type"), str) else None
-        rinst = room_raw.get("instanceid", f"room{ri}")
-        children = room_raw.get("children", [])
-        if not isinstance(children, list):
-            warnings.append(f"{where} ({rinst}): 'children' is not a list, room skipped")
-            continue
-        tris: list = []
-        heights: list[float] = []
-        ceilings: list[float] = []
-        n_floor_meshes = 0
-        for child in children:
-            mesh = mesh_by_uid.get(_ref(child))
-            if mesh is None:
-                continue
-            mwhere = f"{where} ({rinst}) mesh {mesh.get('uid')!r}"
-            if mesh.get("type") == "Floor":
-                n_floor_meshes += 1
-                try:
-                    t, h = _floor_triangles(mesh, mwhere, warnings)
-                except ValueError as exc:
-                    warnings.append(f"{exc}; floor mesh skipped")
-                    continue
-                tris.extend(t)
-                if h is not None:
-                    heights.append(h)
-            elif mesh.get("type") == "Ceiling":
-                try:
-                    v, _ = _mesh_points(mesh, mwhere)
-                except ValueError:
-                    continue
-                ys = v[:, 1][np.isfinite(v[:, 1]) & (np.abs(v[:, 1]) < MAX_COORD)]
-                if ys.size:
-                    ceilings.append(float(np.median(ys)))
-        if not tris:
-            why = "no floor mesh" if n_floor_meshes == 0 else "its floor meshes have no usable area"
-            warnings.append(f"{where} ({rinst}, type {rtype!r}): {why}, room skipped")
-            continue
-        outline, notes = clean_outline(unary_union(tris))
-        for note in notes:
-            warnings.append(f"{where} ({rinst}): {note}")
-        if outline is None:
-            warnings.append(f"{where} ({rinst}): floor polygon is degenerate, room skipped")
-            continue
-        coords = outline_coords(outline)
-        if coords is None:
-            warnings.append(f"{where} ({rinst}): floor polygon is degenerate, room skipped")
-            continue
-        if rtype in FRONT3D_ROOM_ALIASES:
-            label = FRONT3D_ROOM_ALIASES[rtype]
-        else:
-            label = "other_room"
-            warnings.append(f"{where} ({rinst}): unknown room type {rtype!r}, labelled other_room")
-        rid = f"R{len(rooms)}"
-        floor_h = float(np.median(heights)) if heights else None
-        ceil_h = float(max(ceilings)) if ceilings else None
-        if floor_h is not None and ceil_h is not None and ceil_h <= floor_h:
-            ceil_h = None
-        rooms.append(
-            Room(
-                id=rid,
-                label=label,
-                polygon=coords,
-                floor_height=None if floor_h is None else round(floor_h, 4),
-                ceiling_height=None if ceil_h is None else round(ceil_h, 4),
-            )
-        )
-        shapes[rid] = outline
-        source_ids[rid] = str(rinst)
-        room_of_source[ri] = rid
-    if not rooms:
-        raise InputError("no room with a usable floor mesh")
+    where = f"scene.room[{ri}]"
+    rtype = room_raw.get("type") if isinstance(room_raw.get("type"), str) else None
+    rinst = room_raw.get("instanceid", f"room{ri}")
+    children = room_raw.get("children", [])
+    if not isinstance(children, list):
+        warnings.append(f"{where} ({rinst}): 'children' is not a list, room skipped")
+        return None
+    tris, heights, ceilings, n_floor_meshes = _room_surfaces(
+        children, house, f"{where} ({rinst})", warnings
+    )
+    if not tris:
+        why = "no floor mesh" if n_floor_meshes == 0 else "its floor meshes have no usable area"
+        warnings.append(f"{where} ({rinst}, type {rtype!r}): {why}, room skipped")
+        return None
+    outline, notes = clean_outline(unary_union(tris))
+    warnings.extend(f"{where} ({rinst}): {note}" for note in notes)
+    coords = outline_coords(outline) if outline is not None else None
+    if coords is None:
+        warnings.append(f"{where} ({rinst}): floor polygon is degenerate, room skipped")
+        return None
+    label = _room_label(rtype, f"{where} ({rinst})", warnings)
+    floor_h = float(np.median(heights)) if heights else None
+    ceil_h = float(max(ceilings)) if ceilings else None
+    if floor_h is not None and ceil_h is not None and ceil_h <= floor_h:
+        ceil_h = None
+    room = Room(
+        id=rid,
+        label=label,
+        polygon=coords,
+        floor_height=None if floor_h is None else round(floor_h, 4),
+        ceiling_height=None if ceil_h is None else round(ceil_h, 4),
+    )
+    return room, outline
 
-    # Portals: door/hole meshes and door placements -----------------------------------------
+
+def _import_rooms(house: _House, warnings: list[str]) -> _RoomLayer:
+    """Stage 1: every room entry with a usable floor mesh becomes a room."""
+    layer = _RoomLayer()
+    for ri, room_raw in enumerate(house.rooms_raw):
+        if not isinstance(room_raw, dict):
+            warnings.append(f"scene.room[{ri}]: not an object, skipped")
+            continue
+        found = _room_of_entry(room_raw, ri, f"R{len(layer.rooms)}", house, warnings)
+        if found is None:
+            continue
+        room, outline = found
+        layer.rooms.append(room)
+        layer.shapes[room.id] = outline
+        layer.source_ids[room.id] = str(room_raw.get("instanceid", f"room{ri}"))
+        layer.room_of_source[ri] = room.id
+    if not layer.rooms:
+        raise InputError("no room with a usable floor mesh")
+    return layer
+
+
+# Connections --------------------------------------------------------------------------------
+
+
+def _mesh_portals(house: _House) -> tuple[list[tuple[Any, str]], int]:
+    """Door, Hole and floor-reaching Pocket meshes as floor-plane portals (and a bad count)."""
+    from shapely.geometry import MultiPoint
+
     portals: list[tuple[Any, str]] = []
-    bad_portals = 0
-    for m in meshes:
+    bad = 0
+    for m in house.meshes:
         if not isinstance(m, dict) or m.get("type") not in PORTAL_MESH_TYPES:
             continue
         try:
             v, _ = _mesh_points(m, f"mesh {m.get('uid')!r}")
         except ValueError:
-            bad_portals += 1
+            bad += 1
             continue
         v = v[(np.isfinite(v) & (np.abs(v) < MAX_COORD)).all(axis=1)]
         if len(v) == 0:
-            bad_portals += 1
+            bad += 1
             continue
         if m["type"] == "Pocket" and v[:, 1].min() > POCKET_MAX_SILL:
             continue  # a window's reveal: it does not reach the floor
         hull = MultiPoint([to_floor_plane(p[0], p[2]) for p in v]).convex_hull
         portals.append((hull.buffer(PORTAL_BUFFER), f"{m['type']} mesh {m.get('uid')}"))
-    for room_raw in rooms_raw:
-        if not isinstance(room_raw, dict) or not isinstance(room_raw.get("children"), list):
-            continue
-        for child in room_raw["children"]:
-            if not isinstance(child, dict):
-                continue
-            furn = furn_by_uid.get(_ref(child))
-            if furn is None:
-                continue
-            if not (
-                _ref(child) in door_refs
-                or _is_door_text(furn.get("title"))
-                or _is_door_text(furn.get("category"))
-            ):
+    return portals, bad
+
+
+def _is_door_placement(child: dict, furn: dict, house: _House) -> bool:
+    return (
+        _ref(child) in house.door_refs
+        or _is_door_text(furn.get("title"))
+        or _is_door_text(furn.get("category"))
+    )
+
+
+def _door_placement_portals(house: _House) -> tuple[list[tuple[Any, str]], int]:
+    """Door furniture placements as oriented floor boxes (and a count of unreadable ones)."""
+    portals: list[tuple[Any, str]] = []
+    bad = 0
+    for room_raw in house.rooms_raw:
+        for child in _room_children(room_raw):
+            furn = house.furn_by_uid.get(_ref(child))
+            if furn is None or not _is_door_placement(child, furn, house):
                 continue
             try:
                 pos = _vec(child, "pos", 3, [0, 0, 0])
                 scale = _vec(child, "scale", 3, [1, 1, 1])
                 yaw = quaternion_yaw(_vec(child, "rot", 4, [0, 0, 0, 1]))
             except ValueError:
-                bad_portals += 1
+                bad += 1
                 continue
             cx, cy = to_floor_plane(pos[0], pos[2])
             size = _model_size(furn, child)
@@ -487,12 +549,15 @@ def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
             portals.append(
                 (_box(cx, cy, max(width, 0.3), DOOR_DEPTH, yaw), f"door {child.get('ref')}")
             )
-    if bad_portals:
-        warnings.append(f"skipped {bad_portals} door/hole entries with unreadable geometry")
+    return portals, bad
 
-    # Doors first, then holes, then bare openings, so that each edge is named by its best kind.
-    portals.sort(
-        key=lambda gw: 2 if gw[1].startswith("Pocket") else 1 if gw[1].startswith("Hole") else 0
+
+def _portal_edges(portals: list[tuple[Any, str]], shapes: dict[str, Any]) -> dict:
+    """Each portal joins the two floors it overlaps most; doors first, then holes, then bare
+    openings, so that each edge is named by its best kind."""
+    portals = sorted(
+        portals,
+        key=lambda gw: 2 if gw[1].startswith("Pocket") else 1 if gw[1].startswith("Hole") else 0,
     )
     edges: dict[frozenset[str], str] = {}
     for geom, what in portals:
@@ -505,6 +570,11 @@ def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
         overlaps.sort(reverse=True)
         if len(overlaps) >= 2:
             edges.setdefault(frozenset((overlaps[0][1], overlaps[1][1])), what)
+    return edges
+
+
+def _open_passage_edges(shapes: dict[str, Any], edges: dict[frozenset[str], str]) -> None:
+    """Two floors that touch with no wall between them are an open passage."""
     ids = list(shapes)
     grown = {rid: shapes[rid].buffer(OPEN_BUFFER) for rid in ids}
     for i, a in enumerate(ids):
@@ -515,85 +585,139 @@ def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
             shared = grown[a].intersection(grown[b]).area / (2 * OPEN_BUFFER)
             if shared >= MIN_OPEN_LENGTH:
                 edges[key] = "open passage"
-    order = {rid: i for i, rid in enumerate(ids)}
+
+
+def _edge_kind(what: str) -> str:
+    if what == "open passage":
+        return "open"
+    if what.startswith("Hole"):
+        return "hole"
+    if what.startswith("Pocket"):
+        return "opening"
+    return "door"
+
+
+def _import_connections(
+    house: _House, layer: _RoomLayer, warnings: list[str]
+) -> tuple[list[Connection], dict[str, int]]:
+    """Stage 2: portals (meshes, door placements) and open passages; counts by kind."""
+    mesh_portals, bad_meshes = _mesh_portals(house)
+    door_portals, bad_doors = _door_placement_portals(house)
+    if bad_meshes + bad_doors:
+        warnings.append(
+            f"skipped {bad_meshes + bad_doors} door/hole entries with unreadable geometry"
+        )
+    edges = _portal_edges(mesh_portals + door_portals, layer.shapes)
+    _open_passage_edges(layer.shapes, edges)
+    order = {rid: i for i, rid in enumerate(layer.shapes)}
     connections = []
     sources: dict[str, int] = {"door": 0, "hole": 0, "opening": 0, "open": 0}
     for key, what in sorted(edges.items(), key=lambda kv: sorted(order[r] for r in kv[0])):
         a, b = sorted(key, key=lambda r: order[r])
         connections.append(Connection(source=a, target=b))
-        kind = (
-            "open"
-            if what == "open passage"
-            else "hole"
-            if what.startswith("Hole")
-            else "opening"
-            if what.startswith("Pocket")
-            else "door"
-        )
-        sources[kind] += 1
+        sources[_edge_kind(what)] += 1
+    return connections, sources
 
-    # Objects -------------------------------------------------------------------------------
+
+# Objects ------------------------------------------------------------------------------------
+
+
+class _Tally:
+    """Skipped placements by reason and unmapped names."""
+
+    def __init__(self) -> None:
+        self.skipped: dict[str, int] = {}
+        self.unmapped: dict[str, int] = {}
+
+    def skip(self, reason: str) -> None:
+        self.skipped[reason] = self.skipped.get(reason, 0) + 1
+
+    def warnings(self) -> list[str]:
+        out = []
+        if self.skipped:
+            parts = ", ".join(f"{n} {why}" for why, n in sorted(self.skipped.items()))
+            out.append(f"skipped {sum(self.skipped.values())} furniture placement(s): {parts}")
+        if self.unmapped:
+            top = sorted(self.unmapped.items(), key=lambda kv: (-kv[1], kv[0]))[:8]
+            out.append("unmapped furniture categories: " + ", ".join(f"{k!r} x{n}" for k, n in top))
+        return out
+
+
+def _furniture_label(
+    child: dict, furn: dict, house: _House, model_info: dict[str, str], tally: _Tally
+) -> str | None:
+    """Our category of a placement (None: a door, a window or unmapped, counted)."""
+    title, category = furn.get("title"), furn.get("category")
+    title = title if isinstance(title, str) else None
+    category = category if isinstance(category, str) and category else None
+    if category is None and not title and model_info.get(furn.get("jid")):
+        category = model_info[furn["jid"]]
+    if _ref(child) in house.door_refs or _is_door_text(title) or _is_door_text(category):
+        tally.skip("doors (used for connectivity)")
+        return None
+    if _is_window_text(title) or _is_window_text(category):
+        tally.skip("windows")
+        return None
+    label = front3d_object_label(category, title)
+    if label is None:
+        tally.skip("no category we map")
+        key = category or title or "(no category or title)"
+        tally.unmapped[key] = tally.unmapped.get(key, 0) + 1
+    return label
+
+
+def _placement_box(
+    child: dict, furn: dict, tally: _Tally
+) -> tuple[float, float, float, float, float, float, float] | None:
+    """(X, Y, bottom z, width, depth, height, yaw) of a placement (None: skipped, counted)."""
+    try:
+        pos = _vec(child, "pos", 3, [0, 0, 0])
+        scale = _vec(child, "scale", 3, [1, 1, 1])
+        yaw = quaternion_yaw(_vec(child, "rot", 4, [0, 0, 0, 1]))
+    except ValueError:
+        tally.skip("unreadable placement (pos/rot/scale)")
+        return None
+    size = _model_size(furn, child)
+    if size is None:
+        tally.skip("no size (no bbox in the file)")
+        return None
+    # (width, depth, height) of the model times the placement's scale along the
+    # model's local x, z (depth) and y (up) axes.
+    width = abs(size[0] * scale[0])
+    depth = abs(size[1] * scale[2])
+    height = abs(size[2] * scale[1])
+    if not all(math.isfinite(v) and v > 1e-3 for v in (width, depth, height)):
+        tally.skip("zero or non-finite size")
+        return None
+    X, Y = to_floor_plane(pos[0], pos[2])
+    return X, Y, pos[1], width, depth, height, yaw
+
+
+def _import_objects(
+    house: _House, layer: _RoomLayer, model_info: dict[str, str], warnings: list[str]
+) -> list[SceneObject]:
+    """Stage 3: furniture placements as objects of their room (or the room holding them)."""
+    from shapely.geometry import Point
+
     objects: list[SceneObject] = []
-    skipped: dict[str, int] = {}
-    unmapped_names: dict[str, int] = {}
-
-    def skip(reason: str, n: int = 1) -> None:
-        skipped[reason] = skipped.get(reason, 0) + n
-
-    for ri, room_raw in enumerate(rooms_raw):
-        if not isinstance(room_raw, dict) or not isinstance(room_raw.get("children"), list):
-            continue
-        for child in room_raw["children"]:
-            if not isinstance(child, dict):
-                continue
-            ref = _ref(child)
-            furn = furn_by_uid.get(ref)
+    tally = _Tally()
+    for ri, room_raw in enumerate(house.rooms_raw):
+        for child in _room_children(room_raw):
+            furn = house.furn_by_uid.get(_ref(child))
             if furn is None:
                 continue
-            title, category = furn.get("title"), furn.get("category")
-            title = title if isinstance(title, str) else None
-            category = category if isinstance(category, str) and category else None
-            if category is None and not title and model_info.get(furn.get("jid")):
-                category = model_info[furn["jid"]]
-            if ref in door_refs or _is_door_text(title) or _is_door_text(category):
-                skip("doors (used for connectivity)")
-                continue
-            if _is_window_text(title) or _is_window_text(category):
-                skip("windows")
-                continue
-            label = front3d_object_label(category, title)
+            label = _furniture_label(child, furn, house, model_info, tally)
             if label is None:
-                skip("no category we map")
-                key = category or title or "(no category or title)"
-                unmapped_names[key] = unmapped_names.get(key, 0) + 1
                 continue
-            try:
-                pos = _vec(child, "pos", 3, [0, 0, 0])
-                scale = _vec(child, "scale", 3, [1, 1, 1])
-                yaw = quaternion_yaw(_vec(child, "rot", 4, [0, 0, 0, 1]))
-            except ValueError:
-                skip("unreadable placement (pos/rot/scale)")
+            box = _placement_box(child, furn, tally)
+            if box is None:
                 continue
-            size = _model_size(furn, child)
-            if size is None:
-                skip("no size (no bbox in the file)")
-                continue
-            # (width, depth, height) of the model times the placement's scale along the
-            # model's local x, z (depth) and y (up) axes.
-            width = abs(size[0] * scale[0])
-            depth = abs(size[1] * scale[2])
-            height = abs(size[2] * scale[1])
-            if not all(math.isfinite(v) and v > 1e-3 for v in (width, depth, height)):
-                skip("zero or non-finite size")
-                continue
-            X, Y = to_floor_plane(pos[0], pos[2])
-            rid = room_of_source.get(ri)
+            X, Y, z0, width, depth, height, yaw = box
+            rid = layer.room_of_source.get(ri)
             if rid is None:
-                from shapely.geometry import Point
-
-                hits = [r for r, s in shapes.items() if s.contains(Point(X, Y))]
+                hits = [r for r, s in layer.shapes.items() if s.contains(Point(X, Y))]
                 if not hits:
-                    skip("in a skipped room and inside no imported room")
+                    tally.skip("in a skipped room and inside no imported room")
                     continue
                 rid = hits[0]
             yaw = math.atan2(math.sin(yaw), math.cos(yaw))
@@ -602,29 +726,31 @@ def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
                     id=f"O{len(objects)}",
                     room=rid,
                     label=label,
-                    position=(round(X, 4), round(Y, 4), round(pos[1] + height / 2, 4)),
+                    position=(round(X, 4), round(Y, 4), round(z0 + height / 2, 4)),
                     size=(round(width, 4), round(depth, 4), round(height, 4)),
                     yaw=round(yaw, 6) + 0.0,  # no "-0.0" in files
                 )
             )
-    if skipped:
-        parts = ", ".join(f"{n} {why}" for why, n in sorted(skipped.items()))
-        warnings.append(f"skipped {sum(skipped.values())} furniture placement(s): {parts}")
-    if unmapped_names:
-        top = sorted(unmapped_names.items(), key=lambda kv: (-kv[1], kv[0]))[:8]
-        warnings.append(
-            "unmapped furniture categories: " + ", ".join(f"{k!r} x{n}" for k, n in top)
-        )
+    warnings.extend(tally.warnings())
+    return objects
 
+
+def _parse(raw: Any, name: str, model_info: dict[str, str]) -> SceneGraph:
+    """The stages: house structure, rooms, connections, objects, then the scene graph."""
+    house = _read_house(raw)
+    warnings: list[str] = []
+    layer = _import_rooms(house, warnings)
+    connections, sources = _import_connections(house, layer, warnings)
+    objects = _import_objects(house, layer, model_info, warnings)
     scene = SceneGraph(
         building=Building(id="B0", name=str(raw.get("uid") or name)),
-        rooms=rooms,
+        rooms=layer.rooms,
         connections=connections,
         objects=objects,
         metadata={
             "source": "3d-front",
             "source_file": name,
-            "room_source_ids": source_ids,
+            "room_source_ids": layer.source_ids,
             "connection_sources": sources,
             "import_warnings": warnings,
         },
