@@ -32,7 +32,7 @@ def main() -> None:
     args = parser.parse_args()
     text = args.house.read_text()
     rec, _ = mp3d._parse_records(text, str(args.house))
-    walls = mp3d.wall_footprint(rec)
+    walls = mp3d.wall_boxes(rec)
     levels = mp3d._import_rooms(rec)
     mp3d._portal_edges(rec, levels)
     mp3d._door_edges(rec, levels)

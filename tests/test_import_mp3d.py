@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sgpredict.errors import InputError
@@ -110,7 +111,7 @@ def test_open_boundary_run_is_the_longest_contiguous_wall_free_stretch():
 
     a, b = box(0, 0, 4, 3), box(4.1, 0, 6, 3)  # 3 m side by side, 10 cm apart
     assert open_boundary_run(a, b) == pytest.approx(3.0, abs=0.11)
-    wall = box(3.9, 1.0, 4.2, 1.5)  # splits the stretch into 1 m and 1.5 m
+    wall = np.array([[3.9, 1.0, 4.2, 1.5]])  # splits the stretch into 1 m and 1.5 m
     assert open_boundary_run(a, b, wall) == pytest.approx(1.5, abs=0.11)
     assert open_boundary_run(a, box(4.5, 0, 6, 3)) == 0.0  # 50 cm apart: not alongside
 

@@ -103,9 +103,10 @@ def front3d_cmd(
     "mp3d",
     help="Import Matterport3D .house files: one scene graph per level, written as "
     "DIR/<house>_level<L>.json.\n\n"
-    "Rooms are regions (floor-surface polygons), connections come from door objects, objects "
-    "from mpcat40 categories. A file that cannot be read is reported and the others are "
-    "imported; the exit code is 2 when any file failed.\n\n"
+    "Rooms are regions (floor-surface polygons); connections come from door objects and from "
+    "doorless openings (outlines that run alongside each other over 1 m or more with no wall "
+    "mesh between); objects from mpcat40 categories. A file that cannot be read is reported "
+    "and the others are imported; the exit code is 2 when any file failed.\n\n"
     "Example: sgpredict import mp3d ../shared/data/mp3d/17DRP5sb8fy.house -o data/mp3d",
 )
 def mp3d_cmd(
@@ -154,8 +155,8 @@ def hydra_cmd(
     labelspace: str = typer.Option(
         None,
         "--labelspace",
-        help="object labels when the graph has none: uhumans2_apartment, mpcat40, or a "
-        "Hydra label-space YAML/JSON file",
+        help="object labels (used instead of the graph's own): mpcat40 (Hydra-GNN's "
+        "Matterport3D graphs), uhumans2_apartment, or a Hydra label-space YAML/JSON file",
     ),
     as_json: bool = typer.Option(
         False, "--json", help="print a report (counts, warnings) on stdout (needs -o FILE)"

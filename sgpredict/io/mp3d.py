@@ -105,7 +105,7 @@ def _parse_records(text: str, name: str) -> tuple[dict[str, Any], _Lines]:
         "categories": {},
         "objects": [],
         "portals": [],
-        "segments": [],  # (object index, (xlo, ylo, zlo), (xhi, yhi, zhi))
+        "segments": [],  # (object index, box fields "xlo ylo zlo xhi yhi zhi" as text)
     }
     bad = _Lines(name)
     for lineno, line in enumerate(lines[1:], start=2):
@@ -151,8 +151,10 @@ def _parse_records(text: str, name: str) -> tuple[dict[str, Any], _Lines]:
                     }
                 )
             elif kind == "E":
-                box = _floats(f, 7, 6)
-                rec["segments"].append((int(f[1]), box[:3], box[3:]))
+                if len(f) < 13:
+                    raise ValueError(f"needs 13 fields, has {len(f)}")
+                # the box is read only for wall segments (see wall_boxes)
+                rec["segments"].append((int(f[1]), f[7:13]))
             elif kind == "P" and f and not _HEX_NAME.match(f[0]):
                 rec["portals"].append((int(f[1]), int(f[2])))
         except (ValueError, IndexError) as exc:
@@ -402,34 +404,51 @@ def _door_edges(rec: dict[str, Any], levels: dict[int, _Level]) -> None:
             levels[lv].doors_used += 1
 
 
-def wall_footprint(rec: dict[str, Any]) -> Any:
-    """Union of the floor-plane boxes of the wall mesh segments at body height, or None.
+def wall_boxes(rec: dict[str, Any]) -> np.ndarray | None:
+    """(M, 4) floor-plane boxes ``[xlo, ylo, xhi, yhi]`` of the wall mesh segments at body
+    height, or None when the file has none.
 
     Segments (``E`` records) of objects of mpcat40 category ``wall`` whose height range meets
-    :data:`WALL_BAND` (a doorway or an opening has no wall there), each box grown by
-    :data:`WALL_GROW`.
+    :data:`WALL_BAND` (a doorway or an opening has no wall there), each grown by
+    :data:`WALL_GROW`. Segments with unreadable numbers are ignored.
     """
-    from shapely.geometry import box
-    from shapely.ops import unary_union
-
     walls = {o["index"] for o in rec["objects"] if _mpcat40_of(rec, o["category"]) == "wall"}
-    lo_band, hi_band = WALL_BAND
-    boxes = [
-        box(lo[0] - WALL_GROW, lo[1] - WALL_GROW, hi[0] + WALL_GROW, hi[1] + WALL_GROW)
-        for obj, lo, hi in rec["segments"]
-        if obj in walls and lo[2] < hi_band and hi[2] > lo_band
-    ]
-    return unary_union(boxes) if boxes else None
+    rows = []
+    for obj, fields in rec["segments"]:
+        if obj not in walls:
+            continue
+        try:
+            rows.append([float(v) for v in fields])
+        except ValueError:
+            continue
+    if not rows:
+        return None
+    b = np.asarray(rows)  # (M, 6) xlo ylo zlo xhi yhi zhi
+    b = b[np.isfinite(b).all(axis=1) & (b[:, 2] < WALL_BAND[1]) & (b[:, 5] > WALL_BAND[0])]
+    if not len(b):
+        return None
+    return np.stack(
+        [b[:, 0] - WALL_GROW, b[:, 1] - WALL_GROW, b[:, 3] + WALL_GROW, b[:, 4] + WALL_GROW],
+        axis=1,
+    )
 
 
-def open_boundary_run(a: Any, b: Any, walls: Any = None) -> float:
+def _in_boxes(xy: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """(n,) whether each point of ``xy`` (n, 2) lies in any of ``boxes`` (M, 4)."""
+    x, y = xy[:, :1], xy[:, 1:]  # (n, 1)
+    inside = (x >= boxes[:, 0]) & (x <= boxes[:, 2]) & (y >= boxes[:, 1]) & (y <= boxes[:, 3])
+    return inside.any(axis=1)  # (n,)
+
+
+def open_boundary_run(a: Any, b: Any, walls: np.ndarray | None = None) -> float:
     """Longest stretch (m) of ``a``'s outline that runs alongside ``b`` with no wall between.
 
     ``a``'s outline is sampled every :data:`BOUNDARY_STEP`. A sample runs alongside ``b`` when
     it is within :data:`OPEN_MAX_GAP` of ``b`` across the outline (the line to the nearest
     point of ``b`` makes at least 60 degrees with the outline, so the ends of a perpendicular
-    edge near ``b`` do not count), and is walled when the middle of that line lies in
-    ``walls``. The run is contiguous (around the ring).
+    edge near ``b`` do not count), and is walled when the middle of that line lies in one of
+    the ``walls`` boxes ((M, 4) ``[xlo, ylo, xhi, yhi]``, see :func:`wall_boxes`). The run is
+    contiguous (around the ring).
     """
     import shapely
 
@@ -452,7 +471,11 @@ def open_boundary_run(a: Any, b: Any, walls: Any = None) -> float:
         return 0.0
     if walls is not None:
         mid = (ends[:, 0] + ends[:, 1]) / 2  # (n, 2)
-        near &= ~shapely.contains_xy(walls, mid[:, 0], mid[:, 1])
+        x0, y0, x1, y1 = a.bounds
+        g = OPEN_MAX_GAP
+        close = (walls[:, 0] <= x1 + g) & (walls[:, 2] >= x0 - g)
+        close &= (walls[:, 1] <= y1 + g) & (walls[:, 3] >= y0 - g)
+        near &= ~_in_boxes(mid, walls[close])
     if near.all():
         return n * BOUNDARY_STEP
     start = int(np.argmin(near))  # a sample off the run: unroll the ring from there
@@ -467,7 +490,7 @@ def _opening_edges(rec: dict[str, Any], levels: dict[int, _Level]) -> None:
     """Stage 2c: rooms whose outlines run alongside each other, with no wall between, over
     at least :data:`MIN_OPENING_LENGTH` are joined by an open passage (where no door or
     portal already joins them)."""
-    walls = wall_footprint(rec)
+    walls = wall_boxes(rec)
     for lvl in levels.values():
         ids = list(lvl.shapes)
         for i, a in enumerate(ids):
