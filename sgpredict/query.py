@@ -271,7 +271,7 @@ def heatmap_png(result: QueryResult, scenes: list[SceneGraph] | SceneGraph | Non
         scenes = [scenes]
     if result.object_label is not None:
         what = result.object_label.replace("_", " ")
-        where = "" if result.include_observed else " beyond the frontier"
+        where = " (observed or predicted)" if result.include_observed else " beyond the frontier"
         title = f"where is a {what}{where}? {result.num_samples} samples"
         bar = f"P({what} covers the cell)"
     else:
