@@ -251,7 +251,7 @@ def test_real_house_17DRP5sb8fy():
 
 
 def test_mpcat40_names_match_the_tsv():
-    from sgpredict.io.mp3d import MPCAT40_NAMES
+    from sgpredict.vocab import MPCAT40_NAMES
 
     tsv = SHARED / "mp3d" / "mpcat40.tsv"
     if not tsv.is_file():
