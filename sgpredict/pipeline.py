@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -25,6 +26,10 @@ from .schema import SceneGraph, check_scene
 
 Method = Literal["diffusion", "retrieval"]
 METHODS: tuple[str, ...] = ("diffusion", "retrieval")
+
+#: Per-run timings that predictors record in their metadata, kept out of the output files:
+#: metadata key -> key of :attr:`Completer.timings` (summed over the completed scenes).
+TIMING_KEYS = {"sampling_seconds_per_scene": "room_network_s"}
 
 
 @dataclass
@@ -53,6 +58,9 @@ class Completer:
     #: masked test split, 63.2 -> 58.3 on the real houses), off for unconditioned generation
     #: (where the clean-up does better without it); docs/results.md, "Layout guidance".
     guidance: bool | None = None
+    #: Seconds spent per stage since the completer was made (``room_network_s``: the room
+    #: network's reverse chains; ``rooms_s``/``objects_s``: the layers of batched runs).
+    timings: dict[str, float] = field(default_factory=dict, repr=False)
     _rooms: object | None = field(default=None, repr=False)
     _objects: object | None = field(default=None, repr=False)
 
@@ -109,8 +117,21 @@ class Completer:
     def max_rooms(self) -> int | None:
         return getattr(self.rooms, "max_rooms", None)
 
-    def complete(self, scene: SceneGraph, num_samples: int = 1, seed: int = 0) -> list[SceneGraph]:
-        """``num_samples`` completed hypotheses of ``scene`` (each a valid scene graph)."""
+    def complete(
+        self,
+        scene: SceneGraph,
+        num_samples: int = 1,
+        seed: int = 0,
+        *,
+        samples: int | None = None,
+    ) -> list[SceneGraph]:
+        """``num_samples`` completed hypotheses of ``scene`` (each a valid scene graph).
+
+        ``samples`` is another name for ``num_samples`` (``complete(scene, samples=8)``).
+        The same ``scene`` and ``seed`` give the same hypotheses.
+        """
+        if samples is not None:
+            num_samples = samples
         if num_samples < 1:
             raise InputError(f"--samples must be at least 1, got {num_samples}")
         limit = self.max_rooms
@@ -159,6 +180,87 @@ class Completer:
         return [self._finish(sc, sample, 0, seed) for sc, sample in zip(scenes, samples,
                                                                         strict=True)]  # fmt: skip
 
+    def check_input(self, scene: SceneGraph) -> None:
+        """Raise :class:`InputError` when ``scene`` cannot be completed by this completer."""
+        limit = self.max_rooms
+        if limit is not None and len(scene.rooms) > limit:
+            raise InputError(
+                f"the scene has {len(scene.rooms)} rooms; the room model supports at most {limit}"
+            )
+        if self.method == "retrieval" and not any(
+            r.status in ("observed", "partial") for r in scene.rooms
+        ):
+            raise InputError("retrieval completion needs at least one observed or partial room")
+
+    def complete_each(
+        self,
+        scenes: Sequence[SceneGraph],
+        num_samples: int = 1,
+        seed: int = 0,
+        batch_size: int = 64,
+        progress: Callable[[int], None] | None = None,
+    ) -> list[list[SceneGraph] | SgpredictError]:
+        """``num_samples`` hypotheses of every one of ``scenes``, the network calls of many
+        inputs batched together (``batch_size`` hypotheses per room-network batch; the object
+        network takes every room of a batch at once).
+
+        Entry i is the list of hypotheses of ``scenes[i]``, or the :class:`SgpredictError` that
+        scene gave (too many rooms, ...): one bad input does not stop the others.
+        ``progress(n)`` is called as ``n`` more hypotheses are done. The same ``scenes``,
+        ``num_samples``, ``seed`` and ``batch_size`` give the same results; the random streams
+        are shared across a batch, so a scene's hypotheses differ from ``complete(scene)``.
+        """
+        if num_samples < 1:
+            raise InputError(f"--samples must be at least 1, got {num_samples}")
+        results: list[list[SceneGraph] | SgpredictError] = [[] for _ in scenes]
+        jobs: list[tuple[int, int]] = []  # (scene index, sample index)
+        for i, scene in enumerate(scenes):
+            try:
+                self.check_input(scene)
+            except SgpredictError as exc:
+                results[i] = exc
+                continue
+            jobs += [(i, k) for k in range(num_samples)]
+        if self.method != "diffusion":
+            for i in sorted({i for i, _ in jobs}):
+                try:
+                    results[i] = self.complete(scenes[i], num_samples=num_samples, seed=seed)
+                except SgpredictError as exc:
+                    results[i] = exc
+                if progress is not None:
+                    progress(num_samples)
+            return results
+        import time
+
+        self._guide(completion=True)
+        size = max(1, int(batch_size))
+        for c, start in enumerate(range(0, len(jobs), size)):
+            chunk = jobs[start : start + size]
+            chunk_seed = seed + 1_000_003 * c
+            t0 = time.perf_counter()
+            samples = self.rooms.complete_many(
+                [scenes[i] for i, _ in chunk], seed=chunk_seed, steps=self.steps, batch_size=size
+            )
+            t1 = time.perf_counter()
+            if self.with_objects:
+                samples = self.objects.furnish_many(
+                    samples, seed=chunk_seed + 7919, steps=self.steps
+                )
+            t2 = time.perf_counter()
+            for (i, k), sample in zip(chunk, samples, strict=True):
+                out = results[i]
+                assert isinstance(out, list)
+                out.append(self._finish(scenes[i], sample, k, seed))
+            self._add_time("rooms_s", t1 - t0)
+            self._add_time("objects_s", t2 - t1)
+            self._add_time("finish_s", time.perf_counter() - t2)
+            if progress is not None:
+                progress(len(chunk))
+        return results
+
+    def _add_time(self, key: str, seconds: float) -> None:
+        self.timings[key] = self.timings.get(key, 0.0) + seconds
+
     def generate(
         self, num_scenes: int, seed: int = 0, batch_size: int = 64, candidates: int | None = None
     ) -> list[SceneGraph]:
@@ -185,6 +287,14 @@ class Completer:
 
     def _finish(self, source: SceneGraph, sample: SceneGraph, index: int, seed: int) -> SceneGraph:
         metadata = dict(sample.metadata)
+        # Timings vary from run to run: they go to ``timings``, not into the scene graph, so
+        # the same input and seed give byte-identical files.
+        room_info = metadata.get("room_predictor")
+        if isinstance(room_info, dict) and TIMING_KEYS.keys() & room_info.keys():
+            room_info = dict(room_info)
+            for key in TIMING_KEYS.keys() & room_info.keys():
+                self._add_time(TIMING_KEYS[key], float(room_info.pop(key)))
+            metadata["room_predictor"] = room_info
         info = dict(metadata.get("completion", {}))
         info.update(
             {
