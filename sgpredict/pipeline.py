@@ -12,6 +12,11 @@
 3. hierarchy: the building node is kept (one building over all rooms); every object has its
    room as parent; each hypothesis is validated with :func:`sgpredict.schema.check_scene`
    before it is returned.
+
+``Completer.complete_each`` does the same for many inputs at once, their network calls batched
+together (``sgpredict complete DIR``, :mod:`sgpredict.batch`). Run times never go into the
+returned scene graphs (the same input and seed give the same bytes); they add up in
+``Completer.timings``.
 """
 
 from __future__ import annotations

@@ -37,6 +37,7 @@ def register(app: typer.Typer) -> None:
             help="scene-graph file, Hydra graph, or - for stdin; several files, folders of "
             ".json files, or .jsonl files complete in one batch",
             show_default=False,
+            metavar="INPUT",
         ),
         output: str = typer.Option(
             None, "-o", "--output", help="output file, .jsonl, folder (many inputs), or -"
