@@ -60,6 +60,42 @@ def startup(repeat: int, env: dict, out_dir: Path) -> None:
           f"{'met' if ok else 'NOT met'}")  # fmt: skip
 
 
+#: One scene in one process, the stages of a `complete` call timed one after the other.
+STAGES = """
+import json, sys, time
+t = [time.perf_counter()]
+import sgpredict.cli  # the command line and what it imports at start-up
+t.append(time.perf_counter())
+import torch
+t.append(time.perf_counter())
+from sgpredict.io.json import load_scene
+from sgpredict.pipeline import Completer
+completer = Completer()
+completer.rooms  # the room checkpoint, the shape autoencoder, their modules
+t.append(time.perf_counter())
+completer.objects
+t.append(time.perf_counter())
+completer.complete(load_scene(sys.argv[1]), samples=1, seed=0)
+t.append(time.perf_counter())
+names = ["cli_import", "torch_import", "room_model_load", "object_model_load", "complete"]
+print(json.dumps({n: b - a for n, a, b in zip(names, t, t[1:])}))
+"""
+
+
+def stages(repeat: int, env: dict) -> None:
+    """Median seconds of each start-up stage of a one-scene completion, in one process."""
+    runs = []
+    for _ in range(repeat):
+        res = subprocess.run([sys.executable, "-c", STAGES,
+                              str(REPO / "examples" / "apartment_partial.json")],
+                             env=env, cwd=REPO, capture_output=True, text=True)  # fmt: skip
+        if res.returncode != 0:
+            raise SystemExit(res.stderr)
+        runs.append(json.loads(res.stdout))
+    parts = ", ".join(f"{k} {statistics.median(r[k] for r in runs):.2f} s" for k in runs[0])
+    print(f"  one scene in one process, median of {repeat}: {parts}")
+
+
 def throughput(partial: Path, n: int, env: dict, out_dir: Path, batch_size: int) -> None:
     files = sorted(partial.glob("*.json"))
     if not files:
@@ -109,6 +145,7 @@ def main() -> None:
     try:
         if not args.skip_startup:
             startup(args.repeat, env, out_dir)
+            stages(args.repeat, env)
         if not args.skip_throughput:
             throughput(args.partial, args.n, env, out_dir, args.batch_size)
     finally:
