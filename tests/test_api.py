@@ -75,3 +75,15 @@ def test_api_doc_examples_run(tmp_path, monkeypatch, capsys):
     assert (tmp_path / "completed.json").read_bytes() == (tmp_path / "again.json").read_bytes()
     assert (tmp_path / "completed.png").read_bytes()[:4] == b"\x89PNG"
     assert namespace["hypotheses"][0].rooms  # validated SceneGraph objects came back
+
+
+def test_command_line_start_up_loads_no_model_module():
+    code = (
+        "import sys\n"
+        "import sgpredict.cli\n"
+        "heavy = [m for m in ('torch', 'scipy', 'matplotlib', 'ortools') if m in sys.modules]\n"
+        "assert not heavy, heavy\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
