@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 PIP    := $(VENV)/bin/pip
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test setup lint format clean
+.PHONY: demo test wheel-check setup lint format clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,11 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/ruff check sgpredict tests benchmarks
 	$(PY) -m pytest
+	bash scripts/wheel_check.sh $(PY)
+
+# Build the wheel, install it into a fresh venv (.whl/), complete an example outside the tree.
+wheel-check: $(STAMP)
+	bash scripts/wheel_check.sh $(PY)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check sgpredict tests benchmarks
@@ -37,4 +42,4 @@ format: $(STAMP)
 	$(VENV)/bin/ruff check --fix sgpredict tests benchmarks
 
 clean:
-	rm -rf $(VENV) demo-out .pytest_cache .ruff_cache
+	rm -rf $(VENV) demo-out .pytest_cache .ruff_cache .whl build

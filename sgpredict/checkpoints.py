@@ -33,6 +33,7 @@ from torch import Tensor
 
 from .errors import InputError
 from .io.files import atomic_write_bytes, atomic_write_text, sha256_file
+from .resources import bundled_dir
 
 FORMAT = "sgpredict.checkpoint"
 VERSION = 1
@@ -213,11 +214,12 @@ def write_manifest(folder: str | Path, pattern: str = "*.pt") -> dict[str, Any]:
 
 
 def bundled_checkpoint_dir() -> Path:
-    """The folder of bundled checkpoints: ``$SGPREDICT_CHECKPOINTS`` or the repo's checkpoints/."""
+    """The folder of bundled checkpoints: ``$SGPREDICT_CHECKPOINTS`` when set, else the
+    checkpoints that ship with the package (:func:`sgpredict.resources.bundled_dir`)."""
     env = os.environ.get(ENV_CHECKPOINTS)
     if env:
         return Path(env)
-    return Path(__file__).resolve().parent.parent / "checkpoints"
+    return bundled_dir("checkpoints")
 
 
 def bundled_checkpoint(name: str) -> Path:

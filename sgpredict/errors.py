@@ -10,8 +10,12 @@ class SgpredictError(Exception):
 
 
 class InputError(SgpredictError):
-    """An input file is missing, malformed or invalid. ``problems`` holds each line to print."""
+    """An input file is missing, malformed or invalid. ``problems`` holds each line to print;
+    ``source`` names the input they are about (a file, ``<stdin>``, ``FILE:LINE``) when known."""
 
-    def __init__(self, message: str, problems: list[str] | None = None) -> None:
+    def __init__(
+        self, message: str, problems: list[str] | None = None, source: str | None = None
+    ) -> None:
         super().__init__(message)
         self.problems = problems or [message]
+        self.source = source

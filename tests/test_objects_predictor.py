@@ -11,7 +11,7 @@ from sgpredict.errors import InputError
 from sgpredict.models.object_denoiser import ObjectDenoiserConfig
 from sgpredict.objects.encoding import MAX_OBJECTS, ObjectBounds
 from sgpredict.objects.model import ObjectLayoutDiffusion, ObjectModelConfig
-from sgpredict.objects.predictor import DEFAULT_CHECKPOINT, ObjectPredictor
+from sgpredict.objects.predictor import ObjectPredictor, default_checkpoint
 from sgpredict.objects.toy import toy_scene, toy_scenes
 from sgpredict.schema import Room, SceneGraph, SceneObject, check_scene
 from sgpredict.vocab import OBJECT_LABELS
@@ -140,9 +140,9 @@ def test_checkpoint_round_trip(tmp_path, predictor):
 
 
 def test_bundled_checkpoint_furnishes_a_scene():
-    if not DEFAULT_CHECKPOINT.is_file():
+    if not default_checkpoint().is_file():
         pytest.skip("bundled checkpoints/objects.pt not present")
-    assert DEFAULT_CHECKPOINT.stat().st_size < 5_000_000
+    assert default_checkpoint().stat().st_size < 5_000_000
     predictor = ObjectPredictor.from_checkpoint()
     scene = toy_scene(2, seed=0, furnished=False)
     out = predictor.furnish(scene, seed=0, steps=10)

@@ -114,11 +114,8 @@ def test_every_command_help_has_an_example():
     result = run_cli("--help")
     assert result.returncode == 0
     text = result.stdout.decode()
-    commands = [
-        line.split()[1]
-        for line in text.splitlines()
-        if line.startswith("│ ") and len(line.split()) > 2 and line.split()[1].isidentifier()
-    ]
+    listing = text.split("Commands:", 1)[1].splitlines()
+    commands = [line.split()[0] for line in listing if line.startswith("  ") and line.split()]
     assert "render" in commands and "validate" in commands
     for command in ("render", "validate", "schema"):
         help_text = run_cli(command, "--help").stdout.decode()

@@ -9,7 +9,7 @@ import sys
 import typer
 
 from ..errors import SgpredictError
-from .common import err_console
+from .common import err_console, print_problems
 
 app = typer.Typer(
     name="sgpredict",
@@ -18,7 +18,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
-    rich_markup_mode="rich",
+    rich_markup_mode=None,
 )
 
 # Each module defines ``register(app)``. A module that is not there yet is skipped, so the
@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "validate_cmd",
     "render_cmd",
     "schema_cmd",
+    "examples_cmd",
     "data_cmd",
     "import_cmd",
     "export_cmd",
@@ -56,8 +57,7 @@ def main() -> None:
     try:
         app()
     except SgpredictError as exc:
-        for line in getattr(exc, "problems", None) or [str(exc)]:
-            err_console.print(f"error: {line}", markup=False, highlight=False, soft_wrap=True)
+        print_problems(exc)
         sys.exit(exc.exit_code)
     except BrokenPipeError:  # pragma: no cover - e.g. piped into head
         sys.exit(1)

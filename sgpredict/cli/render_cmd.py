@@ -10,7 +10,7 @@ from ..errors import InputError
 from ..io.files import STDIO, atomic_write_bytes
 from ..io.json import iter_scene_files, load_scene
 from ..render import STYLES, render_png
-from .common import err_console, progress
+from .common import err_console, print_problems, progress
 
 
 def register(app: typer.Typer) -> None:
@@ -57,8 +57,7 @@ def register(app: typer.Typer) -> None:
                         atomic_write_bytes(out_dir / f"{f.stem}.png", data)
                     except InputError as exc:
                         failed += 1
-                        for line in exc.problems:
-                            err_console.print(f"error: {line}", markup=False, highlight=False)
+                        print_problems(exc)
                     bar.advance(task)
             err_console.print(
                 f"rendered {len(files) - failed} of {len(files)} files into {out_dir}"

@@ -6,28 +6,28 @@ from pathlib import Path
 
 import typer
 
-from ..errors import InputError
-from ..io.json import load_scene
+from ..io.json import check_inputs
 from .common import err_console, print_json
 
 
 def register(app: typer.Typer) -> None:
     @app.command(
         "validate",
-        help="Check scene-graph files against the format; print OK or every problem.\n\n"
+        help="Check scene-graph files (JSON, or JSONL: one scene per line) against the format; "
+        "print OK or every problem.\n\n"
         "Example: sgpredict validate examples/*.json --json",
     )
     def validate(
-        files: list[str] = typer.Argument(..., help="scene-graph JSON files, or - for stdin"),
+        files: list[str] = typer.Argument(
+            ..., help="scene-graph JSON or JSONL files, or - for stdin"
+        ),
         as_json: bool = typer.Option(False, "--json", help="machine-readable report on stdout"),
     ) -> None:
         report = []
         for f in files:
-            try:
-                load_scene(f)
-                report.append({"file": f, "ok": True, "problems": []})
-            except InputError as exc:
-                report.append({"file": f, "ok": False, "problems": exc.problems})
+            for name, problems in check_inputs(f):
+                file = "-" if name == "<stdin>" else name
+                report.append({"file": file, "ok": not problems, "problems": problems})
         if as_json:
             print_json({"ok": all(r["ok"] for r in report), "files": report})
         else:

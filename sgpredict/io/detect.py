@@ -17,7 +17,7 @@ def looks_like_hydra(data: bytes) -> bool:
     """True for spark_dsg JSON (top-level ``nodes`` and ``edges``, no sgpredict format)."""
     try:
         head = json.loads(data)
-    except (ValueError, UnicodeDecodeError):
+    except (ValueError, UnicodeDecodeError, RecursionError):  # parse_scene says why
         return False
     return isinstance(head, dict) and "nodes" in head and "edges" in head and "format" not in head
 

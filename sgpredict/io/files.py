@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import stat
 import sys
 import tempfile
 from collections.abc import Callable
@@ -38,13 +39,37 @@ def sha256_file(path: str | Path) -> str:
     return h.hexdigest()
 
 
+def current_umask() -> int:
+    """The process's file-mode creation mask (read without changing it where the OS allows)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as handle:
+            for line in handle:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)  # elsewhere: set and restore
+    os.umask(mask)
+    return mask
+
+
+def _final_mode(target: Path) -> int:
+    """Mode for a file written to ``target``: that of the file it replaces, else what a plain
+    ``open(target, "w")`` would give (0666 less the umask)."""
+    try:
+        return stat.S_IMODE(target.stat().st_mode)
+    except OSError:
+        return 0o666 & ~current_umask()
+
+
 def atomic_write_with(
     path: str | Path, write: Callable[[Path], None], suffix: str = ".tmp"
 ) -> None:
     """Call ``write(tmp)`` on a temporary path beside ``path``, then rename it into place.
 
-    The parent folder is created when missing. On any failure the temporary file is removed
-    and the previous content of ``path`` (if any) is untouched.
+    The parent folder is created when missing. The file gets the mode of the file it replaces,
+    or for a new file 0666 less the umask (as ``open`` gives). On any failure the temporary
+    file is removed and the previous content of ``path`` (if any) is untouched.
     """
     target = Path(path)
     try:
@@ -57,6 +82,7 @@ def atomic_write_with(
     os.close(fd)
     try:
         write(Path(tmp))
+        os.chmod(tmp, _final_mode(target))
         os.replace(tmp, target)
     except BaseException:
         try:

@@ -34,7 +34,6 @@ Warnings are returned in ``scene.metadata["import_warnings"]`` (list of strings)
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterable
 from pathlib import Path
@@ -46,6 +45,7 @@ from ..errors import InputError
 from ..schema import Building, Connection, Room, SceneGraph, SceneObject, check_scene
 from ..vocab import FRONT3D_ROOM_ALIASES, front3d_object_label
 from .files import read_bytes
+from .json import loads_json
 
 # Geometry tolerances (metres / square metres).
 CLOSE_EPS = 0.01  # closing radius that seals cracks between floor triangles
@@ -288,12 +288,7 @@ def load_model_info(path: str | Path) -> dict[str, str]:
     category (else the super-category) names the model.
     """
     name = str(path)
-    try:
-        raw = json.loads(read_bytes(path).decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{name}: not UTF-8 text (byte {exc.start})") from exc
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{name}:{exc.lineno}:{exc.colno}: {exc.msg}") from exc
+    raw = loads_json(read_bytes(path), name)
     if not isinstance(raw, list):
         raise InputError(f"{name}: expected a JSON list of 3D-FUTURE model entries")
     out: dict[str, str] = {}
@@ -643,12 +638,7 @@ def load_front3d(path: str | Path, model_info: dict[str, str] | None = None) -> 
     """
     name = "<stdin>" if str(path) == "-" else str(path)
     data = read_bytes(path)
-    try:
-        raw = json.loads(data.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{name}: not UTF-8 text (byte {exc.start})") from exc
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{name}:{exc.lineno}:{exc.colno}: {exc.msg}") from exc
+    raw = loads_json(data, name)
     return parse_front3d(raw, name=name, model_info=model_info)
 
 

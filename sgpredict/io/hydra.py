@@ -210,7 +210,7 @@ def load_labelspace(spec: str | Path) -> dict[int, str]:
         try:
             raw = json.loads(text)
             return {int(k): str(v) for k, v in raw.items()}
-        except (ValueError, AttributeError) as exc:
+        except (ValueError, AttributeError, RecursionError) as exc:
             raise InputError(f"{path}: expected a JSON object {{label id: name}}") from exc
     found = re.findall(r"label\s*:\s*(\d+)\s*,\s*name\s*:\s*['\"]?([^}'\"]+?)['\"]?\s*}", text)
     if not found:

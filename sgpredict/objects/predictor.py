@@ -28,8 +28,17 @@ from .encoding import (
 from .model import ObjectLayoutDiffusion, ObjectModelConfig
 from .placement import place_inside, wall_direction
 
-#: The bundled checkpoint (trained on the synthetic training split; see checkpoints/objects.md).
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "objects.pt"
+#: File name of the bundled checkpoint (trained on the synthetic training split; see
+#: checkpoints/objects.md), found by :func:`sgpredict.checkpoints.bundled_checkpoint_dir`.
+DEFAULT_CHECKPOINT_NAME = "objects.pt"
+
+
+def default_checkpoint() -> Path:
+    """Path of the bundled object-layer checkpoint (it may be missing in a bare checkout)."""
+    from ..checkpoints import bundled_checkpoint_dir
+
+    return bundled_checkpoint_dir() / DEFAULT_CHECKPOINT_NAME
+
 
 #: ``kind`` recorded in object-layer checkpoints.
 CHECKPOINT_KIND = "objects"
@@ -67,7 +76,7 @@ class ObjectPredictor:
         """
         from ..checkpoints import load_checkpoint
 
-        path = Path(path) if path is not None else DEFAULT_CHECKPOINT
+        path = Path(path) if path is not None else default_checkpoint()
         if not path.exists():
             raise InputError(f"{path}: object-layer checkpoint not found")
         ckpt = load_checkpoint(path)

@@ -77,7 +77,7 @@ def load_room_polygons(path: str | Path, limit_scenes: int | None = None) -> lis
             try:
                 scene = json.loads(line)
                 rooms = scene.get("rooms", [])
-            except (ValueError, AttributeError) as exc:
+            except (ValueError, AttributeError, RecursionError) as exc:
                 raise InputError(f"{p}:{lineno}: not a scene graph JSON line ({exc})") from exc
             for room in rooms:
                 poly = np.asarray(room.get("polygon") or [], dtype=np.float64)
