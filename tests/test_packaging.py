@@ -163,3 +163,14 @@ def test_wheel_carries_checkpoints_and_examples(tmp_path):
     assert "sgpredict/_bundled/examples/apartment_partial.json" in names
     assert "sgpredict/resources.py" in names
     assert not any(n.startswith(("checkpoints/", "examples/", "tests/")) for n in names)
+
+
+def test_missing_example_points_at_the_examples_command(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = run_cli_inprocess("render", "examples/apartment_partial.json", "-o", "x.png")
+    assert result.returncode == 2
+    assert "`sgpredict examples` copies the bundled examples" in result.stderr
+    assert run_cli_inprocess("examples").returncode == 0
+    result = run_cli_inprocess("render", "examples/apartment_partial.json", "-o", "x.png")
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "x.png").stat().st_size > 0

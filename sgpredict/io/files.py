@@ -15,13 +15,22 @@ from ..errors import InputError
 STDIO = "-"
 
 
+def missing_file_hint(path: str | Path) -> str:
+    """`` (...)`` advice for a missing input, or ``""``: a missing ``examples/...`` file is
+    most likely one of the bundled examples, which ``sgpredict examples`` copies out."""
+    parts = Path(path).parts
+    if len(parts) == 2 and parts[0] == "examples" and not Path("examples").is_dir():
+        return " (`sgpredict examples` copies the bundled examples into ./examples)"
+    return ""
+
+
 def read_bytes(path: str | Path) -> bytes:
     """Bytes of ``path``, or of standard input when ``path`` is ``-``."""
     if str(path) == STDIO:
         return sys.stdin.buffer.read()
     p = Path(path)
     if not p.exists():
-        raise InputError(f"{p}: no such file")
+        raise InputError(f"{p}: no such file{missing_file_hint(p)}")
     if p.is_dir():
         raise InputError(f"{p}: is a folder, expected a file")
     try:

@@ -10,7 +10,7 @@ from pydantic import ValidationError
 
 from ..errors import InputError
 from ..schema import SceneGraph, check_scene
-from .files import STDIO, atomic_write_text, read_bytes
+from .files import STDIO, atomic_write_text, missing_file_hint, read_bytes
 
 
 def _loc_to_path(loc: tuple) -> str:
@@ -138,7 +138,7 @@ def iter_scene_files(path: str | Path) -> list[Path]:
     if p.is_dir():
         return sorted(q for q in p.glob("*.json") if q.is_file())
     if not p.exists():
-        raise InputError(f"{p}: no such file or folder")
+        raise InputError(f"{p}: no such file or folder{missing_file_hint(p)}")
     return [p]
 
 
