@@ -92,6 +92,9 @@ def test_help_renders_as_written(command):
     assert "Example:" in text
     assert "<bool>" not in text
     assert "--help" in text
+    if command == ["complete"]:  # example command lines are not re-wrapped
+        line = "Example: sgpredict complete examples/apartment_partial.json -o out.json --render"
+        assert line in text
     if command == ["import", "hydra"]:
         assert "pip install sgpredict[hydra]" in " ".join(text.split())
 

@@ -4,6 +4,7 @@ only argument parsing, progress display and printing of what the library returns
 from __future__ import annotations
 
 import importlib
+import inspect
 import sys
 
 import typer
@@ -50,6 +51,24 @@ for _name in COMMAND_MODULES:
             raise
         continue
     _module.register(app)
+
+
+def _examples_verbatim(typer_app: typer.Typer) -> None:
+    """Mark every help paragraph that starts with ``Example:`` as not to be re-wrapped (click's
+    ``\\b``), so that a command line in the help stays on one line to copy."""
+    for info in typer_app.registered_commands:
+        text = info.help if info.help is not None else inspect.getdoc(info.callback)
+        if text:
+            paragraphs = inspect.cleandoc(text).split("\n\n")
+            info.help = "\n\n".join(
+                f"\b\n{p}" if p.startswith("Example:") else p for p in paragraphs
+            )
+    for group in typer_app.registered_groups:
+        if group.typer_instance is not None:
+            _examples_verbatim(group.typer_instance)
+
+
+_examples_verbatim(app)
 
 
 def main() -> None:
