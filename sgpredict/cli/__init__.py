@@ -4,12 +4,13 @@ only argument parsing, progress display and printing of what the library returns
 from __future__ import annotations
 
 import importlib
+import inspect
 import sys
 
 import typer
 
 from ..errors import SgpredictError
-from .common import err_console
+from .common import err_console, print_problems
 
 app = typer.Typer(
     name="sgpredict",
@@ -18,7 +19,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
-    rich_markup_mode="rich",
+    rich_markup_mode=None,
 )
 
 # Each module defines ``register(app)``. A module that is not there yet is skipped, so the
@@ -27,6 +28,7 @@ COMMAND_MODULES = (
     "validate_cmd",
     "render_cmd",
     "schema_cmd",
+    "examples_cmd",
     "data_cmd",
     "import_cmd",
     "export_cmd",
@@ -51,13 +53,30 @@ for _name in COMMAND_MODULES:
     _module.register(app)
 
 
+def _examples_verbatim(typer_app: typer.Typer) -> None:
+    """Mark every help paragraph that starts with ``Example:`` as not to be re-wrapped (click's
+    ``\\b``), so that a command line in the help stays on one line to copy."""
+    for info in typer_app.registered_commands:
+        text = info.help if info.help is not None else inspect.getdoc(info.callback)
+        if text:
+            paragraphs = inspect.cleandoc(text).split("\n\n")
+            info.help = "\n\n".join(
+                f"\b\n{p}" if p.startswith("Example:") else p for p in paragraphs
+            )
+    for group in typer_app.registered_groups:
+        if group.typer_instance is not None:
+            _examples_verbatim(group.typer_instance)
+
+
+_examples_verbatim(app)
+
+
 def main() -> None:
     """Console entry point: user errors become one line on stderr and exit code 2."""
     try:
         app()
     except SgpredictError as exc:
-        for line in getattr(exc, "problems", None) or [str(exc)]:
-            err_console.print(f"error: {line}", markup=False, highlight=False, soft_wrap=True)
+        print_problems(exc)
         sys.exit(exc.exit_code)
     except BrokenPipeError:  # pragma: no cover - e.g. piped into head
         sys.exit(1)
