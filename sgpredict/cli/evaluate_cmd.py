@@ -18,8 +18,11 @@ def register(app: typer.Typer) -> None:
         "(each a folder of .json files or a .jsonl file): FID/KID of layout renders, degree and "
         "clustering MMD, room overlap, connected-room distance, label/edge/room-count "
         "divergences; --layer objects for the object layer; --partial for completion "
-        "consistency. The protocol is printed with the numbers.\n\n"
-        "Example: sgpredict evaluate data/synth/test.jsonl generated/ --json > report.json",
+        "consistency; --partial with --truth for accuracy against the full scenes. The "
+        "protocol is printed with the numbers.\n\n"
+        "Example: sgpredict evaluate data/synth/test.jsonl generated/ --json > report.json\n\n"
+        "Example: sgpredict evaluate data/synth/test_masked/full completed/ --no-fid "
+        "--partial data/synth/test_masked/partial --truth data/synth/test_masked/full",
     )
     def evaluate(
         ref: str = typer.Argument(..., help="reference scenes: folder of .json or a .jsonl"),
@@ -27,6 +30,12 @@ def register(app: typer.Typer) -> None:
         layer: str = typer.Option("rooms", "--layer", help="rooms (paper's table) or objects"),
         partial: str | None = typer.Option(
             None, "--partial", help="partial inputs GEN was completed from (folder or .jsonl)"
+        ),
+        truth: str | None = typer.Option(
+            None,
+            "--truth",
+            help="with --partial: the full scenes the inputs were cut from (folder or .jsonl, "
+            "e.g. the full/ folder of sgpredict data mask), for accuracy against the truth",
         ),
         inception: str | None = typer.Option(
             None, "--inception", help="local TorchScript FID Inception weights file"
@@ -73,7 +82,13 @@ def register(app: typer.Typer) -> None:
                 bar.advance(tasks[task], advance)
 
             report = run_evaluate(
-                ref, gen, options, layer=layer, partial_path=partial, progress=on_progress
+                ref,
+                gen,
+                options,
+                layer=layer,
+                partial_path=partial,
+                progress=on_progress,
+                truth_path=truth,
             )
         if output:
             atomic_write_text(output, json.dumps(report, indent=2) + "\n")

@@ -15,12 +15,15 @@ matched by id (a completed partial room keeps its id; its status becomes ``predi
   rooms with a different id); reported as the mean over generated rooms (%), and as the share
   of generated rooms with more than 1 % of their area there.
 
-Scenes are matched by file name (folders: file stem; JSONL: the line number), unless both
-sets give every scene a distinct ``building.name``, which is then used.
+Generated scenes are matched to the inputs by ``building.name`` when every input has a distinct
+one and every generated scene names one of them, else by file name (folders: file stem, where
+``NAME_NNN`` is a sample of input ``NAME``; JSONL: the line number); see :func:`match_samples`.
+Several samples of one input are each compared with it.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -43,29 +46,58 @@ def scene_key(name: str) -> str:
     return Path(name).stem
 
 
+SAMPLE_SUFFIX = re.compile(r"^(?P<input>.+)_(?P<sample>\d{3,})$")
+
+
+def distinct_names(items: Sequence[tuple[str, SceneGraph]]) -> list[str] | None:
+    """Every scene's ``building.name`` when all are given and distinct, else None."""
+    names = [s.building.name for _, s in items]
+    if all(names) and len(set(names)) == len(names):
+        return names  # type: ignore[return-value]
+    return None
+
+
+def match_samples(
+    inputs: Sequence[tuple[str, SceneGraph]], gen: Sequence[tuple[str, SceneGraph]]
+) -> tuple[dict[int, list[int]], str, int]:
+    """Group the generated scenes by the input each one completes.
+
+    Returns ({input index: [generated indices, file order]}, method, unmatched generated).
+    By ``building.name`` when every input has a distinct one and every generated scene names
+    one of them (several samples of one input share its name); else by file key
+    (:func:`scene_key`), where a generated stem ``NAME_NNN`` (the files
+    ``sgpredict complete -k K -o NAME.json`` writes) that is not itself an input key counts as
+    a sample of input ``NAME``.
+    """
+    names = distinct_names(inputs)
+    groups: dict[int, list[int]] = {}
+    unmatched = 0
+    by_name = {} if names is None else {n: i for i, n in enumerate(names)}
+    if by_name and all(s.building.name in by_name for _, s in gen):
+        for j, (_, s) in enumerate(gen):
+            groups.setdefault(by_name[s.building.name], []).append(j)  # type: ignore[index]
+        return groups, "building.name", 0
+    index = {scene_key(n): i for i, (n, _) in enumerate(inputs)}
+    for j, (n, _) in enumerate(gen):
+        key = scene_key(n)
+        if key not in index:
+            m = SAMPLE_SUFFIX.match(key)
+            key = m["input"] if m else key
+        if key in index:
+            groups.setdefault(index[key], []).append(j)
+        else:
+            unmatched += 1
+    return groups, "file name", unmatched
+
+
 def match_scenes(
     partial: Sequence[tuple[str, SceneGraph]], gen: Sequence[tuple[str, SceneGraph]]
 ) -> tuple[list[tuple[SceneGraph, SceneGraph]], str, int, int]:
-    """(pairs (partial, generated), method, unmatched partial, unmatched generated)."""
-
-    def names(items: Sequence[tuple[str, SceneGraph]]) -> list[str | None]:
-        return [s.building.name for _, s in items]
-
-    pn, gn = names(partial), names(gen)
-    if all(pn) and all(gn) and len(set(pn)) == len(pn) and len(set(gn)) == len(gn):
-        keys_p, keys_g, method = pn, gn, "building.name"
-    else:
-        keys_p = [scene_key(n) for n, _ in partial]
-        keys_g = [scene_key(n) for n, _ in gen]
-        method = "file name"
-    by_key = {k: s for k, (_, s) in zip(keys_p, partial, strict=True)}
-    pairs = []
-    matched = set()
-    for k, (_, s) in zip(keys_g, gen, strict=True):
-        if k in by_key and k not in matched:
-            pairs.append((by_key[k], s))
-            matched.add(k)
-    return pairs, method, len(partial) - len(matched), len(gen) - len(pairs)
+    """(pairs (partial, generated), method, unmatched partial, unmatched generated): every
+    generated scene (each sample) paired with its input, as :func:`match_samples` groups them."""
+    groups, method, unmatched_g = match_samples(partial, gen)
+    pairs = [(partial[i][1], gen[j][1]) for i in sorted(groups) for j in groups[i]]
+    return pairs, method, len(partial) - len(groups), unmatched_g
 
 
 def _geom(polygon) -> Any:

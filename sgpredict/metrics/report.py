@@ -386,9 +386,13 @@ def evaluate(
     layer: str = "rooms",
     partial_path: str | Path | None = None,
     progress: ProgressFn | None = None,
+    truth_path: str | Path | None = None,
 ) -> dict[str, Any]:
-    """Load both sets (and the partial inputs) and return the full evaluation report."""
+    """Load both sets (and the partial inputs, and their full scenes) and return the full
+    evaluation report (``accuracy`` against ``truth_path``: :mod:`sgpredict.metrics.accuracy`)."""
     options = options or EvaluateOptions()
+    if truth_path is not None and partial_path is None:
+        raise InputError("--truth needs --partial (the inputs the truth scenes belong to)")
     if layer not in ("rooms", "objects"):
         raise InputError(f"unknown layer {layer!r}; choose rooms or objects")
     t = time.perf_counter()
@@ -396,6 +400,8 @@ def evaluate(
     gen_named = load_scene_set(gen_path, "generated set")
     ref = [s for _, s in ref_named]
     gen = [s for _, s in gen_named]
+    # the truth is read before any metric runs, so that a bad --truth fails at once
+    truth_named = None if truth_path is None else load_scene_set(truth_path, "truth scenes")
     timings = {"load": time.perf_counter() - t}
 
     report: dict[str, Any] = {
@@ -425,6 +431,14 @@ def evaluate(
         partial_named = load_scene_set(partial_path, "partial inputs")
         report["partial"] = evaluate_partial(partial_named, gen_named)
         timings["partial"] = time.perf_counter() - t
+        if truth_named is not None:
+            from .accuracy import evaluate_accuracy
+
+            t = time.perf_counter()
+            acc = evaluate_accuracy(partial_named, gen_named, truth_named)
+            report["accuracy"] = {"truth": set_summary(truth_path, [s for _, s in truth_named])}
+            report["accuracy"].update(acc)
+            timings["accuracy"] = time.perf_counter() - t
     timings["total"] = sum(v for k, v in timings.items() if "." not in k)
     report["timings_s"] = {k: round(v, 4) for k, v in timings.items()}
     return report

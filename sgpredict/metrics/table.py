@@ -95,6 +95,25 @@ def partial_table(block: dict[str, Any]) -> Table:
     return table
 
 
+def accuracy_table(block: dict[str, Any]) -> Table:
+    """The ``accuracy`` block (``--partial`` with ``--truth``): one row per figure."""
+    table = Table(
+        title=f"accuracy against the truth ({block['evaluated_inputs']} inputs, "
+        f"{block['samples']} samples)"
+    )
+    for column in ("figure", "mean over samples", "best of K", "input only", "inputs"):
+        table.add_column(column, justify="left" if column == "figure" else "right")
+    for key, entry in block["figures"].items():
+        table.add_row(
+            key,
+            _fmt(entry["mean"]),
+            _fmt(entry.get("best_of_k")) if "best_of_k" in entry else "",
+            _fmt(entry["input_only"]),
+            str(entry["inputs"]),
+        )
+    return table
+
+
 def print_report(report: dict[str, Any], console: Console | None = None) -> None:
     """Print the protocol header and the tables (stdout by default)."""
     console = console or Console()
@@ -111,6 +130,8 @@ def print_report(report: dict[str, Any], console: Console | None = None) -> None
             )
     if "partial" in report:
         console.print(partial_table(report["partial"]))
+    if "accuracy" in report:
+        console.print(accuracy_table(report["accuracy"]))
     t = report.get("timings_s", {})
     if t:
         console.print(
