@@ -195,6 +195,8 @@ def test_block_summary_over_inputs():
     assert block["figures"]["room_count_error_signed"]["mean"] == pytest.approx(-0.5 / 3)
     assert block["figures"]["room_count_error_abs"]["input_only"] == pytest.approx(4 / 3)
     assert [row["input"] for row in block["per_input"]] == ["s1", "s2", "s3"]
+    s1 = block["per_input"][0]
+    assert s1["input_only"]["room_count_error_abs"] == 2.0 and s1["input_rooms"] == 2
 
 
 def test_cli_truth_block(tmp_path):

@@ -234,7 +234,8 @@ def evaluate_accuracy(
         check_truth(inp, true_scene, name)  # names the input in the error
         samples = [scene_accuracy(inp, gen[j][1], true_scene) for j in groups[i]]
         row = {"input": scene_key(name), **aggregate_samples(samples)}
-        row["input_only"] = input_accuracy(inp, true_scene)
+        alone = aggregate_samples([input_accuracy(inp, true_scene)])
+        row["input_only"] = {k: v for k, v in alone.items() if k not in ("samples", "best_of_k")}
         row["true_rooms"] = len(true_scene.rooms)
         row["input_rooms"] = len(inp.rooms)
         rows.append(row)
@@ -248,11 +249,8 @@ def evaluate_accuracy(
         }
         if key != "new_rooms":
             entry["best_of_k"] = float(sum(best) / len(best)) if best else None
-        base_key = "room_count_error" if key.startswith("room_count_error") else key
-        base = [r["input_only"][base_key] for r in rows if r[key] is not None]
+        base = [r["input_only"][key] for r in rows if r[key] is not None]
         base = [b for b in base if b is not None]
-        if key == "room_count_error_abs":
-            base = [abs(b) for b in base]
         entry["input_only"] = float(sum(base) / len(base)) if base else None
         entry["definition"] = DEFINITIONS[key]
         return entry
