@@ -95,6 +95,11 @@ def test_cli_objects_layer(tmp_path):
         "objects_per_room_kl",
         "outside_share",
         "object_iou",
+        "object_overlap",
+        "outside_share_raw",
+        "objects_per_category_error",
     ]
     assert report["metrics"]["category_kl"]["value"] == 0.0
+    assert report["metrics"]["objects_per_category_error"]["value"] == 0.0
+    assert report["metrics"]["outside_share_raw"]["value"] == 0.0
     assert report["protocol"]["render"]["style"] == "room_objects"

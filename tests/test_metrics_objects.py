@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import shapely
 
 from sgpredict.metrics import objects as om
 from sgpredict.metrics.report import EvaluateOptions
+from sgpredict.objects.placement import RAW_METADATA_KEY, raw_record
 from sgpredict.render.room_objects import footprint, render_room_objects
 from sgpredict.schema import Room, SceneGraph, SceneObject
 from sgpredict.vocab import OBJECT_COLOURS
@@ -121,3 +123,92 @@ def test_room_sampling_is_seeded():
     b = om.sample_rooms(rooms, 10, np.random.default_rng(5))
     assert a == b and len(a) == 10 and a == sorted(a)
     assert om.sample_rooms(rooms[:5], 10, np.random.default_rng(5)) == rooms[:5]
+
+
+def test_footprint_overlap_by_hand():
+    a = shapely.Polygon(footprint(obj(0, "A", "cabinet", 0.0, 0.0, sx=2, sy=2)))
+    b = shapely.Polygon(footprint(obj(1, "A", "cabinet", 1.0, 0.0, sx=2, sy=2)))
+    small = shapely.Polygon(footprint(obj(2, "A", "cabinet", 0.2, 0.0, sx=1, sy=1)))
+    assert om.footprint_overlap(a, b) == pytest.approx(0.5)  # 2 m^2 of 4 m^2
+    assert om.footprint_overlap(a, small) == pytest.approx(1.0)  # inside: the smaller counts
+    far = shapely.Polygon(footprint(obj(3, "A", "cabinet", 5.0, 0.0)))
+    assert om.footprint_overlap(a, far) == 0.0
+
+
+def test_object_overlap_metric_is_mean_over_pairs_then_rooms():
+    ref = [furnished(0)]  # no overlapping pair
+    gen = ref[0].model_copy(deep=True)
+    # a lamp standing on the bed's footprint: 2D overlap 1.0 (3D IoU would not see it)
+    gen.objects.append(obj(20, "A", "ceiling_lamp", 2.0, 1.2, z=2.5, sx=0.5, sy=0.5, sz=0.2))
+    m = obj_metrics(ref, [gen])
+    assert m["object_overlap"]["reference_value"] == 0.0
+    # room A: pairs (bed, nightstand) 0, (bed, lamp) 1, (nightstand, lamp) 0 -> 1/3; room B: 0
+    assert m["object_overlap"]["value"] == pytest.approx((1 / 3 + 0.0) / 2)
+    assert m["object_iou"]["value"] == 0.0
+
+
+def test_raw_share_uses_the_recorded_raw_poses_and_dropped_objects():
+    ref = [furnished(0)]
+    gen = ref[0].model_copy(deep=True)
+    gen.objects[1] = gen.objects[1].model_copy(update={"status": "predicted"})
+    gen.metadata[RAW_METADATA_KEY] = raw_record(
+        {"O1": ((-0.2, 0.4, 0.5), 0.0)},  # the nightstand stood half through the wall
+        [("B", "armchair", (9.2, 2.0, 0.5), (0.7, 0.7, 0.8), 0.0)],  # dropped: outside
+    )
+    m = obj_metrics(ref, [gen])
+    assert m["outside_share"]["value"] == 0.0  # cleaned: all inside
+    assert m["outside_share_raw"]["value"] == pytest.approx(2 / 5)
+    assert m["outside_share_raw"]["scenes_with_raw_record"] == 1
+    raw = om.raw_scene(gen)
+    assert raw.objects[1].position == (-0.2, 0.4, 0.5) and len(raw.objects) == 5
+    assert om.raw_scene(ref[0]) is ref[0]  # nothing recorded: unchanged
+
+
+def test_objects_per_room_per_category_against_the_reference():
+    ref = [furnished(0), furnished(0)]  # bedroom 2 objects, living room 2 objects
+    gen = [furnished(0), furnished(2)]  # living room: 2 and 4 -> mean 3
+    m = obj_metrics(ref, gen)
+    per = m["objects_per_category_error"]["per_room_category"]
+    assert per["bedroom"]["relative_error"] == 0.0
+    assert per["living_room"]["reference"] == 2.0 and per["living_room"]["generated"] == 3.0
+    assert per["living_room"]["relative_error"] == pytest.approx(0.5)
+    assert m["objects_per_category_error"]["value"] == pytest.approx(0.5)
+    assert m["objects_per_category_error"]["top_categories"] == ["bedroom", "living_room"]
+
+
+def test_metric_modules_import_one_way():
+    import ast
+    import inspect
+
+    tree = ast.parse(inspect.getsource(om))
+    imported = {
+        node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module
+    }
+    assert "report" not in imported and not any(m.endswith(".report") for m in imported)
+
+
+def test_predictor_records_raw_poses_of_what_the_clean_up_changed():
+    import torch
+
+    from sgpredict.objects.encoding import ObjectBounds
+    from sgpredict.objects.model import ObjectLayoutDiffusion
+    from sgpredict.objects.predictor import ObjectPredictor
+    from sgpredict.objects.toy import toy_scenes
+    from tests.test_objects_predictor import TINY
+
+    torch.manual_seed(0)
+    model = ObjectLayoutDiffusion(TINY)
+    with torch.no_grad():
+        for p in model.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    pred = ObjectPredictor(model, ObjectBounds.fit(toy_scenes(4)))
+    empty = [s.model_copy(update={"objects": []}, deep=True) for s in toy_scenes(3)]
+    cleaned = pred.furnish_many(empty, seed=3)
+    pred.fit_to_room = False
+    raw = pred.furnish_many(empty, seed=3)
+    assert any(RAW_METADATA_KEY in s.metadata for s in cleaned)  # an untrained model strays
+    for c, r in zip(cleaned, raw, strict=True):
+        assert RAW_METADATA_KEY not in r.metadata
+        rebuilt = om.raw_scene(c)
+        key = sorted((o.room, o.label, o.position, o.yaw) for o in rebuilt.objects)
+        assert key == sorted((o.room, o.label, o.position, o.yaw) for o in r.objects)

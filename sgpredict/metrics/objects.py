@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import shapely
 
+from ..objects.placement import RAW_METADATA_KEY
 from ..render.room_objects import (
     ROOM_OBJECTS_EXTENT,
     ROOM_OBJECTS_SIZE,
@@ -41,6 +42,7 @@ from ..schema import Room, SceneGraph, SceneObject
 from ..vocab import NUM_OBJECT_LABELS, OBJECT_INDEX, ROOM_LABELS
 from . import fid as fidlib
 from . import labels
+from .common import EvaluateOptions, ProgressFn, features_protocol, fid_kid, metric_entry
 
 OUTSIDE_SHARE = 0.10
 
@@ -53,7 +55,70 @@ OBJECT_METRICS: tuple[tuple[str, str, float, str], ...] = (
     ("objects_per_room_kl", "Objects/room KL", 1e-2, "x 0.01"),
     ("outside_share", "Outside their room", 1e-2, "%"),
     ("object_iou", "Object 3D IoU", 1e-2, "%"),
+    ("object_overlap", "Object overlap", 1e-2, "%"),
+    ("outside_share_raw", "Outside, raw", 1e-2, "%"),
+    ("objects_per_category_error", "Objects/room error, top-5", 1e-2, "%"),
 )
+
+#: Room categories (most rooms in the reference set first) behind
+#: ``objects_per_category_error``.
+TOP_ROOM_CATEGORIES = 5
+
+
+def raw_scene(scene: SceneGraph) -> SceneGraph:
+    """``scene`` with its predicted objects as they were before the placement clean-up.
+
+    Uses the record the object predictor leaves in ``scene.metadata`` under
+    :data:`~sgpredict.objects.placement.RAW_METADATA_KEY` (raw pose of each moved or turned
+    object; the objects the clean-up dropped). A scene without that record is returned as is
+    (its objects are raw already, or it was never cleaned).
+    """
+    record = scene.metadata.get(RAW_METADATA_KEY)
+    if not record:
+        return scene
+    moved = record.get("moved", {})
+    objects = []
+    for o in scene.objects:
+        r = moved.get(o.id)
+        if r is not None:
+            o = o.model_copy(update={"position": tuple(r["position"]), "yaw": float(r["yaw"])})
+        objects.append(o)
+    taken = {o.id for o in objects}
+    for k, d in enumerate(record.get("dropped", [])):
+        oid = f"{d['room']}_dropped{k}"
+        while oid in taken:
+            oid += "_"
+        taken.add(oid)
+        objects.append(
+            SceneObject(
+                id=oid,
+                room=d["room"],
+                label=d["label"],
+                position=tuple(d["position"]),
+                size=tuple(d["size"]),
+                yaw=float(d["yaw"]),
+                status="predicted",
+            )
+        )
+    return scene.model_copy(update={"objects": objects})
+
+
+def footprint_overlap(fa: shapely.Geometry, fb: shapely.Geometry) -> float:
+    """Intersection area of two floor footprints over the smaller footprint's area (0..1)."""
+    small = min(fa.area, fb.area)
+    if small <= 0:
+        return 0.0
+    return float(fa.intersection(fb).area / small)
+
+
+def per_category_counts(
+    rooms: Sequence[tuple[Room, list[SceneObject]]],
+) -> dict[str, tuple[int, float]]:
+    """Room category -> (labelled rooms, mean objects per room)."""
+    acc: dict[str, list[int]] = {}
+    for room, objs in rooms:
+        acc.setdefault(room.label, []).append(len(objs))
+    return {k: (len(v), float(np.mean(v))) for k, v in acc.items()}
 
 
 def object_rooms(scenes: Sequence[SceneGraph]) -> list[tuple[Room, list[SceneObject]]]:
@@ -99,6 +164,7 @@ def single_set_stats(rooms: Sequence[tuple[Room, list[SceneObject]]]) -> dict[st
     """Objects per room, share outside, mean pairwise 3D IoU of one set."""
     n_objects = n_outside = 0
     room_ious: list[float] = []
+    room_overlaps: list[float] = []
     for room, objs in rooms:
         if not objs:
             continue
@@ -112,19 +178,23 @@ def single_set_stats(rooms: Sequence[tuple[Room, list[SceneObject]]]) -> dict[st
                 n_outside += 1
         if len(objs) >= 2:
             bounds = [f.bounds for f in feet]
-            vals = []
+            vals, over = [], []
             for i in range(len(objs)):
                 for j in range(i + 1, len(objs)):
                     bi, bj = bounds[i], bounds[j]
                     if bi[0] >= bj[2] or bj[0] >= bi[2] or bi[1] >= bj[3] or bj[1] >= bi[3]:
                         vals.append(0.0)
+                        over.append(0.0)
                     else:
                         vals.append(box_iou_3d(objs[i], objs[j], feet[i], feet[j]))
+                        over.append(footprint_overlap(feet[i], feet[j]))
             room_ious.append(float(np.mean(vals)))
+            room_overlaps.append(float(np.mean(over)))
     return {
         "objects_per_room": n_objects / len(rooms) if rooms else float("nan"),
         "outside_share": n_outside / n_objects if n_objects else float("nan"),
         "object_iou": float(np.mean(room_ious)) if room_ious else float("nan"),
+        "object_overlap": float(np.mean(room_overlaps)) if room_overlaps else float("nan"),
         "rooms": len(rooms),
         "objects": n_objects,
         "rooms_with_pairs": len(room_ious),
@@ -151,12 +221,10 @@ def sample_rooms(rooms: Sequence, max_rooms: int, rng: np.random.Generator) -> l
 def evaluate_objects(
     ref: Sequence[SceneGraph],
     gen: Sequence[SceneGraph],
-    options,
-    progress=None,
+    options: EvaluateOptions,
+    progress: ProgressFn | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any], dict[str, float]]:
     """(protocol additions, metrics, timings) of the object layer."""
-    from .report import features_protocol, fid_kid, metric_entry
-
     spec = {k: (name, scale, unit) for k, name, scale, unit in OBJECT_METRICS}
 
     def entry(key: str, value, **kw) -> dict[str, Any]:
@@ -261,6 +329,48 @@ def evaluate_objects(
         reference_value=st_ref["object_iou"],
         reason="no generated room with two or more objects",
     )
+    metrics["object_overlap"] = entry(
+        "object_overlap",
+        st_gen["object_overlap"],
+        reference_value=st_ref["object_overlap"],
+        reason="no generated room with two or more objects",
+    )
+    raw_gen = [raw_scene(s) for s in gen]
+    has_record = sum(1 for s in gen if s.metadata.get(RAW_METADATA_KEY))
+    st_raw = single_set_stats(object_rooms(raw_gen))
+    metrics["outside_share_raw"] = entry(
+        "outside_share_raw",
+        st_raw["outside_share"],
+        reference_value=st_ref["outside_share"],
+        reason="no generated object",
+        objects=st_raw["objects"],
+        scenes_with_raw_record=has_record,
+    )
+    pc_ref, pc_gen = per_category_counts(rooms_ref), per_category_counts(rooms_gen)
+    order = sorted(pc_ref, key=lambda k: (-pc_ref[k][0], k))
+    per_cat: dict[str, dict[str, float | int | None]] = {}
+    for label in order + sorted(set(pc_gen) - set(pc_ref)):
+        n_r, m_r = pc_ref.get(label, (0, float("nan")))
+        n_g, m_g = pc_gen.get(label, (0, float("nan")))
+        rel = (m_g - m_r) / m_r if n_r and n_g and m_r > 0 else None
+        per_cat[label] = {
+            "reference_rooms": n_r,
+            "generated_rooms": n_g,
+            "reference": None if not n_r else m_r,
+            "generated": None if not n_g else m_g,
+            "relative_error": rel,
+        }
+    top = order[:TOP_ROOM_CATEGORIES]
+    errs = [per_cat[k]["relative_error"] for k in top]
+    metrics["objects_per_category_error"] = entry(
+        "objects_per_category_error",
+        float(max(abs(e) for e in errs))
+        if errs and all(e is not None for e in errs)
+        else float("nan"),  # fmt: skip
+        reason="a top room category has no room (or no reference object) in a set",
+        top_categories=top,
+        per_room_category=per_cat,
+    )
     timings["object_stats"] = time.perf_counter() - t
 
     protocol = {
@@ -284,6 +394,15 @@ def evaluate_objects(
             "outside": f"footprint area outside the room polygon > {OUTSIDE_SHARE:.0%}",
             "object_iou": "per room mean 3D box IoU over object pairs, then mean over rooms "
             "with >= 2 objects",
+            "object_overlap": "per room mean over object pairs of footprint intersection area / "
+            "smaller footprint area (2D, yaw-rotated boxes), then mean over rooms with >= 2 "
+            "objects",
+            "outside_raw": f"as outside, on the generated objects before the placement "
+            f"clean-up (poses recorded in scene metadata '{RAW_METADATA_KEY}'; dropped objects "
+            "counted; scenes without the record as they are)",
+            "objects_per_category_error": f"max over the {TOP_ROOM_CATEGORIES} room categories "
+            "with most reference rooms of |mean objects/room gen - ref| / ref; "
+            "per_room_category gives every category",
         },
     }
     return protocol, metrics, timings

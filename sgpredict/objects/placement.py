@@ -132,3 +132,45 @@ def place_inside(
         if best is None:
             return None
     return Placement((best[0], best[1], float(position[2])), yaw, True, snapped)
+
+
+#: Scene-metadata key under which the predictor records the raw (pre-clean-up) pose of every
+#: predicted object that the clean-up changed, and the objects it dropped.
+RAW_METADATA_KEY = "objects_raw"
+
+
+def raw_record(
+    moved: dict[str, tuple[tuple[float, float, float], float]],
+    dropped: list[tuple[str, str, tuple[float, float, float], tuple[float, float, float], float]],
+) -> dict:
+    """The JSON-able record stored under :data:`RAW_METADATA_KEY`.
+
+    ``moved``: object id -> (raw position, raw yaw) for kept objects whose pose changed;
+    ``dropped``: (room id, label, position, size, yaw) of objects that fit nowhere.
+    """
+    return {
+        "moved": {
+            oid: {"position": [float(v) for v in pos], "yaw": float(yaw)}
+            for oid, (pos, yaw) in moved.items()
+        },
+        "dropped": [
+            {
+                "room": room,
+                "label": label,
+                "position": [float(v) for v in pos],
+                "size": [float(v) for v in size],
+                "yaw": float(yaw),
+            }
+            for room, label, pos, size, yaw in dropped
+        ],
+    }
+
+
+def merge_raw_records(old: dict | None, new: dict) -> dict:
+    """Two :func:`raw_record` dicts combined (a scene furnished in several calls)."""
+    if not old:
+        return new
+    return {
+        "moved": {**old.get("moved", {}), **new["moved"]},
+        "dropped": [*old.get("dropped", []), *new["dropped"]],
+    }

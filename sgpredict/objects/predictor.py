@@ -26,7 +26,13 @@ from .encoding import (
     encode_room,
 )
 from .model import ObjectLayoutDiffusion, ObjectModelConfig
-from .placement import place_inside, wall_direction
+from .placement import (
+    RAW_METADATA_KEY,
+    merge_raw_records,
+    place_inside,
+    raw_record,
+    wall_direction,
+)
 
 #: The bundled checkpoint (trained on the synthetic training split; see checkpoints/objects.md).
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "objects.pt"
@@ -50,6 +56,11 @@ class ObjectPredictor:
         #: poke out of their room back inside (:mod:`sgpredict.objects.placement`); objects
         #: that fit nowhere are dropped. ``False`` gives the raw decoded objects.
         self.fit_to_room = fit_to_room
+        #: With the clean-up on, record in the scene's metadata (key
+        #: :data:`~sgpredict.objects.placement.RAW_METADATA_KEY`) the raw pose of every
+        #: predicted object the clean-up moved or turned and the objects it dropped, so the
+        #: raw and the cleaned layouts of one sample can both be evaluated.
+        self.record_raw = True
         self.model = model.to(self.device).eval()
         self.bounds = bounds
         self.meta: dict = {}  # provenance recorded in the checkpoint (data, steps, losses)
@@ -164,19 +175,29 @@ class ObjectPredictor:
         geometry = result.geometry.cpu().numpy()  # (B, M, 8)
         probs = result.class_probs.cpu().numpy()  # (B, M, K)
         present = batch["present"].cpu().numpy()  # (B, M)
+        records: dict[int, tuple[dict, list]] = {}
         for b, (i, room, _) in enumerate(chunk):
             free = ~present[b]  # (M,) slots to predict
             decoded = decode_slots(
                 probs[b][free], labels[b][free], geometry[b][free], room, self.bounds
             )
             if self.fit_to_room:
-                decoded = fit_decoded(room, decoded)
+                pairs = fit_decoded_pairs(room, decoded)
+            else:
+                pairs = [(d, d) for d in decoded]
+            moved, dropped = records.setdefault(i, ({}, []))
             j = 0
-            for label, position, size, yaw in decoded:
+            for raw, placed in pairs:
+                if placed is None:
+                    dropped.append((room.id, *raw))
+                    continue
+                label, position, size, yaw = placed
                 while f"{room.id}_p{j}" in taken[i]:
                     j += 1
                 oid = f"{room.id}_p{j}"
                 taken[i].add(oid)
+                if raw[1] != position or raw[3] != yaw:
+                    moved[oid] = (raw[1], raw[3])
                 outs[i].objects.append(
                     SceneObject(
                         id=oid,
@@ -188,19 +209,35 @@ class ObjectPredictor:
                         status="predicted",
                     )
                 )
+        if self.fit_to_room and self.record_raw:
+            for i, (moved, dropped) in records.items():
+                if moved or dropped:
+                    meta = outs[i].metadata
+                    meta[RAW_METADATA_KEY] = merge_raw_records(
+                        meta.get(RAW_METADATA_KEY), raw_record(moved, dropped)
+                    )
 
 
 def fit_decoded(room, decoded: list) -> list:
     """Decoded (label, position, size, yaw) objects of ``room`` after placement clean-up."""
+    return [placed for _, placed in fit_decoded_pairs(room, decoded) if placed is not None]
+
+
+def fit_decoded_pairs(room, decoded: list) -> list:
+    """(raw, cleaned) for each decoded (label, position, size, yaw) object of ``room``;
+    cleaned is None for an object the clean-up dropped (it fits nowhere in the room)."""
     poly = shapely.Polygon(room.polygon)
     if not poly.is_valid:
         poly = shapely.make_valid(poly)
     if poly.is_empty or poly.area <= 0:
-        return decoded
+        return [(d, d) for d in decoded]
     wall = wall_direction(np.asarray(room.polygon, dtype=np.float64))
     out = []
-    for label, position, size, yaw in decoded:
+    for raw in decoded:
+        label, position, size, yaw = raw
         placed = place_inside(poly, position, size, yaw, wall=wall)
-        if placed is not None:
-            out.append((label, placed.position, size, placed.yaw))
+        if placed is None:
+            out.append((raw, None))
+        else:
+            out.append((raw, (label, placed.position, size, placed.yaw)))
     return out
