@@ -178,6 +178,24 @@ class Completer:
             out.append(self._finish(SceneGraph(), scene, i, seed))
         return out
 
+    def furnish(self, scene: SceneGraph, seed: int = 0) -> SceneGraph:
+        """Only the object layer: ``scene`` with its rooms and connections exactly as given (no
+        room added or changed) and every room of known category furnished around its observed
+        objects, which come back unchanged; nothing is placed on top of them."""
+        if not scene.rooms:
+            raise InputError("the scene has no rooms to furnish")
+        result = self.objects.furnish(scene, seed=seed, steps=self.steps)
+        metadata = dict(result.metadata)
+        metadata["furnish"] = {"seed": seed, "objects": "diffusion"}
+        result = result.model_copy(update={"metadata": metadata})
+        problems = check_scene(result)
+        if problems:
+            raise SgpredictError(
+                f"internal error: the furnished scene is not a valid scene graph ({problems[0]}); "
+                "please report this with the input file"
+            )
+        return result
+
     def _guide(self, completion: bool) -> None:
         """Layout guidance of the diffusion room predictor for the task at hand."""
         on = completion if self.guidance is None else self.guidance
@@ -203,6 +221,25 @@ class Completer:
                 f"({problems[0]}); please report this with the input file"
             )
         return result
+
+
+def furnish_report(source: SceneGraph, result: SceneGraph) -> dict:
+    """What :meth:`Completer.furnish` did: rooms, observed and predicted objects per room."""
+    before = {o.id for o in source.objects}
+    per_room = {
+        r.id: {
+            "label": r.label,
+            "observed": sum(1 for o in result.objects if o.room == r.id and o.id in before),
+            "predicted": sum(1 for o in result.objects if o.room == r.id and o.id not in before),
+        }
+        for r in result.rooms
+    }
+    return {
+        "rooms": len(result.rooms),
+        "observed_objects": len(before),
+        "predicted_objects": len(result.objects) - len(before),
+        "per_room": per_room,
+    }
 
 
 def default_manhattan(scene: SceneGraph) -> bool | None:

@@ -37,6 +37,7 @@ COMMAND_MODULES = (
     "train_objects_cmd",
     "train_retrieval_cmd",
     "complete_cmd",
+    "furnish_cmd",
     "generate_cmd",
     "query_cmd",
 )

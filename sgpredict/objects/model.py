@@ -23,6 +23,7 @@ only, never masked; geometry by q(x_t | x_0)); after the last step they hold the
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -142,12 +143,21 @@ class ObjectLayoutDiffusion(nn.Module):
         known_mask: Tensor | None = None,
         steps: int | None = None,
         generator: torch.Generator | None = None,
+        forbid_empty: Tensor | None = None,
+        guide: Callable[[Tensor, Tensor], Tensor] | None = None,
     ) -> SampledSlots:
         """Reverse diffusion for B rooms, completing around observed slots.
 
         boundary (B, P, 4); room_label (B,); known_labels (B, M) / known_geometry (B, M, 8) /
         known_mask (B, M) bool: the observed slots (None: furnish from scratch). ``steps``:
         number of respaced reverse steps (default ``cfg.sample_steps``).
+
+        ``forbid_empty`` (B, M) bool: slots that must hold an object (their empty logit is
+        removed at every step): with the other free slots given as known empty slots, this fixes
+        the number of objects (:class:`~sgpredict.objects.counts.CountPrior`). ``guide``:
+        ``guide(x0_hat, weight) -> x0_hat``, applied to the clean geometry estimate of every
+        step before the reverse step is taken from it (:mod:`sgpredict.objects.guidance`);
+        ``weight`` (B, M) is the belief that each slot holds an object.
         """
         was_training = self.training
         self.eval()
@@ -178,10 +188,17 @@ class ObjectLayoutDiffusion(nn.Module):
                 xt = torch.where(kmask_x, x_known, xt)  # (B, M, 8)
             t_model = gauss.model_timesteps[t.cpu()].to(device)  # (B,) training timesteps
             logits, eps = self.denoiser(zt, xt, t_model, room_features=room)
+            if forbid_empty is not None:
+                logits = logits.clone()
+                logits[..., EMPTY] = torch.where(forbid_empty, -1e4, logits[..., EMPTY])
             if i == 0:
                 probs = torch.softmax(logits.float(), dim=-1)  # (B, M, K)
             zt = disc.p_sample(logits, zt, t, generator=generator)  # (B, M)
-            xt = gauss.p_sample(xt, t, eps, generator=generator, clip_x0=1.0)  # (B, M, 8)
+            x0 = gauss.predict_x0(xt, t, eps).clamp(-1.0, 1.0)  # (B, M, 8)
+            if guide is not None:
+                weight = 1.0 - torch.softmax(logits.float(), dim=-1)[..., EMPTY]  # (B, M)
+                x0 = guide(x0, weight)
+            xt = gauss.p_sample_x0(xt, t, x0, generator=generator)  # (B, M, 8)
         # Clean observed data after the last step.
         zt = torch.where(known_mask, known_labels, zt)
         xt = torch.where(kmask_x, known_geometry, xt)

@@ -18,6 +18,7 @@ import torch
 
 from ..errors import InputError
 from ..schema import SceneGraph, SceneObject
+from .counts import CountPrior, room_area
 from .encoding import (
     MAX_OBJECTS,
     ObjectBounds,
@@ -25,9 +26,11 @@ from .encoding import (
     decode_slots,
     encode_room,
 )
+from .guidance import ObjectGuidance, room_polygons
 from .model import ObjectLayoutDiffusion, ObjectModelConfig
 from .placement import (
     RAW_METADATA_KEY,
+    corner_offsets,
     merge_raw_records,
     place_inside,
     raw_record,
@@ -61,6 +64,13 @@ class ObjectPredictor:
         #: predicted object the clean-up moved or turned and the objects it dropped, so the
         #: raw and the cleaned layouts of one sample can both be evaluated.
         self.record_raw = True
+        #: Object counts drawn from the training distribution per room category and area
+        #: (:mod:`sgpredict.objects.counts`) instead of the network's empty class; None = the
+        #: network decides. Read from the checkpoint's ``count_prior`` when it has one.
+        self.count_prior: CountPrior | None = None
+        #: Placement guidance inside the reverse chain (:mod:`sgpredict.objects.guidance`):
+        #: keyword arguments of :class:`~sgpredict.objects.guidance.ObjectGuidance`, or None.
+        self.guidance: dict | None = None
         self.model = model.to(self.device).eval()
         self.bounds = bounds
         self.meta: dict = {}  # provenance recorded in the checkpoint (data, steps, losses)
@@ -100,9 +110,15 @@ class ObjectPredictor:
             model = ObjectLayoutDiffusion(ObjectModelConfig.from_dict(config["model"]))
             model.load_state_dict(state_dict)
             bounds = ObjectBounds.from_dict(config["bounds"])
+            prior = config.get("count_prior")
+            count_prior = CountPrior.from_dict(prior) if prior else None
         except (KeyError, RuntimeError, ValueError, TypeError) as exc:
             raise InputError(f"not an object-layer checkpoint: {exc}") from exc
-        return cls(model, bounds, device=device)
+        predictor = cls(model, bounds, device=device)
+        predictor.count_prior = count_prior
+        guidance = config.get("guidance")
+        predictor.guidance = dict(guidance) if guidance else None
+        return predictor
 
     # ----------------------------------------------------------------- prediction
     def furnish(
@@ -162,19 +178,46 @@ class ObjectPredictor:
         """Denoise one batch of (scene index, room, observed objects); append the results."""
         encoded = [encode_room(room, observed, self.bounds) for _, room, observed in chunk]
         batch = {k: v.to(self.device) for k, v in collate(encoded).items()}
+        present_t = batch["present"]  # (B, M) observed slots
+        known_mask, forbid = present_t, None
+        if self.count_prior is not None:
+            # Fix each room's object count: n - k free slots must hold an object, the rest of
+            # the free slots are given as known empty slots.
+            rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, (1,), generator=generator)))
+            forbid = torch.zeros_like(present_t)
+            for b, (_, room, _) in enumerate(chunk):
+                k = int(present_t[b].sum())
+                n = self.count_prior.sample(room.label, room_area(room), k, rng)
+                free = torch.nonzero(~present_t[b]).flatten()
+                forbid[b, free[: max(0, n - k)]] = True
+            known_mask = ~forbid  # observed or forced empty
+        guide = None
+        if self.guidance:
+            polys, _ = room_polygons([room for _, room, _ in chunk])
+            scales = [self.bounds.xy_scale(room) for _, room, _ in chunk]
+            guide = ObjectGuidance(
+                polygons=polys.to(self.device),
+                xy_scale=torch.tensor(scales, dtype=torch.float32, device=self.device),
+                bounds=self.bounds,
+                movable=~known_mask,
+                obstacles=present_t,
+                **self.guidance,
+            )
         result = self.model.sample(
             batch["boundary"],
             batch["room_label"],
             known_labels=batch["labels"],
             known_geometry=batch["geometry"],
-            known_mask=batch["present"],
+            known_mask=known_mask,
             steps=steps,
             generator=generator,
+            forbid_empty=forbid,
+            guide=guide,
         )
         labels = result.labels.cpu().numpy()  # (B, M)
         geometry = result.geometry.cpu().numpy()  # (B, M, 8)
         probs = result.class_probs.cpu().numpy()  # (B, M, K)
-        present = batch["present"].cpu().numpy()  # (B, M)
+        present = known_mask.cpu().numpy()  # (B, M) slots not predicted
         records: dict[int, tuple[dict, list]] = {}
         for b, (i, room, _) in enumerate(chunk):
             free = ~present[b]  # (M,) slots to predict
@@ -182,7 +225,7 @@ class ObjectPredictor:
                 probs[b][free], labels[b][free], geometry[b][free], room, self.bounds
             )
             if self.fit_to_room:
-                pairs = fit_decoded_pairs(room, decoded)
+                pairs = clear_of_observed(fit_decoded_pairs(room, decoded), chunk[b][2])
             else:
                 pairs = [(d, d) for d in decoded]
             moved, dropped = records.setdefault(i, ({}, []))
@@ -216,6 +259,36 @@ class ObjectPredictor:
                     meta[RAW_METADATA_KEY] = merge_raw_records(
                         meta.get(RAW_METADATA_KEY), raw_record(moved, dropped)
                     )
+
+
+#: Largest share of the smaller floor footprint a predicted object may share with an observed
+#: object of its room after the clean-up (more, and the predicted object is dropped).
+OBSERVED_OVERLAP = 0.05
+
+
+def clear_of_observed(pairs: list, observed: list[SceneObject]) -> list:
+    """``pairs`` (raw, cleaned) with ``cleaned`` set to None for every predicted object whose
+    floor footprint overlaps an observed object's by more than :data:`OBSERVED_OVERLAP` of the
+    smaller footprint (nothing is placed on, under or into observed furniture)."""
+    if not observed:
+        return pairs
+
+    def foot(position, size, yaw) -> shapely.Polygon:
+        return shapely.Polygon(corner_offsets(size, yaw) + np.asarray(position[:2]))
+
+    feet = [foot(o.position, o.size, o.yaw) for o in observed]
+    out = []
+    for raw, placed in pairs:
+        if placed is not None:
+            _, position, size, yaw = placed
+            f = foot(position, size, yaw)
+            for g in feet:
+                small = min(f.area, g.area)
+                if small > 0 and f.intersection(g).area > OBSERVED_OVERLAP * small:
+                    placed = None
+                    break
+        out.append((raw, placed))
+    return out
 
 
 def fit_decoded(room, decoded: list) -> list:
