@@ -123,3 +123,44 @@ def test_every_command_help_has_an_example():
     for command in ("render", "validate", "schema"):
         help_text = run_cli(command, "--help").stdout.decode()
         assert "Example:" in help_text, command
+
+
+def _one_object_scene(label: str, status: str):
+    from sgpredict.schema import Room, SceneGraph, SceneObject
+
+    room = Room(id="R0", label="bedroom", polygon=[(0, 0), (4, 0), (4, 4), (0, 4)])
+    obj = SceneObject(
+        id="O0", room="R0", label=label, position=(2, 2, 0.4), size=(1.5, 1.5, 0.8), status=status
+    )
+    return SceneGraph(rooms=[room], objects=[obj])
+
+
+def test_object_categories_have_distinct_colours_and_a_legend():
+    from sgpredict.render.figures import _object_legend, object_colour
+    from sgpredict.vocab import OBJECT_LABELS
+
+    colours = {object_colour(k) for k in OBJECT_LABELS}
+    assert len(colours) == len(OBJECT_LABELS)
+    scene = load_scene(EXAMPLES / "apartment_full.json")
+    names = [h.get_label() for h in _object_legend(scene)]
+    assert {o.label.replace("_", " ") for o in scene.objects} <= set(names)
+    assert names[-2:] == ["observed object", "predicted object"]
+
+
+@pytest.mark.parametrize("style", ["graph", "layered"])
+def test_figures_show_object_category_and_status(style):
+    from sgpredict.render.figures import object_colour
+
+    bed = pixels(render_png(_one_object_scene("double_bed", "observed"), style, size=400))
+    sofa = pixels(render_png(_one_object_scene("sofa", "observed"), style, size=400))
+    guess = pixels(render_png(_one_object_scene("double_bed", "predicted"), style, size=400))
+    assert not np.array_equal(bed, sofa) and not np.array_equal(bed, guess)
+
+    def has(img, label):  # the category colour (alpha 0.9 over a pale floor) is drawn
+        rgb = np.array(object_colour(label)) * 255
+        return (np.abs(img.astype(float) - rgb).max(axis=2) < 30).sum() > 50
+
+    assert has(bed, "double_bed") and has(sofa, "sofa")
+    if style == "graph":  # hatching: dark pixels inside a predicted box only
+        dark = lambda img: (img.max(axis=2) < 60).sum()  # noqa: E731
+        assert dark(guess) > dark(bed)

@@ -1,10 +1,14 @@
 """Figures for people (matplotlib, Agg backend): ``graph`` and ``layered``.
 
 * ``graph``: rooms filled by category and labelled, traversability drawn between room
-  centres (solid observed, dashed predicted), objects as oriented boxes (observed orange,
-  predicted green, as in the paper's Figure 1), a legend and a metre scale bar.
+  centres (solid observed, dashed predicted), objects as oriented boxes filled with a colour
+  per object category (:func:`object_colour`), observed ones with a solid black outline,
+  predicted ones hatched with a dashed outline; legends of the room and the object categories
+  shown, and a metre scale bar.
 * ``layered``: a 3D view of the hierarchy like the paper's Figure 1c: floor plan at the bottom,
-  objects above it, room nodes above them and the building node on top, with parent edges.
+  object footprints above it (category colours; observed solid outline, predicted dashed
+  outline and a cross at the centre), room nodes above them and the building node on top,
+  with parent edges; a legend of the object categories shown.
 """
 
 from __future__ import annotations
@@ -22,11 +26,40 @@ from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
 from ..schema import SceneGraph, SceneObject  # noqa: E402
+from ..vocab import OBJECT_INDEX  # noqa: E402
 from .layout import room_colour  # noqa: E402
 
-OBSERVED_OBJECT = "#f08c00"  # orange: detected objects
-PREDICTED_OBJECT = "#2f9e44"  # green: synthesised objects
 DPI = 100
+PREDICTED_HATCH = "////"
+
+
+def object_colour(label: str) -> tuple[float, float, float]:
+    """A distinct colour per object category (matplotlib's tab20 then tab20b, by category
+    index in :data:`sgpredict.vocab.OBJECT_LABELS`)."""
+    i = OBJECT_INDEX.get(label, 0)
+    cmap = plt.get_cmap("tab20" if i < 20 else "tab20b")
+    return tuple(cmap(i % 20)[:3])  # type: ignore[return-value]
+
+
+def _object_legend(scene: SceneGraph) -> list:
+    """Legend handles: one per object category in ``scene``, then observed vs predicted."""
+    labels = sorted({o.label for o in scene.objects}, key=lambda k: OBJECT_INDEX.get(k, 0))
+    handles: list = [
+        Patch(facecolor=object_colour(k), edgecolor="black", label=k.replace("_", " "))
+        for k in labels
+    ]
+    if scene.objects:
+        handles += [
+            Patch(facecolor="white", edgecolor="black", linewidth=1.2, label="observed object"),
+            Patch(
+                facecolor="white",
+                edgecolor="black",
+                hatch=PREDICTED_HATCH,
+                linestyle="--",
+                label="predicted object",
+            ),
+        ]
+    return handles
 
 
 def _rgb(colour: tuple[int, int, int]) -> tuple[float, float, float]:
@@ -65,6 +98,8 @@ def render_graph_png(scene: SceneGraph, size: int = 900) -> bytes:
     fig, ax = plt.subplots(figsize=(size / DPI, size / DPI), dpi=DPI)
     centres = _room_centres(scene)
     labels_seen: dict[str, tuple[int, int, int]] = {}
+    # paler floors when objects are drawn on them, so the object colours stand out
+    alpha = {False: 0.4, True: 0.25} if scene.objects else {False: 0.75, True: 0.45}
     for room in scene.rooms:
         colour = room_colour(room.label)
         labels_seen[room.label or "unknown"] = colour
@@ -73,7 +108,7 @@ def render_graph_png(scene: SceneGraph, size: int = 900) -> bytes:
             PolygonPatch(
                 room.polygon,
                 closed=True,
-                facecolor=(*_rgb(colour), 0.45 if predicted else 0.75),
+                facecolor=(*_rgb(colour), alpha[predicted]),
                 edgecolor="black",
                 linewidth=1.0,
                 linestyle="--" if predicted else "-",
@@ -101,16 +136,22 @@ def render_graph_png(scene: SceneGraph, size: int = 900) -> bytes:
                 markersize=4,
                 zorder=4,
             )
-    for obj in scene.objects:
-        colour = OBSERVED_OBJECT if obj.status == "observed" else PREDICTED_OBJECT
+    # observed first, predicted on top; within each the lowest box top first
+    order = sorted(
+        scene.objects,
+        key=lambda o: (o.status != "observed", o.position[2] + o.size[2] / 2.0, o.id),
+    )
+    for obj in order:
+        predicted = obj.status != "observed"
         ax.add_patch(
             PolygonPatch(
                 object_corners(obj),
                 closed=True,
-                facecolor=colour,
+                facecolor=(*object_colour(obj.label), 0.9),
                 edgecolor="black",
-                alpha=0.8,
-                linewidth=0.5,
+                hatch=PREDICTED_HATCH if predicted else None,
+                linewidth=0.6 if predicted else 1.2,
+                linestyle="--" if predicted else "-",
                 zorder=3,
             )
         )
@@ -128,16 +169,27 @@ def render_graph_png(scene: SceneGraph, size: int = 900) -> bytes:
         ax.plot([x0, x0 + bar], [y0, y0], color="black", linewidth=3)
         ax.text(x0 + bar / 2, y0 + 0.1, f"{bar:g} m", ha="center", va="bottom", fontsize=8)
     handles = [
-        Patch(facecolor=_rgb(c), edgecolor="black", label=name.replace("_", " "))
+        Patch(facecolor=(*_rgb(c), alpha[False]), edgecolor="black", label=name.replace("_", " "))
         for name, c in sorted(labels_seen.items())
     ]
     handles += [
         Line2D([], [], color="black", linestyle="-", label="connection (observed)"),
         Line2D([], [], color="black", linestyle="--", label="connection (predicted)"),
-        Patch(facecolor=OBSERVED_OBJECT, label="object (observed)"),
-        Patch(facecolor=PREDICTED_OBJECT, label="object (predicted)"),
     ]
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
+    rooms_legend = ax.legend(
+        handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, title="rooms"
+    )
+    ax.add_artist(rooms_legend)
+    object_handles = _object_legend(scene)
+    if object_handles:
+        ax.legend(
+            handles=object_handles,
+            loc="lower left",
+            bbox_to_anchor=(1.0, 0.0),
+            fontsize=6,
+            title="objects",
+            ncol=1 if len(object_handles) <= 18 else 2,
+        )
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     title = scene.building.name or scene.building.id
@@ -150,6 +202,7 @@ def render_layered_png(scene: SceneGraph, size: int = 900) -> bytes:
     """The ``layered`` style: building over rooms over objects over the floor plan."""
     fig = plt.figure(figsize=(size / DPI, size / DPI), dpi=DPI)
     ax = fig.add_subplot(projection="3d")
+    ax.computed_zorder = False  # draw in layer order: floor, objects, edges and nodes
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     extent = 1.0
@@ -165,12 +218,31 @@ def render_layered_png(scene: SceneGraph, size: int = 900) -> bytes:
         colours.append((*_rgb(room_colour(room.label)), alpha))
     if polys:
         ax.add_collection3d(
-            Poly3DCollection(polys, facecolors=colours, edgecolors="black", linewidths=0.5)
+            Poly3DCollection(
+                polys, facecolors=colours, edgecolors="black", linewidths=0.5, zorder=1
+            )
+        )
+    feet, face, edge_styles = [], [], []
+    for obj in scene.objects:
+        feet.append([(x, y, z_objects) for x, y in object_corners(obj)])
+        face.append((*object_colour(obj.label), 0.9))
+        edge_styles.append("-" if obj.status == "observed" else "--")
+    if feet:
+        ax.add_collection3d(
+            Poly3DCollection(
+                feet,
+                facecolors=face,
+                edgecolors="black",
+                linewidths=[1.0 if st == "-" else 0.6 for st in edge_styles],
+                linestyles=edge_styles,
+                shade=False,
+                zorder=2,
+            )
         )
     for obj in scene.objects:
-        colour = OBSERVED_OBJECT if obj.status == "observed" else PREDICTED_OBJECT
         x, y = obj.position[0], obj.position[1]
-        ax.scatter([x], [y], [z_objects], color=colour, s=12, depthshade=False)
+        if obj.status != "observed":
+            ax.scatter([x], [y], [z_objects], color="black", marker="x", s=10, depthshade=False)
         if obj.room in centres:
             rx, ry = centres[obj.room]
             ax.plot([x, rx], [y, ry], [z_objects, z_rooms], color="grey", linewidth=0.4)
@@ -214,4 +286,10 @@ def render_layered_png(scene: SceneGraph, size: int = 900) -> bytes:
     ax.view_init(elev=22, azim=-60)
     ax.set_axis_off()
     ax.set_title("building / rooms / objects")
+    object_handles = _object_legend(scene)
+    if object_handles:
+        object_handles[-1] = Line2D(
+            [], [], color="black", marker="x", linestyle="--", label="predicted object"
+        )
+        ax.legend(handles=object_handles, loc="upper left", fontsize=6, title="objects")
     return _finish(fig)
