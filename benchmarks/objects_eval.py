@@ -15,6 +15,14 @@ metrics), ``front3d`` (the labelled rooms of the real 3D-FRONT houses in --front
 at least one real object, so that "real objects" exist to compare with) and ``front3d_all``
 (every labelled room of those houses).
 
+With ``--split val`` the synthetic sets come from the validation split instead (``synth``:
+the first --max-scenes validation scenes; ``synth_oracle``: as many training scenes), for
+choosing settings without looking at the test split.
+
+``--no-count-prior`` / ``--guidance JSON`` override the checkpoint's sampling settings
+(the count prior of :mod:`sgpredict.objects.counts`, the placement guidance of
+:mod:`sgpredict.objects.guidance`; ``--guidance off`` switches guidance off).
+
 Run: .venv/bin/python benchmarks/objects_eval.py --checkpoint checkpoints/objects.pt
      --data data/synth --front3d ../shared/data/3dfront --out runs/objects_eval
 """
@@ -74,6 +82,9 @@ def main() -> None:
     parser.add_argument(
         "--completion-scenes", type=int, default=50, help="test scenes for the completion check"
     )
+    parser.add_argument("--split", choices=("test", "val"), default="test")
+    parser.add_argument("--no-count-prior", action="store_true", help="the network's own count")
+    parser.add_argument("--guidance", default=None, help="JSON ObjectGuidance settings, or off")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -81,6 +92,10 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     predictor = ObjectPredictor.from_checkpoint(args.checkpoint)
     predictor.fit_to_room = not args.raw
+    if args.no_count_prior:
+        predictor.count_prior = None
+    if args.guidance is not None:
+        predictor.guidance = None if args.guidance == "off" else json.loads(args.guidance)
     data = Path(args.data)
     train = [s for _, s in load_scenes(data / "train.jsonl")]
     baseline = FrequencyBaseline.fit(train)
@@ -89,6 +104,10 @@ def main() -> None:
         "checkpoint_sha256": predictor.sha256,
         "steps": args.steps or predictor.model.cfg.sample_steps,
         "seed": args.seed,
+        "split": args.split,
+        "count_prior": predictor.count_prior is not None,
+        "guidance": predictor.guidance,
+        "raw": args.raw,
         "sets": {},
     }
 
@@ -100,8 +119,9 @@ def main() -> None:
                 break
         return scenes
 
-    sets: dict[str, list[SceneGraph]] = {"synth": take(data / "test.jsonl")}
-    _write(out / "synth_oracle.jsonl", take(data / "val.jsonl"))
+    ref_split, oracle_split = ("test", "val") if args.split == "test" else ("val", "train")
+    sets: dict[str, list[SceneGraph]] = {"synth": take(data / f"{ref_split}.jsonl")}
+    _write(out / "synth_oracle.jsonl", take(data / f"{oracle_split}.jsonl"))
     if args.front3d:
         from sgpredict.io.front3d import load_front3d
 

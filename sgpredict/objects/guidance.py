@@ -87,6 +87,10 @@ class ObjectGuidance:
     overlap: float = 0.5
     iterations: int = 4
     margin: float = 0.01
+    #: overlap term only between boxes that overlap vertically (False: every pair, in 2D)
+    vertical_only: bool = True
+    #: gradient steps at the last reverse step (whose estimate is the output); 0 = iterations
+    final_iterations: int = 0
 
     def _metric(self, x0: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """Centres (B, M, 2), half sizes (B, M, 2), z intervals (B, M, 2), yaw (cos, sin)."""
@@ -101,9 +105,12 @@ class ObjectGuidance:
         cs = cs / cs.norm(dim=-1, keepdim=True).clamp_min(1e-6)
         return centre, half, z, cs
 
-    def __call__(self, x0: Tensor, weight: Tensor) -> Tensor:
-        """x_0 with the centres of the movable slots moved; ``weight`` (B, M) in [0, 1]."""
-        if self.iterations <= 0 or (self.wall <= 0 and self.overlap <= 0):
+    def __call__(self, x0: Tensor, weight: Tensor, step: int = 1) -> Tensor:
+        """x_0 with the centres of the movable slots moved; ``weight`` (B, M) in [0, 1];
+        ``step``: the reverse step (0 = the last)."""
+        iterations = self.final_iterations if step == 0 and self.final_iterations else None
+        iterations = iterations or self.iterations
+        if iterations <= 0 or (self.wall <= 0 and self.overlap <= 0):
             return x0
         _, half, z, cs = self._metric(x0.detach())
         centre = x0[..., 0:2].detach() * self.xy_scale[:, None, None]  # (B, M, 2)
@@ -121,11 +128,13 @@ class ObjectGuidance:
             torch.minimum(z[:, :, None, 1], z[:, None, :, 1])
             - torch.maximum(z[:, :, None, 0], z[:, None, :, 0])
         ) > 0  # (B, M, M)
+        if not self.vertical_only:
+            vert = torch.ones_like(vert)
         eye = torch.eye(x0.shape[1], dtype=torch.bool)[None]
         fixed = self.obstacles[:, :, None] | self.obstacles[:, None, :]  # (B, M, M)
         # predicted objects keep clear of observed ones at any height (nothing on top of them)
         pair_w = (occ[:, :, None] * occ[:, None, :]) * ((vert | fixed) & ~eye)  # (B, M, M)
-        for _ in range(self.iterations):
+        for _ in range(iterations):
             with torch.enable_grad():
                 centre = centre - self._gradient(centre, rot, ext, w, pair_w) * move
         out = x0.clone()

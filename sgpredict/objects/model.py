@@ -144,7 +144,7 @@ class ObjectLayoutDiffusion(nn.Module):
         steps: int | None = None,
         generator: torch.Generator | None = None,
         forbid_empty: Tensor | None = None,
-        guide: Callable[[Tensor, Tensor], Tensor] | None = None,
+        guide: Callable[[Tensor, Tensor, int], Tensor] | None = None,
     ) -> SampledSlots:
         """Reverse diffusion for B rooms, completing around observed slots.
 
@@ -155,9 +155,10 @@ class ObjectLayoutDiffusion(nn.Module):
         ``forbid_empty`` (B, M) bool: slots that must hold an object (their empty logit is
         removed at every step): with the other free slots given as known empty slots, this fixes
         the number of objects (:class:`~sgpredict.objects.counts.CountPrior`). ``guide``:
-        ``guide(x0_hat, weight) -> x0_hat``, applied to the clean geometry estimate of every
+        ``guide(x0_hat, weight, step) -> x0_hat``, applied to the clean geometry estimate of every
         step before the reverse step is taken from it (:mod:`sgpredict.objects.guidance`);
-        ``weight`` (B, M) is the belief that each slot holds an object.
+        ``weight`` (B, M) is the belief that each slot holds an object, ``step`` the reverse
+        step (0 = the last).
         """
         was_training = self.training
         self.eval()
@@ -197,7 +198,7 @@ class ObjectLayoutDiffusion(nn.Module):
             x0 = gauss.predict_x0(xt, t, eps).clamp(-1.0, 1.0)  # (B, M, 8)
             if guide is not None:
                 weight = 1.0 - torch.softmax(logits.float(), dim=-1)[..., EMPTY]  # (B, M)
-                x0 = guide(x0, weight)
+                x0 = guide(x0, weight, i)
             xt = gauss.p_sample_x0(xt, t, x0, generator=generator)  # (B, M, 8)
         # Clean observed data after the last step.
         zt = torch.where(known_mask, known_labels, zt)
