@@ -19,8 +19,8 @@ With ``--split val`` the synthetic sets come from the validation split instead (
 the first --max-scenes validation scenes; ``synth_oracle``: as many training scenes), for
 choosing settings without looking at the test split.
 
-``--no-count-prior`` / ``--guidance JSON`` override the checkpoint's sampling settings
-(the count prior of :mod:`sgpredict.objects.counts`, the placement guidance of
+``--count-prior {checkpoint,train,off}`` / ``--guidance JSON`` override the checkpoint's
+sampling settings (the count prior of :mod:`sgpredict.objects.counts`, the placement guidance of
 :mod:`sgpredict.objects.guidance`; ``--guidance off`` switches guidance off).
 
 Run: .venv/bin/python benchmarks/objects_eval.py --checkpoint checkpoints/objects.pt
@@ -39,6 +39,7 @@ import torch
 
 from sgpredict.io.json import dumps_scene, load_scenes
 from sgpredict.objects.baseline import FrequencyBaseline
+from sgpredict.objects.counts import CountPrior
 from sgpredict.objects.predictor import ObjectPredictor
 from sgpredict.schema import SceneGraph
 
@@ -83,7 +84,13 @@ def main() -> None:
         "--completion-scenes", type=int, default=50, help="test scenes for the completion check"
     )
     parser.add_argument("--split", choices=("test", "val"), default="test")
-    parser.add_argument("--no-count-prior", action="store_true", help="the network's own count")
+    parser.add_argument(
+        "--count-prior",
+        choices=("checkpoint", "train", "off"),
+        default="checkpoint",
+        help="the checkpoint's count prior, one fitted on the training split, or the network's "
+        "own count",
+    )
     parser.add_argument("--guidance", default=None, help="JSON ObjectGuidance settings, or off")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -92,13 +99,15 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     predictor = ObjectPredictor.from_checkpoint(args.checkpoint)
     predictor.fit_to_room = not args.raw
-    if args.no_count_prior:
+    if args.count_prior == "off":
         predictor.count_prior = None
     if args.guidance is not None:
         predictor.guidance = None if args.guidance == "off" else json.loads(args.guidance)
     data = Path(args.data)
     train = [s for _, s in load_scenes(data / "train.jsonl")]
     baseline = FrequencyBaseline.fit(train)
+    if args.count_prior == "train":
+        predictor.count_prior = CountPrior.fit(train)
     summary: dict = {
         "checkpoint": args.checkpoint or "checkpoints/objects.pt",
         "checkpoint_sha256": predictor.sha256,

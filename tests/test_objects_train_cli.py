@@ -52,6 +52,11 @@ def test_train_objects_writes_a_loadable_checkpoint_and_resumes(tmp_path, monkey
     assert [row["step"] for row in log if "loss" in row] == [1, 2, 3, 4, 5]
     predictor = ObjectPredictor.from_checkpoint(out / "objects.pt")
     assert predictor.meta["steps"] == 5
+    # the sampling settings travel with the checkpoint
+    from sgpredict.objects.guidance import DEFAULT_OBJECT_GUIDANCE
+
+    assert predictor.count_prior is not None and "*" in predictor.count_prior.histograms
+    assert predictor.guidance == DEFAULT_OBJECT_GUIDANCE
     furnished = predictor.furnish(toy_scene(1, furnished=False), seed=0)
     assert all(o.status == "predicted" for o in furnished.objects)
 

@@ -86,6 +86,23 @@ def metrics_table(report: dict[str, Any]) -> Table:
     return table
 
 
+def objects_per_category_table(entry: dict[str, Any]) -> Table:
+    """Objects per room per room category (the ``objects_per_category_error`` entry)."""
+    table = Table(title="objects per room by room category")
+    for name in ("room category", "rooms (ref / gen)", "reference", "generated", "error"):
+        table.add_column(name, justify="left" if name == "room category" else "right")
+    for label, row in entry["per_room_category"].items():
+        rel = row["relative_error"]
+        table.add_row(
+            label.replace("_", " "),
+            f"{row['reference_rooms']} / {row['generated_rooms']}",
+            _fmt(row["reference"], 2),
+            _fmt(row["generated"], 2),
+            "n/a" if rel is None else f"{100 * rel:+.1f} %",
+        )
+    return table
+
+
 def partial_table(block: dict[str, Any]) -> Table:
     table = Table(title="completion consistency (--partial)")
     table.add_column("figure")
@@ -101,6 +118,9 @@ def print_report(report: dict[str, Any], console: Console | None = None) -> None
     for line in protocol_lines(report):
         console.print(line, markup=False, highlight=False, soft_wrap=True)
     console.print(metrics_table(report))
+    per_category = report["metrics"].get("objects_per_category_error")
+    if per_category and per_category.get("per_room_category"):
+        console.print(objects_per_category_table(per_category))
     for entry in report["metrics"].values():
         if not entry["available"]:
             console.print(

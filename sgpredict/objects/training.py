@@ -23,8 +23,10 @@ from ..models.object_denoiser import ObjectDenoiserConfig
 from ..schema import SceneGraph
 from ..train.config import LoopConfig, StrictModel, config_to_dict
 from ..train.loop import seed_everything, setup_distributed, train_loop
+from .counts import CountPrior
 from .dataset import ObjectRoomDataset
 from .encoding import EncodedRoom, ObjectBounds, augment_batch, collate
+from .guidance import DEFAULT_OBJECT_GUIDANCE
 from .model import ObjectLayoutDiffusion, ObjectModelConfig
 from .predictor import CHECKPOINT_KIND
 
@@ -173,6 +175,9 @@ def train_objects(
             "model": model_cfg.to_dict(),
             "bounds": bounds.to_dict(),
             "train": config_to_dict(cfg),
+            # sampling settings read by ObjectPredictor.from_state
+            "count_prior": CountPrior.fit(train_scenes).to_dict(),
+            "guidance": dict(DEFAULT_OBJECT_GUIDANCE),
         }
         meta = {
             "data": str(folder),
