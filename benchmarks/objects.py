@@ -2,7 +2,10 @@
 
 Uses the bundled checkpoint (checkpoints/objects.pt) unless --checkpoint is given, and the
 checkpoint's default number of reverse steps unless --steps is given (several may be listed).
-Prints the median wall time of --repeat runs after one warm-up run.
+Prints the median wall time of --repeat runs after one warm-up run, and the median CPU time of
+the process over the same runs (``time.process_time``: with one torch thread, what the run
+costs when it has a core to itself; on a machine shared with other jobs the wall time is
+longer).
 
 Run: .venv/bin/python benchmarks/objects.py [--threads 1] [--steps 50 100]
 """
@@ -19,14 +22,16 @@ from sgpredict.objects.predictor import ObjectPredictor
 from sgpredict.objects.toy import toy_scene
 
 
-def _median_time(fn, repeat: int) -> float:
+def _median_time(fn, repeat: int) -> tuple[float, float]:
+    """(median wall seconds, median CPU seconds of this process) over ``repeat`` runs."""
     fn()  # warm-up
-    times = []
+    wall, cpu = [], []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return statistics.median(wall), statistics.median(cpu)
 
 
 def main() -> None:
@@ -54,8 +59,8 @@ def main() -> None:
         )
         n10 = len(predictor.furnish(ten_rooms, seed=0, steps=steps).objects)
         print(
-            f"steps {steps:4d}: one room {t1 * 1000:7.1f} ms | 10-room scene "
-            f"{t10 * 1000:7.1f} ms ({n10} objects)"
+            f"steps {steps:4d}: one room {t1[0] * 1000:7.1f} ms (CPU {t1[1] * 1000:6.1f} ms) | "
+            f"10-room scene {t10[0] * 1000:7.1f} ms (CPU {t10[1] * 1000:6.1f} ms, {n10} objects)"
         )
 
 

@@ -54,24 +54,44 @@ def room_polygons(rooms: list[Room], pad_to: int | None = None) -> tuple[Tensor,
     return torch.from_numpy(out), torch.from_numpy(valid)
 
 
-def signed_distance(points: Tensor, poly: Tensor) -> Tensor:
+def signed_distance(points: Tensor, poly: Tensor, with_gradient: bool = False):
     """Signed distance (positive outside) of points (B, N, 2) to closed polygons (B, V, 2)
-    (vertex V-1 joins vertex V-1 -> the pad; the pad repeats the closing vertex)."""
+    (the pad repeats the closing vertex, so padded edges have zero length).
+
+    With ``with_gradient`` also returns its gradient (B, N, 2) with respect to the points (the
+    unit vector from the nearest boundary point, flipped inside)."""
+    return _signed_distance(points, polygon_edges(poly), with_gradient)
+
+
+def polygon_edges(poly: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """Edge starts (B, 1, E, 2), edge vectors, squared lengths (B, 1, E) and the safe inverse
+    slope dx/dy (B, 1, E) of closed polygons (B, V, 2): what :func:`signed_distance` reuses."""
     a = poly[:, None, :-1, :]  # (B, 1, E, 2)
-    b = poly[:, None, 1:, :]  # (B, 1, E, 2)
-    p = points[:, :, None, :]  # (B, N, 1, 2)
-    ab = b - a
+    ab = poly[:, None, 1:, :] - a
     denom = (ab * ab).sum(-1).clamp_min(1e-12)  # (B, 1, E)
+    inv_slope = ab[..., 0] / torch.where(ab[..., 1] == 0, 1e-12, ab[..., 1])
+    return a, ab, denom, inv_slope
+
+
+def _signed_distance(points: Tensor, edges, with_gradient: bool = False):
+    a, ab, denom, inv_slope = edges
+    p = points[:, :, None, :]  # (B, N, 1, 2)
     u = (((p - a) * ab).sum(-1) / denom).clamp(0.0, 1.0)  # (B, N, E)
-    nearest = a + u[..., None] * ab  # (B, N, E, 2)
-    dist = ((p - nearest).pow(2).sum(-1) + 1e-12).sqrt().min(dim=-1).values  # (B, N)
-    with torch.no_grad():  # even-odd rule; zero-length pad edges never cross
-        ay, by = a[..., 1], b[..., 1]
-        py, px = p[..., 1], p[..., 0]
-        crosses = (ay > py) != (by > py)
-        x_at = a[..., 0] + (py - ay) * ab[..., 0] / torch.where(ab[..., 1] == 0, 1e-12, ab[..., 1])
-        inside = (crosses & (px < x_at)).sum(-1) % 2 == 1  # (B, N)
-    return torch.where(inside, -dist, dist)
+    away = p - (a + u[..., None] * ab)  # (B, N, E, 2) from the nearest point of each edge
+    dist2, k = away.pow(2).sum(-1).min(dim=-1)  # (B, N)
+    dist = (dist2 + 1e-12).sqrt()
+    # even-odd rule; zero-length pad edges never cross
+    ay = a[..., 1]
+    py, px = p[..., 1], p[..., 0]
+    crosses = (ay > py) != (ay + ab[..., 1] > py)
+    x_at = a[..., 0] + (py - ay) * inv_slope
+    inside = (crosses & (px < x_at)).sum(-1) % 2 == 1  # (B, N)
+    sd = torch.where(inside, -dist, dist)
+    if not with_gradient:
+        return sd
+    nearest = away.gather(2, k[..., None, None].expand(-1, -1, 1, 2)).squeeze(2)  # (B, N, 2)
+    grad = nearest / dist[..., None]
+    return sd, torch.where(inside[..., None], -grad, grad)
 
 
 @dataclass
@@ -91,6 +111,9 @@ class ObjectGuidance:
     vertical_only: bool = True
     #: gradient steps at the last reverse step (whose estimate is the output); 0 = iterations
     final_iterations: int = 0
+
+    def __post_init__(self) -> None:
+        self._edges = polygon_edges(self.polygons)
 
     def _metric(self, x0: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """Centres (B, M, 2), half sizes (B, M, 2), z intervals (B, M, 2), yaw (cos, sin)."""
@@ -135,8 +158,7 @@ class ObjectGuidance:
         # predicted objects keep clear of observed ones at any height (nothing on top of them)
         pair_w = (occ[:, :, None] * occ[:, None, :]) * ((vert | fixed) & ~eye)  # (B, M, M)
         for _ in range(iterations):
-            with torch.enable_grad():
-                centre = centre - self._gradient(centre, rot, ext, w, pair_w) * move
+            centre = centre - self._gradient(centre, rot, ext, w, pair_w) * move
         out = x0.clone()
         out[..., 0:2] = torch.where(
             self.movable[..., None], centre / self.xy_scale[:, None, None], x0[..., 0:2]
@@ -146,19 +168,20 @@ class ObjectGuidance:
     def _gradient(
         self, centre: Tensor, rot: Tensor, ext: Tensor, w: Tensor, pair_w: Tensor
     ) -> Tensor:
-        """Gradient of the energy with respect to the centres (B, M, 2), in metres."""
+        """Gradient of the energy with respect to the centres (B, M, 2), in metres (closed
+        form: the energy is a sum of squared hinges of distances)."""
         b, m = centre.shape[:2]
-        cen = centre.detach().clone().requires_grad_(True)
-        energy = cen.new_zeros(())
+        grad = torch.zeros_like(centre)
         if self.wall > 0:
-            corners = cen[:, :, None, :] + rot  # (B, M, 4, 2)
-            d = signed_distance(corners.reshape(b, m * 4, 2), self.polygons).view(b, m, 4)
-            outside = (d + self.margin).clamp_min(0).pow(2)  # (B, M, 4)
-            energy = energy + 0.5 * self.wall * (w[..., None] * outside).sum()
+            corners = centre[:, :, None, :] + rot  # (B, M, 4, 2)
+            d, n = _signed_distance(corners.reshape(b, m * 4, 2), self._edges, True)
+            hinge = (d.view(b, m, 4) + self.margin).clamp_min(0) * w[..., None]  # (B, M, 4)
+            grad = grad + self.wall * (hinge[..., None] * n.view(b, m, 4, 2)).sum(dim=2)
         if self.overlap > 0:
-            diff = cen[:, :, None, :] - cen[:, None, :, :]  # (B, M, M, 2)
+            diff = centre[:, :, None, :] - centre[:, None, :, :]  # (B, M, M, 2)
             pen = ext[:, :, None, :] + ext[:, None, :, :] - diff.abs()  # (B, M, M, 2)
-            depth = pen.min(dim=-1).values.clamp_min(0)  # (B, M, M)
-            energy = energy + 0.25 * self.overlap * (pair_w * depth.pow(2)).sum()
-        (grad,) = torch.autograd.grad(energy, cen)
-        return grad.detach()
+            depth, axis = pen.min(dim=-1)  # (B, M, M): depth along the axis of least depth
+            push = self.overlap * pair_w * depth.clamp_min(0)  # (B, M, M)
+            along = torch.stack([axis == 0, axis == 1], dim=-1).to(centre.dtype)  # (B, M, M, 2)
+            grad = grad - (push[..., None] * torch.sign(diff) * along).sum(dim=2)
+        return grad
