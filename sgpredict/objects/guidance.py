@@ -15,7 +15,8 @@ weighted by w_i (the belief that slot i holds an object):
 * wall: 1/2 w_i sum_k max(0, d(c_ik) + margin)^2 over the four footprint corners c_ik, d the
   signed distance to the room polygon (positive outside); a step of ``wall`` removes about that
   fraction of the penetration;
-* overlap: 1/2 w_i w_j max(0, min_a p_ij^a)^2 over pairs whose boxes overlap vertically, with
+* overlap: 1/2 w_i w_j max(0, min_a p_ij^a)^2 over pairs of footprints (``vertical_only``:
+  only pairs whose boxes also overlap vertically), with
   p_ij^a the penetration depth of their axis-aligned footprint bounds along axis a (the room
   layer's term); observed objects are fixed obstacles (only the predicted one moves) that
   repel at any height, so nothing is placed on top of observed furniture.
@@ -32,8 +33,16 @@ from torch import Tensor
 from ..schema import Room
 from .encoding import ObjectBounds, room_origin
 
-#: The setting the predictor applies by default (``ObjectPredictor.guidance``).
-DEFAULT_OBJECT_GUIDANCE: dict[str, float] = {"wall": 0.5, "overlap": 0.5, "iterations": 4}
+#: The setting trained checkpoints carry (config ``guidance``, read into
+#: ``ObjectPredictor.guidance``): overlap between every pair of footprints (2D), half of each
+#: penetration removed per gradient step, 4 steps per reverse step (chosen on the validation
+#: split, checkpoints/objects.md).
+DEFAULT_OBJECT_GUIDANCE: dict[str, float | bool] = {
+    "wall": 0.5,
+    "overlap": 0.5,
+    "iterations": 4,
+    "vertical_only": False,
+}
 
 
 def room_polygons(rooms: list[Room], pad_to: int | None = None) -> tuple[Tensor, Tensor]:
