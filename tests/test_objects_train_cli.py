@@ -9,6 +9,7 @@ import json
 import sys
 
 import pytest
+import torch
 
 from sgpredict.io.json import dumps_scene
 from sgpredict.objects.predictor import ObjectPredictor
@@ -86,3 +87,23 @@ def test_train_objects_with_per_room_scaling(tmp_path, monkeypatch, capsys):
     bad = [*args[:-1], 'data.xy_scaling="world"']
     assert _run(monkeypatch, bad) == 2
     assert "xy_scaling" in capsys.readouterr().err
+
+
+def test_train_objects_init_from_starts_at_the_checkpoint_weights(tmp_path, monkeypatch, capsys):
+    data = tmp_path / "data"
+    data.mkdir()
+    _write_data(data)
+    first, second = tmp_path / "a", tmp_path / "b"
+    base = ["train", "objects", "--data", str(data), *TINY_SETS, "--json"]
+    assert _run(monkeypatch, [*base, "--out", str(first), "--set", "train.steps=2"]) == 0
+    capsys.readouterr()
+    init = ["--set", f"model.init_from={first / 'objects.pt'}", "--set", "train.lr=1e-12"]
+    assert _run(monkeypatch, [*base, "--out", str(second), "--set", "train.steps=1", *init]) == 0
+    capsys.readouterr()
+    a = ObjectPredictor.from_checkpoint(first / "objects.pt").model.state_dict()
+    b = ObjectPredictor.from_checkpoint(second / "objects.pt").model.state_dict()
+    # a vanishing learning rate: the weights are the initial checkpoint's
+    assert all(torch.allclose(a[k], b[k], atol=1e-6) for k in a)
+    wider = ["--set", "model.width=24", *init]
+    assert _run(monkeypatch, [*base, "--out", str(tmp_path / "c"), *wider]) == 2
+    assert "differs" in capsys.readouterr().err

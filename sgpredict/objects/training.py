@@ -49,6 +49,11 @@ class ObjectNetSection(StrictModel):
     lambda_geometry: float = Field(1.0, ge=0)
     lambda_x0: float = Field(0.2, ge=0, description="extra x_0 cross-entropy on the classes")
     sample_steps: int = Field(100, ge=1, description="default respaced reverse steps")
+    init_from: str | None = Field(
+        None,
+        description="start from the weights (and scaling bounds) of this object checkpoint; "
+        "its network must have the same hyper-parameters",
+    )
 
     def to_model_config(self) -> ObjectModelConfig:
         return ObjectModelConfig(
@@ -102,6 +107,25 @@ def _read_split(folder: Path, split: str, limit: int | None = None) -> list[Scen
     return scenes
 
 
+def _init_checkpoint(cfg: ObjectTrainConfig):
+    """The checkpoint named by ``model.init_from``, checked against the configured network."""
+    from ..checkpoints import load_checkpoint
+
+    ckpt = load_checkpoint(cfg.model.init_from)
+    if ckpt.config.get("kind") != CHECKPOINT_KIND:
+        raise InputError(f"{cfg.model.init_from}: not an object-layer checkpoint")
+    want = cfg.model.to_model_config().to_dict()["denoiser"]
+    have = ckpt.config.get("model", {}).get("denoiser", {})
+    if {k: v for k, v in have.items() if k != "dropout"} != {
+        k: v for k, v in want.items() if k != "dropout"
+    }:
+        raise InputError(
+            f"{cfg.model.init_from}: its network differs from the configured one "
+            "(set the [model] sizes to the checkpoint's)"
+        )
+    return ckpt
+
+
 def make_collate(rotate: bool):
     """The loop's ``collate(items, rng)``: stack rooms, then permute slots (and turn rooms)."""
 
@@ -132,7 +156,11 @@ def train_objects(
     train_scenes = _read_split(folder, "train", cfg.data.max_train_scenes)
     val_path = folder / "val.jsonl"
     val_scenes = _read_split(folder, "val") if val_path.is_file() else []
-    bounds = ObjectBounds.fit(train_scenes).with_xy_mode(cfg.data.xy_scaling)
+    init = _init_checkpoint(cfg) if cfg.model.init_from else None
+    if init is not None:
+        bounds = ObjectBounds.from_dict(init.config["bounds"])  # the weights' own scaling
+    else:
+        bounds = ObjectBounds.fit(train_scenes).with_xy_mode(cfg.data.xy_scaling)
     train_set = ObjectRoomDataset(train_scenes, bounds)
     val_set = ObjectRoomDataset(val_scenes, bounds) if val_scenes else None
     if len(train_set) == 0:
@@ -142,6 +170,8 @@ def train_objects(
     seed_everything(cfg.train.seed)
     model_cfg = cfg.model.to_model_config()
     model = ObjectLayoutDiffusion(model_cfg)
+    if init is not None:
+        model.load_state_dict(init.state_dict)
     result = train_loop(
         model,
         object_loss,
