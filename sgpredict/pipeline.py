@@ -77,8 +77,10 @@ class Completer:
                 from .rooms.predictor import RoomPredictor
 
                 # the shape autoencoder is found by the SHA-256 the room model records
-                predictor = RoomPredictor.from_checkpoint(folder / "rooms.pt", device=self.device)
-                predictor.set_raw(self.raw)
+                cleanup = "raw" if self.raw else "default"
+                predictor = RoomPredictor.from_checkpoint(
+                    folder / "rooms.pt", device=self.device, cleanup=cleanup
+                )
                 if self.manhattan is not None and self.manhattan != predictor.manhattan:
                     from .rooms.predictor import postprocess_to_polygon
 

@@ -81,9 +81,10 @@ def near_wall_pairs(polygons: list[np.ndarray], tolerance: float) -> int:
 
 
 def test_predictor_aligns_the_walls_of_decoded_rooms() -> None:
+    from sgpredict.rooms.cleanup import PRESETS, Align
     from sgpredict.rooms.predictor import RoomPredictor
-    from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
 
+    from .box_codec import BoxCodec, box_points_to_polygon
     from .test_rooms_model import tiny_model
 
     pred = RoomPredictor(
@@ -92,14 +93,12 @@ def test_predictor_aligns_the_walls_of_decoded_rooms() -> None:
         to_polygon=box_points_to_polygon,
         default_steps=8,
     )
-    pred.set_raw()
-    assert not pred.align_rooms
+    pred.set_cleanup("raw")
+    assert not any(isinstance(s, Align) for p in PRESETS.values() for s in p)  # not a default
     before = [[np.asarray(r.polygon) for r in s.rooms] for s in pred.generate(6, seed=3)]
-    pred.align_rooms = True
+    pred.set_cleanup([Align(), *PRESETS["raw"]])
     after = [[np.asarray(r.polygon) for r in s.rooms] for s in pred.generate(6, seed=3)]
     near_before = sum(near_wall_pairs(ps, 0.1) for ps in before)
     near_after = sum(near_wall_pairs(ps, 0.1) for ps in after)
     assert near_before > 0
     assert near_after < near_before
-    pred.set_raw(False)
-    assert not pred.align_rooms  # not a default step

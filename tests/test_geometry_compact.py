@@ -14,9 +14,10 @@ from sgpredict.geometry.compact import (
 )
 from sgpredict.geometry.polygons import to_shapely
 from sgpredict.geometry.separate import total_overlap
+from sgpredict.rooms.cleanup import Compact, FillNotches, SnapWalls, without
 from sgpredict.rooms.predictor import RoomPredictor
-from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
 
+from .box_codec import BoxCodec, box_points_to_polygon
 from .test_rooms_model import tiny_model
 
 
@@ -81,7 +82,10 @@ def test_predictor_compaction_shortens_the_gaps_between_connected_rooms():
     pred = RoomPredictor(model, BoxCodec(4), to_polygon=box_points_to_polygon, default_steps=8)
 
     def gap_and_overlap(compact: bool) -> tuple[float, float]:
-        pred.compact_layout = compact
+        # without compaction there is no wall snapping either
+        pred.set_cleanup(
+            "generation" if compact else without("generation", Compact, SnapWalls, FillNotches)
+        )
         gaps, overlap = [], 0.0
         for s in pred.generate(6, seed=3):
             polys = [np.asarray(r.polygon) for r in s.rooms]

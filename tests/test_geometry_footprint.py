@@ -75,16 +75,17 @@ def test_a_room_that_is_not_one_polygon_is_left_as_it_is():
 
 def test_predictor_fills_notches_of_generated_layouts_and_keeps_their_connections():
     from sgpredict.geometry.footprint import footprint_compactness
+    from sgpredict.rooms.cleanup import FillNotches, replace
     from sgpredict.rooms.predictor import RoomPredictor
-    from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
 
+    from .box_codec import BoxCodec, box_points_to_polygon
     from .test_rooms_model import tiny_model
 
     model = tiny_model("disc-label-disc-edge")
     pred = RoomPredictor(model, BoxCodec(4), to_polygon=box_points_to_polygon, default_steps=8)
 
     def run(area: float):
-        pred.fill_notch_area = area
+        pred.set_cleanup(replace("generation", FillNotches(max_area=area)))
         return pred.generate(6, seed=3)
 
     plain, filled = run(0.0), run(40.0)

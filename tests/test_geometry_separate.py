@@ -8,9 +8,10 @@ import shapely
 
 from sgpredict.geometry.polygons import to_shapely
 from sgpredict.geometry.separate import separate_rooms, total_overlap
+from sgpredict.rooms.cleanup import Compact, Connect, FillNotches, Separate, SnapWalls, without
 from sgpredict.rooms.predictor import RoomPredictor
-from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
 
+from .box_codec import BoxCodec, box_points_to_polygon
 from .test_rooms_model import tiny_model
 
 
@@ -66,7 +67,9 @@ def test_predictor_separation_keeps_more_room_area_than_clipping_alone():
     pred = RoomPredictor(model, BoxCodec(4), to_polygon=box_points_to_polygon, default_steps=8)
 
     def area_and_overlap(separate: bool) -> tuple[float, float]:
-        pred.separate_overlaps = separate
+        # without separation there is no compaction or wall snapping either
+        steps = without("generation", Separate, Connect, Compact, SnapWalls, FillNotches)
+        pred.set_cleanup("generation" if separate else steps)
         scenes = pred.generate(6, seed=3)
         polys = [[np.asarray(r.polygon) for r in s.rooms] for s in scenes]
         area = sum(to_shapely(p).area for ps in polys for p in ps)

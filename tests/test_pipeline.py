@@ -11,6 +11,7 @@ from sgpredict.checkpoints import bundled_checkpoint_dir
 from sgpredict.errors import InputError
 from sgpredict.io.json import load_scene
 from sgpredict.pipeline import Completer
+from sgpredict.rooms.cleanup import PRESETS
 from sgpredict.schema import Room, SceneGraph, check_scene
 
 from .conftest import EXAMPLES, run_cli
@@ -103,9 +104,12 @@ def test_complete_many_batches_scenes_and_keeps_the_observation(completer, parti
 
 def test_raw_switches_off_our_clean_up():
     raw = Completer(steps=5, raw=True)
-    assert raw.rooms.resolve_overlaps is False and raw.objects.fit_to_room is False
+    assert raw.rooms.completion_steps == PRESETS["raw"] and raw.objects.fit_to_room is False
+    assert raw.rooms.candidates == 1
     plain = Completer(steps=5)
-    assert plain.rooms.resolve_overlaps is True and plain.objects.fit_to_room is True
+    assert plain.rooms.completion_steps == PRESETS["completion"]
+    assert plain.rooms.generation_steps == PRESETS["generation"]
+    assert plain.objects.fit_to_room is True
 
 
 def test_same_seed_same_result(completer, partial):

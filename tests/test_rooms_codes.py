@@ -9,11 +9,11 @@ import torch
 from sgpredict.rooms.encoding import NormalisedCodec, code_statistics, collate, encode_scene
 from sgpredict.rooms.model import RoomDiffusion
 from sgpredict.rooms.predictor import RoomPredictor
-from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
 from sgpredict.rooms.train import RoomsTrainConfig, train_rooms
 from sgpredict.rooms.variants import get_variant
 from sgpredict.train.config import load_config
 
+from .box_codec import BoxCodec, box_points_to_polygon
 from .test_rooms_encoding import small_scene
 from .test_rooms_model import TINY as TINY_NET
 from .test_rooms_train import TINY, _data

@@ -7,13 +7,13 @@ import torch
 from shapely.geometry import Polygon
 
 from sgpredict.errors import InputError
-from sgpredict.rooms.conditioning import covering_union, known_edge_mask
+from sgpredict.rooms.conditioning import covering_union, known_edge_mask, prepare_condition
 from sgpredict.rooms.encoding import upper_triangle
 from sgpredict.rooms.predictor import RoomPredictor
-from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
 from sgpredict.schema import Connection, Room, SceneGraph, SceneObject, check_scene
 from sgpredict.vocab import ROOM_INDEX
 
+from .box_codec import BoxCodec, box_points_to_polygon
 from .test_rooms_model import tiny_model
 
 
@@ -108,8 +108,9 @@ def test_completion_is_seeded(predictor):
 
 
 def test_known_parts_are_fixed_in_the_final_sample(predictor):
-    prep = predictor._prepare_condition(partial_scene())
-    cond = prep.condition(4, predictor)
+    prep = prepare_condition(partial_scene(), predictor.codec, predictor.max_rooms,
+                             predictor.model.geometry_dim)  # fmt: skip
+    cond = prep.condition(4, predictor.codec, predictor.to_polygon, predictor.rho_steps)
     out = predictor.model.sample(4, steps=8, generator=torch.Generator().manual_seed(0),
                                  condition=cond)  # fmt: skip
     known = cond.known_rooms

@@ -7,7 +7,18 @@ import pytest
 import shapely
 from scipy.sparse.csgraph import connected_components
 
+from sgpredict.errors import InputError
 from sgpredict.metrics.graph import adjacency
+from sgpredict.rooms.cleanup import (
+    GENERATION_JOIN_RULE,
+    PRESETS,
+    BeliefFilter,
+    Clip,
+    Connect,
+    JoinGraph,
+    replace,
+    without,
+)
 from sgpredict.rooms.connectivity import (
     JOIN_RULES,
     connect_components,
@@ -16,8 +27,8 @@ from sgpredict.rooms.connectivity import (
 )
 from sgpredict.rooms.encoding import EMPTY_LABEL
 from sgpredict.rooms.predictor import RoomPredictor
-from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
 
+from .box_codec import BoxCodec, box_points_to_polygon
 from .test_rooms_model import tiny_model
 
 
@@ -62,7 +73,7 @@ def test_predictor_results_are_connected_only_with_the_option(monkeypatch):
     monkeypatch.setattr(model, "sample", sparse_sample)
 
     def components(connect: bool) -> list[int]:
-        pred.connect_rooms = connect
+        pred.set_cleanup("generation" if connect else without("generation", Connect, JoinGraph))
         return [connected_components(adjacency(s))[0] for s in pred.generate(8, seed=5)
                 if s.rooms]  # fmt: skip
 
@@ -74,7 +85,6 @@ def test_predictor_results_are_connected_only_with_the_option(monkeypatch):
 def test_edges_the_network_does_not_believe_in_are_dropped(monkeypatch):
     model = tiny_model("disc-label-disc-edge")
     pred = RoomPredictor(model, BoxCodec(4), to_polygon=box_points_to_polygon, default_steps=8)
-    pred.connect_rooms = False
     sample = model.sample
 
     def doubtful_sample(*args, **kwargs):  # every sampled edge believed at 0.3
@@ -83,10 +93,11 @@ def test_edges_the_network_does_not_believe_in_are_dropped(monkeypatch):
         return out
 
     monkeypatch.setattr(model, "sample", doubtful_sample)
-    pred.break_cycles = False  # (with it the filter only steers compaction: test below)
-    pred.min_edge_belief = 0.0
+    # no joining (with the cycle breaking the filter only steers compaction: test below)
+    base = without("generation", Connect, JoinGraph)
+    pred.set_cleanup(replace(base, BeliefFilter(min_belief=0.0)))
     kept = sum(len(s.connections) for s in pred.generate(4, seed=2))
-    pred.min_edge_belief = 0.5
+    pred.set_cleanup(replace(base, BeliefFilter(min_belief=0.5)))
     dropped = sum(len(s.connections) for s in pred.generate(4, seed=2))
     assert kept > 0 and dropped == 0
 
@@ -100,15 +111,19 @@ def test_sample_output_edge_scores_are_symmetric_probabilities():
         assert bool((s == s.transpose(1, 2)).all())
 
 
-def test_set_raw_turns_every_clean_up_step_off_and_on():
+def test_presets_are_ordered_step_lists_and_raw_keeps_only_the_observed_space_free():
     pred = RoomPredictor(tiny_model("disc-label-disc-edge"), BoxCodec(4),
                          to_polygon=box_points_to_polygon, default_steps=8)  # fmt: skip
-    pred.set_raw()
-    flags = (pred.resolve_overlaps, pred.separate_overlaps, pred.compact_layout,
-             pred.snap_gaps, pred.connect_rooms)  # fmt: skip
-    assert not any(flags) and pred.min_edge_belief == 0.0
-    pred.set_raw(False)
-    assert pred.resolve_overlaps and pred.connect_rooms and pred.min_edge_belief == 0.5
+    names = [s.name for s in pred.generation_steps]
+    assert names == ["belief-filter", "separate", "connect", "compact", "separate", "clip",
+                     "snap-walls", "fill-notches", "join-graph"]  # fmt: skip
+    assert [s.name for s in pred.completion_steps] == [n for n in names if n != "fill-notches"]
+    pred.set_cleanup("raw")
+    assert pred.completion_steps == pred.generation_steps == (Clip(each_other=False),)
+    with pytest.raises(InputError, match="preset"):
+        pred.set_cleanup("tidy")
+    with pytest.raises(InputError, match="join rule"):
+        JoinGraph(rule="nearest")
 
 
 def test_forbidden_pairs_are_never_added():
@@ -142,7 +157,8 @@ def test_completion_never_connects_two_observed_rooms_the_input_left_apart(monke
     for out in pred.complete(SceneGraph(rooms=rooms), num_samples=2, seed=0):
         pairs = {frozenset((c.source, c.target)) for c in out.connections}
         assert frozenset(("a", "b")) not in pairs
-    pred.min_edge_belief = 0.0  # a generated scene may join the same two rooms
+    # a generated scene may join the same two rooms
+    pred.set_cleanup(replace("generation", BeliefFilter(min_belief=0.0)))
     scene = pred.generate(1, seed=0)[0]
     assert len(scene.rooms) == 2 and len(scene.connections) == 1
 
@@ -195,7 +211,10 @@ def test_generated_room_graphs_are_trees_with_cycle_breaking(monkeypatch):
     monkeypatch.setattr(model, "sample", dense_sample)
 
     def graphs(break_cycles: bool) -> list[np.ndarray]:
-        pred.break_cycles = break_cycles
+        join = (
+            JoinGraph(rule=GENERATION_JOIN_RULE, break_cycles=True) if break_cycles else JoinGraph()
+        )
+        pred.set_cleanup(replace("generation", join))
         return [adjacency(s) for s in pred.generate(3, seed=4) if len(s.rooms) > 2]
 
     for adj in graphs(True):
@@ -203,7 +222,4 @@ def test_generated_room_graphs_are_trees_with_cycle_breaking(monkeypatch):
         assert connected_components(adj)[0] == 1 and adj.sum() // 2 == n - 1  # a tree
     dense = graphs(False)
     assert dense and all(adj.sum() // 2 > len(adj) - 1 for adj in dense)  # cycles kept
-    pred.set_raw()
-    assert not pred.break_cycles
-    pred.set_raw(False)
-    assert pred.break_cycles
+    assert not any(isinstance(s, JoinGraph) for s in PRESETS["raw"])

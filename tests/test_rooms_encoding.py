@@ -15,9 +15,10 @@ from sgpredict.rooms.encoding import (
     symmetric_from_upper,
     upper_triangle,
 )
-from sgpredict.rooms.testing import BoxCodec
 from sgpredict.schema import Connection, Room, SceneGraph
 from sgpredict.vocab import ROOM_INDEX
+
+from .box_codec import BoxCodec
 
 
 def small_scene() -> SceneGraph:

@@ -8,8 +8,9 @@ import torch
 from sgpredict.rooms.encoding import CENTRE_SCALE, upper_triangle
 from sgpredict.rooms.guidance import LayoutGuidance
 from sgpredict.rooms.model import GraphState, RoomDiffusion
-from sgpredict.rooms.testing import BoxCodec
 from sgpredict.rooms.variants import get_variant
+
+from .box_codec import BoxCodec
 
 CODEC = BoxCodec(latent_dim=4)
 

@@ -6,12 +6,13 @@ import pytest
 import torch
 
 from sgpredict.errors import InputError
+from sgpredict.rooms.checkpoint import model_config, save_room_checkpoint
 from sgpredict.rooms.encoding import EMPTY_LABEL, MAX_ROOMS, collate, encode_scene
 from sgpredict.rooms.model import RoomDiffusion
-from sgpredict.rooms.predictor import RoomPredictor, model_config, save_room_checkpoint
-from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
+from sgpredict.rooms.predictor import RoomPredictor
 from sgpredict.rooms.variants import VARIANTS, get_variant
 
+from .box_codec import BoxCodec, box_points_to_polygon
 from .test_rooms_encoding import small_scene
 
 TINY = dict(num_layers=1, dx=32, de=8, dy=16, heads=4, ffn_x=32, ffn_e=8, ffn_y=16, dropout=0.0)

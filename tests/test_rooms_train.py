@@ -9,10 +9,10 @@ from typer.testing import CliRunner
 from sgpredict.cli import app
 from sgpredict.io.json import dumps_scene
 from sgpredict.rooms.predictor import RoomPredictor
-from sgpredict.rooms.testing import BoxCodec, box_points_to_polygon
 from sgpredict.rooms.train import RoomsTrainConfig, train_rooms
 from sgpredict.train.config import load_config
 
+from .box_codec import BoxCodec, box_points_to_polygon
 from .test_rooms_encoding import small_scene
 
 TINY = [

@@ -29,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..errors import InputError
 from ..geometry.footprint import footprint_compactness
+from ..schema import SceneGraph
 
 FORMAT = "sgpredict.candidate_calibration"
 FILENAME = "rooms_candidates.json"
@@ -131,3 +132,27 @@ def candidate_scores(
     first = len(layouts[0]) if layouts else 0
     scores = [c if len(p) == first else -1.0 for p, c in zip(layouts, comp, strict=True)]
     return scores, comp, "same_count"
+
+
+def pick_candidate(
+    tried: Sequence[SceneGraph], calibration: CandidateCalibration | None
+) -> SceneGraph:
+    """The best of the candidate layouts ``tried`` of one scene (:func:`candidate_scores`; the
+    first on ties), its ``metadata.room_predictor.candidates`` saying how it was chosen."""
+    if len(tried) == 1:
+        return tried[0]
+    layouts = [[np.asarray(r.polygon, dtype=np.float64) for r in s.rooms] for s in tried]
+    scores, comp, rule = candidate_scores(layouts, calibration)
+    best = max(range(len(tried)), key=lambda j: (scores[j], comp[j], -j))
+    chosen = tried[best]
+    meta = dict(chosen.metadata)
+    info = dict(meta.get("room_predictor", {}))
+    info["candidates"] = {
+        "count": len(tried),
+        "chosen": best,
+        "rule": rule,
+        "score": [round(float(x), 4) for x in scores],
+        "compactness": [round(float(x), 4) for x in comp],
+    }
+    meta["room_predictor"] = info
+    return chosen.model_copy(update={"metadata": meta})

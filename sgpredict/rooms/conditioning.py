@@ -35,7 +35,16 @@ from shapely.affinity import translate as shapely_translate
 from torch import Tensor
 
 from ..geometry.polygons import clean_polygon, to_shapely
-from .encoding import CENTRE_SCALE, ShapeCodecLike, upper_triangle
+from ..schema import SceneGraph
+from .encoding import (
+    CENTRE_SCALE,
+    EMPTY_LABEL,
+    UNKNOWN_LABEL,
+    ShapeCodecLike,
+    label_index,
+    scene_origin,
+    upper_triangle,
+)
 from .model import GraphState, RoomDiffusion, labels_to_continuous
 
 #: The paper applies rho in the last 10 denoising steps.
@@ -228,3 +237,97 @@ def known_edge_mask(
             known[p] = True
             value[p] = 1
     return known, value
+
+
+@dataclass
+class Prepared:
+    """The conditioning of one input scene (slot tensors of its rooms), before it is repeated
+    over a batch. ``status`` per slot: ``observed``, ``partial`` or ``free``; ``origin`` (2,):
+    the scene frame's offset; ``observed_local``: slot -> seen polygon (scene frame minus
+    ``origin``) of each partial room."""
+
+    origin: np.ndarray
+    status: list[str]
+    labels0: Tensor
+    known_labels: Tensor
+    geometry0: Tensor
+    known_edges: Tensor
+    edges0: Tensor
+    observed_local: dict[int, np.ndarray]
+
+    def condition(
+        self,
+        batch: int,
+        codec: ShapeCodecLike,
+        to_polygon: Callable[[np.ndarray], np.ndarray | None],
+        rho_steps: int = DEFAULT_RHO_STEPS,
+    ) -> Condition:
+        """The :class:`Condition` of ``batch`` samples of this scene."""
+
+        def rep(x: Tensor) -> Tensor:
+            return x[None].expand(batch, *x.shape).clone()
+
+        status = self.status
+        known_rooms = torch.tensor([s == "observed" for s in status])
+        partial_rooms = torch.tensor([s == "partial" for s in status])
+        rho = None
+        if self.observed_local:
+            rho = UnionOperator(
+                codec, [dict(self.observed_local) for _ in range(batch)], to_polygon
+            )
+        return Condition(
+            known_rooms=rep(known_rooms),
+            partial_rooms=rep(partial_rooms),
+            known_labels=rep(self.known_labels),
+            labels0=rep(self.labels0),
+            geometry0=rep(self.geometry0),
+            known_edges=rep(self.known_edges),
+            edges0=rep(self.edges0),
+            rho=rho,
+            rho_steps=rho_steps,
+        )
+
+
+def prepare_condition(
+    scene: SceneGraph, codec: ShapeCodecLike, max_rooms: int, geometry_dim: int
+) -> Prepared:
+    """The slot tensors of ``scene``'s rooms (observed: full outline; partial: the seen part)
+    and connections, for a model of ``max_rooms`` slots of ``geometry_dim`` channels."""
+    rooms = list(scene.rooms)
+    seen = [np.asarray(r.polygon, dtype=np.float64) for r in rooms]
+    origin = scene_origin(seen)
+    N = max_rooms
+    status = ["free"] * N
+    labels0 = torch.full((N,), EMPTY_LABEL, dtype=torch.long)
+    known_labels = torch.zeros(N, dtype=torch.bool)
+    geometry0 = torch.zeros(N, geometry_dim)
+    local = [p - origin[None, :] for p in seen]
+    if rooms:
+        codes, centres = codec.encode_polygons(local)
+        codes = torch.as_tensor(codes, dtype=torch.float32)
+        centres = torch.as_tensor(centres, dtype=torch.float32)
+        geometry0[: len(rooms), :2] = centres / CENTRE_SCALE
+        geometry0[: len(rooms), 2:] = codes
+    for i, r in enumerate(rooms):
+        status[i] = "partial" if r.status == "partial" else "observed"
+        idx = label_index(r.label)
+        if idx != UNKNOWN_LABEL:
+            labels0[i] = idx
+            known_labels[i] = True
+    index = {r.id: i for i, r in enumerate(rooms)}
+    pairs = {
+        frozenset((index[c.source], index[c.target]))
+        for c in scene.connections
+        if c.source in index and c.target in index and c.source != c.target
+    }
+    known_edges, edges0 = known_edge_mask(status, pairs, N)
+    return Prepared(
+        origin=origin,
+        status=status,
+        labels0=labels0,
+        known_labels=known_labels,
+        geometry0=geometry0,
+        known_edges=known_edges,
+        edges0=edges0,
+        observed_local={i: local[i] for i in range(len(rooms)) if status[i] == "partial"},
+    )

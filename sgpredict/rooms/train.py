@@ -22,10 +22,10 @@ from ..checkpoints import bundled_checkpoint, sha256_file
 from ..errors import InputError
 from ..train.config import LoopConfig, StrictModel, config_to_dict
 from ..train.loop import seed_everything, setup_distributed, train_loop
+from .checkpoint import DEFAULT_SAMPLING_STEPS, load_shape_codec, save_room_checkpoint
 from .data import batch_from_dict, load_encoded, make_collate
 from .encoding import MAX_ROOMS, code_statistics
 from .model import RoomDiffusion
-from .predictor import DEFAULT_SAMPLING_STEPS, load_shape_codec, save_room_checkpoint
 from .variants import DEFAULT_VARIANT, get_variant
 
 MODEL_FILE = "model.pt"

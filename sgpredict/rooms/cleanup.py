@@ -1,0 +1,539 @@
+"""Clean-up of decoded room layouts: named steps, each with its settings, run in a given order.
+
+Sampling and slot decoding give a room polygon per non-empty slot and the sampled connections
+with the network's belief in each. The raw decoding of the paper stops there; every step below
+is ours (``benchmarks/cleanup_ablation.py`` measures each). A step is a small frozen settings
+dataclass; calling it on a :class:`Layout` runs the named function of the same step:
+
+1. :class:`BeliefFilter` (:func:`filter_beliefs`): sampled connections the network does not
+   believe in are dropped;
+2. :class:`Align` (:func:`align`): walls of new rooms that nearly coincide with another room's
+   are moved onto one line (:func:`sgpredict.geometry.align.align_walls`);
+3. :class:`Separate` (:func:`separate`): overlapping new rooms are pushed apart by translation
+   (:func:`sgpredict.geometry.separate.separate_rooms`), the observed space an obstacle;
+4. :class:`Connect` (:func:`connect`): the connections that join the room graph into one piece
+   are added before compaction, so that compaction pulls those rooms together too;
+5. :class:`Compact` (:func:`compact`): new rooms are translated so that connected rooms share
+   a wall (:func:`sgpredict.geometry.compact.compact_rooms`);
+6. :class:`Clip` (:func:`clip`): what still overlaps the observed space (completion) or the
+   rooms placed before (smallest room first) is cut away;
+7. :class:`SnapWalls` (:func:`snap`): gaps are closed and outer walls lined up by moving walls
+   (:func:`sgpredict.geometry.compact.snap_walls`);
+8. :class:`FillNotches` (:func:`fill`): small free regions of the footprint go to the rooms
+   around them (:func:`sgpredict.geometry.footprint.fill_notches`);
+9. :class:`JoinGraph` (:func:`join_graph`): the final room graph is made connected (in
+   generation from the maximum-belief spanning forest of the sampled connections).
+
+:data:`PRESETS` names the step lists the product uses: ``raw`` (the paper's decoding; only the
+observed space of a completion is kept free), ``completion`` and ``generation``. Input rooms
+never move or change; the steps only move, cut or drop new rooms and add connections.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Protocol
+
+import numpy as np
+import shapely
+
+from ..errors import InputError
+from ..geometry.align import ALIGN_TOLERANCE, align_walls
+from ..geometry.compact import DOOR_WIDTH, compact_rooms, snap_walls
+from ..geometry.footprint import NOTCH_MAX_AREA, fill_notches
+from ..geometry.polygons import clean_polygon, hole_free_piece, to_shapely
+from ..geometry.separate import separate_rooms
+from .connectivity import (
+    DEFAULT_JOIN_RULE,
+    JOIN_RULES,
+    connect_components,
+    spanning_forest,
+    touching_pairs,
+)
+
+__all__ = [
+    "Layout",
+    "Step",
+    "BeliefFilter",
+    "Align",
+    "Separate",
+    "Connect",
+    "Compact",
+    "Clip",
+    "SnapWalls",
+    "FillNotches",
+    "JoinGraph",
+    "PRESETS",
+    "resolve",
+    "run",
+    "find",
+    "without",
+    "replace",
+    "clip_polygon",
+    "grow_within",
+]
+
+#: :attr:`BeliefFilter.min_belief` of the presets: keep connections more likely than not.
+DEFAULT_MIN_EDGE_BELIEF = 0.5
+#: :attr:`JoinGraph.rule` of generation: pieces of a generated room graph are joined through
+#: rooms that share a wall first, then through hubs.
+GENERATION_JOIN_RULE = "wall-hubs"
+#: :attr:`Clip.min_fraction`: a new room keeping less of its area than this is dropped.
+MIN_CLIPPED_FRACTION = 0.25
+#: Rooms left smaller than this (m^2) by the clipping are dropped.
+MIN_CLIPPED_AREA = 0.5
+
+
+@dataclass
+class Layout:
+    """One decoded sample while it is cleaned up (every step changes it in place).
+
+    ``polygons`` (R, V_r, 2) lists the rooms in output order: the input rooms of a completion
+    first (``fixed``, never moved), then the new rooms; ``slots`` and ``labels`` give each
+    room's slot of the sample and category. ``sampled`` (N, N) are the sampled connections,
+    ``scores`` (N, N) the network's belief in each, ``edges`` (N, N) the connections kept so
+    far (between slots). ``known`` (N, N) bool marks slot pairs whose connection the input
+    fixes (never added; None in generation). ``observed``: the space the input has seen (a
+    shapely geometry; None in generation). ``input_pairs``: the slot pairs of the input's
+    connections, in input order. ``joined``: slot pairs :class:`Connect` added;
+    ``added``: slot pairs :class:`JoinGraph` added; ``dropped``: rooms removed, with why.
+    """
+
+    polygons: list[np.ndarray]
+    fixed: list[bool]
+    slots: list[int]
+    labels: list[str | None]
+    sampled: np.ndarray
+    scores: np.ndarray
+    edges: np.ndarray
+    known: np.ndarray | None = None
+    observed: Any = None
+    input_pairs: list[tuple[int, int]] = field(default_factory=list)
+    joined: list[tuple[int, int]] = field(default_factory=list)
+    added: list[tuple[int, int]] = field(default_factory=list)
+    dropped: list[dict] = field(default_factory=list)
+
+    @property
+    def num_fixed(self) -> int:
+        return sum(self.fixed)
+
+    def new_rooms(self) -> list[int]:
+        """Positions of the new rooms in :attr:`polygons`."""
+        return [i for i, keep in enumerate(self.fixed) if not keep]
+
+    def keep(self, order: list[int]) -> None:
+        """Keep the rooms at positions ``order`` (in that order)."""
+        self.polygons = [self.polygons[i] for i in order]
+        self.fixed = [self.fixed[i] for i in order]
+        self.slots = [self.slots[i] for i in order]
+        self.labels = [self.labels[i] for i in order]
+
+    def output_pairs(self) -> list[tuple[int, int]]:
+        """Slot pairs of :attr:`edges` between the rooms, except those of the input (in slot
+        order): the connections the result gets besides the input's and :attr:`added`."""
+        existing = {frozenset(p) for p in self.input_pairs}
+        slots = sorted(self.slots)
+        pairs = []
+        for a in range(len(slots)):
+            for b in range(a + 1, len(slots)):
+                i, j = slots[a], slots[b]
+                if self.edges[i, j] and frozenset((i, j)) not in existing:
+                    existing.add(frozenset((i, j)))
+                    pairs.append((i, j))
+        return pairs
+
+
+class Step(Protocol):
+    """A clean-up step: frozen settings, applied to a :class:`Layout` in place."""
+
+    name: ClassVar[str]
+
+    def __call__(self, layout: Layout) -> None: ...
+
+
+# ---------------------------------------------------------------------- the steps
+@dataclass(frozen=True)
+class BeliefFilter:
+    """Drop sampled connections whose belief is under ``min_belief`` (0 keeps every one).
+    Input connections always stay."""
+
+    min_belief: float = DEFAULT_MIN_EDGE_BELIEF
+    name: ClassVar[str] = "belief-filter"
+
+    def __call__(self, layout: Layout) -> None:
+        filter_beliefs(layout, self)
+
+
+def filter_beliefs(layout: Layout, settings: BeliefFilter) -> None:
+    if settings.min_belief > 0:
+        layout.edges[layout.scores < settings.min_belief] = 0
+
+
+@dataclass(frozen=True)
+class Align:
+    """Move walls of new rooms within ``tolerance`` m of another room's wall onto one line
+    (rooms decoded one by one leave slivers of void and thin overlaps between the walls they
+    should share)."""
+
+    tolerance: float = ALIGN_TOLERANCE
+    name: ClassVar[str] = "align"
+
+    def __call__(self, layout: Layout) -> None:
+        align(layout, self)
+
+
+def align(layout: Layout, settings: Align) -> None:
+    new = layout.new_rooms()
+    if not new:
+        return
+    aligned = align_walls(layout.polygons, fixed=layout.fixed, tolerance=settings.tolerance)
+    for i in new:
+        layout.polygons[i] = aligned[i]
+
+
+@dataclass(frozen=True)
+class Separate:
+    """Push overlapping new rooms apart by translation; the observed space of a completion
+    stays where it is. Two rooms are pushed only when they share more than
+    ``min_push_fraction`` of the smaller one's area (slighter overlaps are left to
+    :class:`Clip`; 0 pushes every overlap)."""
+
+    min_push_fraction: float = 0.0
+    name: ClassVar[str] = "separate"
+
+    def __call__(self, layout: Layout) -> None:
+        separate(layout, self)
+
+
+def separate(layout: Layout, settings: Separate) -> None:
+    new = layout.new_rooms()
+    if not new:
+        return
+    space = layout.observed
+    obstacles = None if space is None or space.is_empty else space
+    moved, _ = separate_rooms(
+        [layout.polygons[i] for i in new],
+        obstacles=obstacles,
+        min_push_fraction=settings.min_push_fraction,
+    )
+    for i, poly in zip(new, moved, strict=True):
+        layout.polygons[i] = poly
+
+
+def _compaction_order(layout: Layout) -> list[int]:
+    """Positions of the new rooms, then of the input rooms (the order compaction sees)."""
+    return layout.new_rooms() + [i for i, keep in enumerate(layout.fixed) if keep]
+
+
+def _pairs(layout: Layout, order: list[int]) -> list[tuple[int, int]]:
+    slots = [layout.slots[i] for i in order]
+    return [
+        (a, b)
+        for a in range(len(order))
+        for b in range(a + 1, len(order))
+        if layout.edges[slots[a], slots[b]]
+    ]
+
+
+@dataclass(frozen=True)
+class Connect:
+    """Add the connections that join the room graph into one piece (by join ``rule``, see
+    :data:`sgpredict.rooms.connectivity.JOIN_RULES`) before compaction, so that compaction
+    pulls those rooms together too; never between slot pairs the input fixes."""
+
+    rule: str = DEFAULT_JOIN_RULE
+    name: ClassVar[str] = "connect"
+
+    def __call__(self, layout: Layout) -> None:
+        connect(layout, self)
+
+
+def connect(layout: Layout, settings: Connect) -> None:
+    if not layout.new_rooms():
+        return
+    order = _compaction_order(layout)
+    slots = [layout.slots[i] for i in order]
+    pairs = _pairs(layout, order)
+    geoms = [to_shapely(layout.polygons[i]).buffer(0) for i in order]
+    scores = layout.scores[np.ix_(slots, slots)]
+    touching = touching_pairs(geoms, DOOR_WIDTH)
+    allowed = None if layout.known is None else ~layout.known[np.ix_(slots, slots)]
+    for a, b in connect_components(len(order), pairs, scores, touching, allowed, settings.rule):
+        layout.joined.append((slots[a], slots[b]))
+        layout.edges[slots[a], slots[b]] = layout.edges[slots[b], slots[a]] = 1
+
+
+@dataclass(frozen=True)
+class Compact:
+    """Translate new rooms so that connected rooms share a wall and the layout packs (input
+    rooms stay fixed)."""
+
+    name: ClassVar[str] = "compact"
+
+    def __call__(self, layout: Layout) -> None:
+        compact(layout, self)
+
+
+def compact(layout: Layout, settings: Compact) -> None:
+    new = layout.new_rooms()
+    if not new:
+        return
+    order = _compaction_order(layout)
+    slots = [layout.slots[i] for i in order]
+    position = {s: a for a, s in enumerate(slots)}
+    joined = [(position[s], position[t]) for s, t in layout.joined]
+    # the sampled connections in order, then those Connect added (in the order it added them)
+    skip = {frozenset(p) for p in joined}
+    pairs = [p for p in _pairs(layout, order) if frozenset(p) not in skip] + joined
+    moved = compact_rooms(
+        [layout.polygons[i] for i in order], pairs, fixed=[layout.fixed[i] for i in order]
+    )
+    for a, i in enumerate(new):
+        layout.polygons[i] = moved[a]
+
+
+@dataclass(frozen=True)
+class Clip:
+    """Cut what overlaps away from new rooms: with ``observed`` the space the input has seen
+    (completion; a completed partial room is also kept out of the other input rooms), with
+    ``each_other`` the rooms placed before (new rooms smallest first; a completed partial room
+    is also kept out of the input rooms completed before it). Of what is left the largest
+    piece stays; a room left with under ``min_fraction`` of its area, or under 0.5 m^2, is
+    dropped."""
+
+    observed: bool = True
+    each_other: bool = True
+    min_fraction: float = MIN_CLIPPED_FRACTION
+    name: ClassVar[str] = "clip"
+
+    def __call__(self, layout: Layout) -> None:
+        clip(layout, self)
+
+
+def clip(layout: Layout, settings: Clip) -> None:
+    if settings.observed and layout.observed is not None:
+        space = layout.observed
+    elif settings.each_other:
+        space = shapely.Polygon()
+    else:
+        return
+    new = layout.new_rooms()
+    if settings.each_other:  # smallest first: a larger room gives way to the smaller ones inside it
+        new.sort(key=lambda i: float(to_shapely(layout.polygons[i]).buffer(0).area))
+    keep = [i for i, fixed in enumerate(layout.fixed) if fixed]
+    for i in new:
+        poly = clip_polygon(layout.polygons[i], space, settings.min_fraction)
+        if poly is None:
+            layout.dropped.append(
+                {
+                    "slot": layout.slots[i],
+                    "label": layout.labels[i],
+                    "reason": "inside observed space",
+                }
+            )
+            continue
+        layout.polygons[i] = poly
+        keep.append(i)
+        if settings.each_other:
+            space = space.union(to_shapely(poly).buffer(0))
+    layout.keep(keep)
+
+
+@dataclass(frozen=True)
+class SnapWalls:
+    """Move walls of new rooms facing another room across a narrow gap (up to
+    :data:`sgpredict.geometry.compact.SNAP_GAP`) out to meet it, and line outer walls up with
+    a nearby facade."""
+
+    name: ClassVar[str] = "snap-walls"
+
+    def __call__(self, layout: Layout) -> None:
+        snap(layout, self)
+
+
+def snap(layout: Layout, settings: SnapWalls) -> None:
+    if len(layout.polygons) < 2:
+        return
+    _set_new(layout, snap_walls(layout.polygons, fixed=layout.fixed))
+
+
+@dataclass(frozen=True)
+class FillNotches:
+    """Hand free regions of the layout's bounding box of up to ``max_area`` m^2 (notches of the
+    footprint, enclosed voids) to the rooms around them, strip by strip."""
+
+    max_area: float = NOTCH_MAX_AREA
+    name: ClassVar[str] = "fill-notches"
+
+    def __call__(self, layout: Layout) -> None:
+        fill(layout, self)
+
+
+def fill(layout: Layout, settings: FillNotches) -> None:
+    if len(layout.polygons) < 2 or settings.max_area <= 0:
+        return
+    _set_new(layout, fill_notches(layout.polygons, fixed=layout.fixed, max_area=settings.max_area))
+
+
+def _set_new(layout: Layout, polygons: list[np.ndarray]) -> None:
+    for i, poly in enumerate(polygons):
+        if not layout.fixed[i]:
+            layout.polygons[i] = np.asarray(poly, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class JoinGraph:
+    """Make the final room graph connected: the fewest connections that join its pieces are
+    added by join ``rule`` (:data:`sgpredict.rooms.connectivity.JOIN_RULES`), never between
+    slot pairs the input fixes. With ``break_cycles`` the kept connections are first replaced
+    by the maximum-belief spanning forest of the sampled ones (of every cycle the least
+    believed connection goes; :func:`sgpredict.rooms.connectivity.spanning_forest`)."""
+
+    rule: str = DEFAULT_JOIN_RULE
+    break_cycles: bool = False
+    name: ClassVar[str] = "join-graph"
+
+    def __post_init__(self) -> None:
+        if self.rule not in JOIN_RULES:
+            raise InputError(f"unknown join rule {self.rule!r}; choose one of {list(JOIN_RULES)}")
+
+    def __call__(self, layout: Layout) -> None:
+        join_graph(layout, self)
+
+
+def join_graph(layout: Layout, settings: JoinGraph) -> None:
+    if settings.break_cycles:
+        slots = np.asarray(sorted(layout.slots), dtype=np.int64)
+        sub = np.ix_(slots, slots)
+        layout.edges = np.zeros_like(layout.edges)
+        layout.edges[sub] = spanning_forest(layout.sampled[sub], layout.scores[sub])
+    n = len(layout.polygons)
+    if n < 2:
+        return
+    index = {s: i for i, s in enumerate(layout.slots)}
+    pairs = [(index[s], index[t]) for s, t in layout.input_pairs if s in index and t in index]
+    pairs += [(index[s], index[t]) for s, t in layout.output_pairs()]
+    slots = layout.slots
+    scores = layout.scores[np.ix_(slots, slots)].astype(np.float64)
+    if layout.known is None:
+        allowed = np.ones((n, n), dtype=bool)
+    else:
+        allowed = ~layout.known[np.ix_(slots, slots)]
+    geoms = [to_shapely(np.asarray(p, dtype=np.float64)).buffer(0) for p in layout.polygons]
+    touching = touching_pairs(geoms, DOOR_WIDTH)
+    added = connect_components(n, pairs, scores, touching, allowed, rule=settings.rule)
+    layout.added.extend((slots[a], slots[b]) for a, b in added)
+
+
+# ---------------------------------------------------------------------- presets
+PRESETS: dict[str, tuple[Step, ...]] = {
+    "raw": (Clip(observed=True, each_other=False),),
+    "completion": (
+        BeliefFilter(),
+        Separate(),
+        Connect(),
+        Compact(),
+        Separate(),
+        Clip(),
+        SnapWalls(),
+        JoinGraph(),
+    ),
+    "generation": (
+        BeliefFilter(),
+        Separate(),
+        Connect(),
+        Compact(),
+        Separate(),
+        Clip(),
+        SnapWalls(),
+        FillNotches(),
+        JoinGraph(rule=GENERATION_JOIN_RULE, break_cycles=True),
+    ),
+}
+
+Cleanup = str | Sequence[Step]
+
+
+def resolve(cleanup: Cleanup) -> tuple[Step, ...]:
+    """The steps of a preset name (:data:`PRESETS`) or a list of steps (returned as a tuple)."""
+    if isinstance(cleanup, str):
+        if cleanup not in PRESETS:
+            raise InputError(f"unknown clean-up preset {cleanup!r}; choose one of {list(PRESETS)}")
+        return PRESETS[cleanup]
+    steps = tuple(cleanup)
+    for step in steps:
+        if not callable(step) or not hasattr(step, "name"):
+            raise InputError(f"not a clean-up step: {step!r}")
+    return steps
+
+
+def without(cleanup: Cleanup, *kinds: type) -> tuple[Step, ...]:
+    """The steps of ``cleanup`` except those of the types ``kinds``."""
+    return tuple(s for s in resolve(cleanup) if not isinstance(s, kinds))
+
+
+def replace(cleanup: Cleanup, *steps: Step) -> tuple[Step, ...]:
+    """The steps of ``cleanup`` with each step of the type of one of ``steps`` replaced by it
+    (the settings of a step changed; the order kept)."""
+    by_type = {type(s): s for s in steps}
+    return tuple(by_type.get(type(s), s) for s in resolve(cleanup))
+
+
+def find(steps: Sequence[Step], kind: type) -> Any:
+    """The first step of type ``kind`` in ``steps``, or None."""
+    return next((s for s in steps if isinstance(s, kind)), None)
+
+
+def run(steps: Sequence[Step], layout: Layout) -> Layout:
+    """Apply ``steps`` to ``layout`` in order (in place; returns it)."""
+    for step in steps:
+        step(layout)
+    return layout
+
+
+# ---------------------------------------------------------------------- polygon helpers
+def clip_polygon(
+    polygon: np.ndarray, space: Any, min_fraction: float = MIN_CLIPPED_FRACTION
+) -> np.ndarray | None:
+    """``polygon`` minus ``space`` (a shapely geometry; largest piece, holes cut free), or None
+    when less than ``min_fraction`` of it (or under 0.5 m^2) is left."""
+    geom = to_shapely(polygon).buffer(0)
+    if geom.is_empty or geom.area <= 0:
+        return None
+    if not geom.intersects(space):
+        return polygon
+    rest = clean_polygon(hole_free_piece(geom.difference(space)))
+    if rest is None:
+        return None
+    area = float(to_shapely(rest).area)
+    if area < max(MIN_CLIPPED_AREA, min_fraction * geom.area):
+        return None
+    return rest
+
+
+def grow_within(merged: np.ndarray, seen: np.ndarray, others: Any) -> np.ndarray:
+    """The completed outline of a partial room, kept out of ``others`` (the other rooms).
+
+    ``merged`` (covering ``seen``) minus ``others``; of its pieces the one that holds most of
+    the seen part, cut free of holes (a room cannot enclose another), united with ``seen``.
+    Falls back to the seen polygon when that union is not one simple polygon.
+    """
+    seen_geom = to_shapely(np.asarray(seen, dtype=np.float64)).buffer(0)
+    rest = to_shapely(np.asarray(merged, dtype=np.float64)).buffer(0).difference(others)
+    pieces = list(getattr(rest, "geoms", [rest]))
+    pieces = [g for g in pieces if g.geom_type == "Polygon" and g.area > 0]
+    fallback = clean_polygon(np.asarray(seen, dtype=np.float64))
+    fallback = np.asarray(seen, dtype=np.float64) if fallback is None else fallback
+    if not pieces:
+        return fallback
+    best = max(pieces, key=lambda g: g.intersection(seen_geom).area)
+    grown = hole_free_piece(best).union(seen_geom)
+    if grown.geom_type != "Polygon" or grown.interiors:
+        return fallback
+    ring = clean_polygon(grown)
+    if ring is None:
+        return fallback
+    if to_shapely(ring).buffer(1e-9).intersection(seen_geom).area < (1 - 1e-6) * seen_geom.area:
+        return fallback
+    return ring
