@@ -18,10 +18,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from .errors import InputError, SgpredictError
 from .schema import SceneGraph, check_scene
+
+if TYPE_CHECKING:  # the room layer imports torch: loaded on first use only
+    from .rooms.completer import RoomCompleter
 
 Method = Literal["diffusion", "retrieval"]
 METHODS: tuple[str, ...] = ("diffusion", "retrieval")
@@ -53,7 +56,7 @@ class Completer:
     #: masked test split, 63.2 -> 58.3 on the real houses), off for unconditioned generation
     #: (where the clean-up does better without it); docs/results.md, "Layout guidance".
     guidance: bool | None = None
-    _rooms: object | None = field(default=None, repr=False)
+    _rooms: RoomCompleter | None = field(default=None, repr=False)
     _objects: object | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -69,8 +72,8 @@ class Completer:
         return folder
 
     @property
-    def rooms(self):
-        """The room-layer predictor (loaded on first use)."""
+    def rooms(self) -> RoomCompleter:
+        """The room-layer completer of :attr:`method` (loaded on first use)."""
         if self._rooms is None:
             folder = self._folder()
             if self.method == "diffusion":
@@ -109,7 +112,7 @@ class Completer:
 
     @property
     def max_rooms(self) -> int | None:
-        return getattr(self.rooms, "max_rooms", None)
+        return self.rooms.max_rooms
 
     def complete(self, scene: SceneGraph, num_samples: int = 1, seed: int = 0) -> list[SceneGraph]:
         """``num_samples`` completed hypotheses of ``scene`` (each a valid scene graph)."""
@@ -125,11 +128,7 @@ class Completer:
                 raise InputError("retrieval completion needs at least one observed or partial room")
         if self.method == "diffusion":
             self._guide(completion=True)
-            samples = self.rooms.complete(
-                scene, num_samples=num_samples, seed=seed, steps=self.steps
-            )
-        else:
-            samples = self.rooms.complete(scene, num_samples=num_samples, seed=seed)
+        samples = self.rooms.complete(scene, num_samples=num_samples, seed=seed, steps=self.steps)
         completed = []
         for i, sample in enumerate(samples):
             if self.with_objects:

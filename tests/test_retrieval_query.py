@@ -206,3 +206,18 @@ def test_hole_free_piece_never_covers_an_enclosed_room():
     assert piece.intersection(inner).area < 1e-9
     assert piece.area >= 0.5 * (100 - 4) - 1e-9  # the larger side of the cut
     assert hole_free_piece(box(0, 0, 1, 1).difference(box(0, 0, 1, 1))).is_empty
+
+
+def test_both_room_completers_provide_the_room_completer_interface():
+    from sgpredict.baselines.retrieval import RetrievalCompleter, RetrievalIndex
+    from sgpredict.rooms.completer import RoomCompleter
+    from sgpredict.rooms.predictor import RoomPredictor
+
+    from .box_codec import BoxCodec, box_points_to_polygon
+    from .test_rooms_model import tiny_model
+
+    diffusion = RoomPredictor(tiny_model("disc-label-disc-edge"), BoxCodec(4),
+                              to_polygon=box_points_to_polygon, default_steps=4)  # fmt: skip
+    retrieval = RetrievalCompleter(RetrievalIndex([load_scene(EXAMPLES / "office_floor.json")]))
+    assert isinstance(diffusion, RoomCompleter) and isinstance(retrieval, RoomCompleter)
+    assert retrieval.max_rooms is None and diffusion.max_rooms == 22

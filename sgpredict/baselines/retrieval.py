@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import gzip
 import json
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -149,7 +149,11 @@ class _Hypothesis:
 
 
 class RetrievalCompleter:
-    """Completes partial scenes by aligned retrieval from a :class:`RetrievalIndex`."""
+    """Completes partial scenes by aligned retrieval from a :class:`RetrievalIndex` (a
+    :class:`sgpredict.rooms.completer.RoomCompleter`)."""
+
+    #: Retrieval takes scenes of any size.
+    max_rooms: int | None = None
 
     def __init__(self, index: RetrievalIndex, max_candidates: int = 120) -> None:
         self.index = index
@@ -336,14 +340,28 @@ class RetrievalCompleter:
             deep=True,
         )
 
-    def complete(self, scene: SceneGraph, num_samples: int = 1, seed: int = 0) -> list[SceneGraph]:
+    def complete(
+        self, scene: SceneGraph, num_samples: int = 1, seed: int = 0, steps: int | None = None
+    ) -> list[SceneGraph]:
         """``num_samples`` completions: the best-aligned distinct training scenes, in order.
 
-        Retrieval is deterministic; ``seed`` is accepted for interface compatibility with the
-        diffusion predictor and does not change the result.
+        Retrieval is deterministic and does not sample: ``seed`` and ``steps`` are accepted
+        for the :class:`~sgpredict.rooms.completer.RoomCompleter` interface and do not change
+        the result.
         """
-        del seed
+        del seed, steps
         hyps = self.rank(scene, top=num_samples)
         if not hyps:
             raise InputError("retrieval found no training scene to align")
         return [self._compose(scene, h) for h in hyps]
+
+    def complete_many(
+        self,
+        scenes: Sequence[SceneGraph],
+        seed: int = 0,
+        steps: int | None = None,
+        batch_size: int = 64,
+    ) -> list[SceneGraph]:
+        """The best-aligned completion of each of ``scenes`` (one at a time)."""
+        del batch_size
+        return [self.complete(sc, 1, seed + i, steps)[0] for i, sc in enumerate(scenes)]
