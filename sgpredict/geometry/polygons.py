@@ -62,6 +62,19 @@ def _polygon_parts(geom: BaseGeometry) -> list[Polygon]:
     return []
 
 
+def polygon_centre(polygon: np.ndarray) -> np.ndarray:
+    """Area centroid (2,) of a simple polygon (V, 2) (the vertex mean if the area is ~0)."""
+    p = np.asarray(polygon, dtype=np.float64)  # (V, 2)
+    q = np.roll(p, -1, axis=0)
+    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]  # (V,)
+    a = cross.sum() / 2.0
+    if abs(a) < 1e-12:
+        return p.mean(axis=0)
+    cx = ((p[:, 0] + q[:, 0]) * cross).sum() / (6.0 * a)
+    cy = ((p[:, 1] + q[:, 1]) * cross).sum() / (6.0 * a)
+    return np.array([cx, cy])
+
+
 def area(polygon: PolygonLike) -> float:
     """Area in m^2 of ``polygon`` after making it valid (a bow-tie counts both lobes)."""
     return float(_valid(to_shapely(polygon)).area)

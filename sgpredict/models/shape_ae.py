@@ -23,6 +23,9 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
+#: The ``kind`` recorded in a shape-autoencoder checkpoint.
+CHECKPOINT_KIND = "shape_ae"
+
 
 @dataclass
 class ShapeAEConfig:

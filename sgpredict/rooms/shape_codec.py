@@ -27,24 +27,11 @@ from torch import Tensor
 
 from ..checkpoints import Checkpoint, bundled_checkpoint, load_checkpoint
 from ..errors import InputError
+from ..geometry.polygons import polygon_centre
 from ..geometry.sampling import sample_boundary
-from ..models.shape_ae import ShapeAEConfig, ShapeAutoencoder
+from ..models.shape_ae import CHECKPOINT_KIND, ShapeAEConfig, ShapeAutoencoder
 
 BUNDLED_NAME = "shape_ae.pt"
-CHECKPOINT_KIND = "shape_ae"
-
-
-def polygon_centre(polygon: np.ndarray) -> np.ndarray:
-    """Area centroid (2,) of a simple polygon (V, 2) (the vertex mean if the area is ~0)."""
-    p = np.asarray(polygon, dtype=np.float64)  # (V, 2)
-    q = np.roll(p, -1, axis=0)
-    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]  # (V,)
-    a = cross.sum() / 2.0
-    if abs(a) < 1e-12:
-        return p.mean(axis=0)
-    cx = ((p[:, 0] + q[:, 0]) * cross).sum() / (6.0 * a)
-    cy = ((p[:, 1] + q[:, 1]) * cross).sum() / (6.0 * a)
-    return np.array([cx, cy])
 
 
 class ShapeCodec:

@@ -24,8 +24,8 @@ from pydantic import Field
 
 from ..checkpoints import save_checkpoint
 from ..errors import InputError
-from ..models.shape_ae import ShapeAEConfig, ShapeAutoencoder, chamfer_distance
-from ..rooms.shape_codec import CHECKPOINT_KIND, polygon_centre
+from ..geometry.polygons import polygon_centre
+from ..models.shape_ae import CHECKPOINT_KIND, ShapeAEConfig, ShapeAutoencoder, chamfer_distance
 from .config import LoopConfig, StrictModel
 from .loop import seed_everything, setup_distributed, train_loop
 
