@@ -5,27 +5,27 @@ Samples ``--n`` scenes once with a room checkpoint (``--steps`` respaced reverse
 with the same arguments), then decodes them with every clean-up in ``--cleanups``:
 
 * ``raw``: decoded rooms as they are (may overlap);
-* ``clip``: each room clipped by the smaller ones (the session-2 clean-up);
+* ``clip``: each room clipped by the smaller ones (:class:`~sgpredict.rooms.cleanup.Clip`);
 * ``separate``: pushed apart by translation, then clipped;
 * ``compact``: pushed apart, compacted so connected rooms share a wall
   (:func:`sgpredict.geometry.compact.compact_rooms`), pushed apart again, then clipped;
 * ``snap``: as ``compact``, then gaps closed and outer walls lined up by moving walls
   (:func:`sgpredict.geometry.compact.snap_walls`);
 * ``belief``: as ``snap``, keeping only the sampled connections the network believes in
-  (``RoomPredictor.min_edge_belief = 0.5``);
+  (:class:`~sgpredict.rooms.cleanup.BeliefFilter`);
 * ``connect``: as ``belief``, the room graph made connected
-  (:func:`sgpredict.rooms.connectivity.connect_components`): the predictor's default;
+  (:func:`sgpredict.rooms.connectivity.connect_components`): the ``completion`` preset;
 * ``connect+fillA`` (A 6, 8, 10, 20, 40): as ``connect``, then free regions of the layout's
   bounding box up to A m^2 given to the rooms around them
-  (:func:`sgpredict.geometry.footprint.fill_notches`, ``RoomPredictor.fill_notch_area``);
+  (:class:`~sgpredict.rooms.cleanup.FillNotches`);
 * ``generate``: as ``connect+fill8``, the sampled connections reduced to their
   maximum-belief spanning forest and pieces joined through shared walls first
-  (``RoomPredictor.break_cycles``, ``generation_join_rule``): what ``sgpredict generate``
-  decodes (with one candidate);
+  (:class:`~sgpredict.rooms.cleanup.JoinGraph` with ``break_cycles``): the ``generation``
+  preset, what ``sgpredict generate`` decodes (with one candidate);
 * ``NAME+align`` (any of the above): nearly coincident walls aligned first
-  (:func:`sgpredict.geometry.align.align_walls`, ``RoomPredictor.align_rooms``);
+  (:class:`~sgpredict.rooms.cleanup.Align`);
 * ``connect+align-clipF`` (F 0.1, 0.3, 0.5): as ``connect+align``, overlaps of at most F of
-  the smaller room clipped instead of pushed apart (``RoomPredictor.min_push_fraction``).
+  the smaller room clipped instead of pushed apart (``Separate.min_push_fraction``).
 
 ``--guide-overlap`` / ``--guide-attract`` / ``--guide-gravity`` / ``--guide-last`` /
 ``--guide-iters`` sample with layout guidance (:class:`sgpredict.rooms.guidance.LayoutGuidance`).
@@ -35,8 +35,8 @@ FID/KID) plus the mean gap between connected rooms; one JSON line per clean-up i
 all are written to ``OUT/cleanups.json``. Also printed: the share of scenes whose room graph
 is connected and the mean room area (m^2; the training split: 10.97).
 
-Usage:
-    .venv/bin/python benchmarks/cleanup_ablation.py checkpoints/rooms.pt --out runs/cleanup \\
+Usage (from the repository root):
+    .venv/bin/python -m benchmarks.cleanup_ablation checkpoints/rooms.pt --out runs/cleanup \\
         --ref runs/h5b/train_ref1024_v2.jsonl --n 1024 --fid
 """
 
@@ -48,129 +48,23 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
-from scipy.sparse.csgraph import connected_components
 
-from sgpredict.geometry.compact import connected_gaps
-from sgpredict.geometry.polygons import to_shapely
 from sgpredict.io.json import dumps_scene
-from sgpredict.metrics.graph import adjacency
 from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
 from sgpredict.rooms.guidance import LayoutGuidance
 from sgpredict.rooms.model import SampleOutput
 from sgpredict.rooms.predictor import RoomPredictor
 
-_OFF = {
-    "separate_overlaps": False,
-    "compact_layout": False,
-    "connect_rooms": False,
-    "snap_gaps": False,
-    "min_edge_belief": 0.0,
-    "align_rooms": False,
-    "min_push_fraction": 0.0,
-    "fill_notch_area": 0.0,
-    "break_cycles": False,
-}
-_ON = {"resolve_overlaps": True, "separate_overlaps": True, "compact_layout": True}
-CLEANUPS = {
-    "raw": {**_OFF, "resolve_overlaps": False},
-    "clip": {**_OFF, "resolve_overlaps": True},
-    "separate": {**_OFF, "resolve_overlaps": True, "separate_overlaps": True},
-    "compact": {**_OFF, **_ON},
-    "snap": {**_OFF, **_ON, "snap_gaps": True},
-    "belief": {**_OFF, **_ON, "snap_gaps": True, "min_edge_belief": 0.5},
-    "connect": {**_OFF, **_ON, "snap_gaps": True, "min_edge_belief": 0.5, "connect_rooms": True},
-}  # fmt: skip
-CLEANUPS.update({f"{k}+align": {**v, "align_rooms": True} for k, v in list(CLEANUPS.items())})
-CLEANUPS.update({f"connect+align-clip{f}": {**CLEANUPS["connect+align"], "min_push_fraction": f}
-                 for f in (0.1, 0.3, 0.5)})  # fmt: skip
-CLEANUPS.update({f"connect+fill{a}": {**CLEANUPS["connect"], "fill_notch_area": float(a)}
-                 for a in (6, 8, 10, 20, 40)})  # fmt: skip
-# the generation default since session 9: notches filled, cycles broken, joined through walls
-CLEANUPS["generate"] = {**CLEANUPS["connect+fill8"], "break_cycles": True,
-                        "generation_join_rule": "wall-hubs"}  # fmt: skip
-
-
-def mean_connected_gap(scenes) -> float:
-    gaps = []
-    for s in scenes:
-        index = {r.id: i for i, r in enumerate(s.rooms)}
-        pairs = [(index[c.source], index[c.target]) for c in s.connections]
-        gaps += connected_gaps([np.asarray(r.polygon) for r in s.rooms], pairs)
-    return float(np.mean(gaps)) if gaps else float("nan")
-
-
-def share_connected(scenes) -> float:
-    """Share of scenes with rooms whose room graph is one component."""
-    graphs = [adjacency(s) for s in scenes if s.rooms]
-    return float(np.mean([connected_components(a)[0] == 1 for a in graphs]))
-
-
-def mean_room_area(scenes) -> float:
-    areas = [to_shapely(np.asarray(r.polygon)).area for s in scenes for r in s.rooms]
-    return float(np.mean(areas)) if areas else float("nan")
-
-
-def add_guidance_arguments(ap: argparse.ArgumentParser) -> None:
-    """The ``--guide-*`` flags of layout guidance (all off by default)."""
-    ap.add_argument(
-        "--guide-overlap",
-        type=float,
-        default=0.0,
-        help="layout guidance: share of box overlaps removed per step (0: off)",
-    )
-    ap.add_argument(
-        "--guide-attract",
-        type=float,
-        default=0.0,
-        help="layout guidance: share of gaps of believed connections closed per step",
-    )
-    ap.add_argument(
-        "--guide-gravity",
-        type=float,
-        default=0.0,
-        help="layout guidance: pull towards the layout's mean centre per step",
-    )
-    ap.add_argument(
-        "--guide-last",
-        type=float,
-        default=1.0,
-        help="layout guidance acts in this last fraction of the reverse steps",
-    )
-    ap.add_argument(
-        "--guide-free",
-        type=float,
-        default=0.0,
-        help="layout guidance stops for this last fraction of the reverse steps",
-    )
-    ap.add_argument("--guide-iters", type=int, default=1)
-    ap.add_argument(
-        "--guide-contact",
-        type=float,
-        default=0.0,
-        help="layout guidance: attraction also between rooms facing across a gap below this (m)",
-    )
-
-
-def guidance_settings(args: argparse.Namespace) -> dict | None:
-    """The :class:`LayoutGuidance` fields of the ``--guide-*`` flags (None: unguided)."""
-    if not (args.guide_overlap > 0 or args.guide_attract > 0 or args.guide_gravity > 0):
-        return None
-    return {"overlap": args.guide_overlap, "attract": args.guide_attract,
-            "gravity": args.guide_gravity, "last_fraction": args.guide_last,
-            "free_fraction": args.guide_free, "iterations": args.guide_iters,
-            "contact_range": args.guide_contact}  # fmt: skip
-
-
-def concat_samples(parts: list[SampleOutput]) -> SampleOutput:
-    """One :class:`SampleOutput` from batches of them, in order."""
-    return SampleOutput(
-        **{
-            f.name: torch.cat([getattr(p, f.name) for p in parts])
-            for f in dataclasses.fields(SampleOutput)
-        }
-    )
+from ._common import (
+    CLEANUPS,
+    add_guidance_arguments,
+    concat_samples,
+    guidance_settings,
+    mean_connected_gap,
+    mean_room_area,
+    share_connected,
+)
 
 
 def main() -> None:
@@ -201,7 +95,7 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     pred = RoomPredictor.from_checkpoint(args.checkpoint)
-    steps = pred._steps(args.steps)
+    steps = pred.sampling_steps(args.steps)
     cache = out / "samples.pt"
     key = {"checkpoint": pred.info.get("sha256"), "n": args.n, "steps": steps, "seed": args.seed,
            "eta": args.eta, "eps_scale": args.eps_scale,
@@ -232,10 +126,12 @@ def main() -> None:
         torch.save({"key": key, "out": dataclasses.asdict(samples)}, cache)
     results = {}
     for name in args.cleanups.split(","):
-        for attr, value in CLEANUPS[name].items():
-            setattr(pred, attr, value)
+        cleanup = CLEANUPS[name]
         t0 = time.perf_counter()
-        scenes = [pred.decode_generated(samples, k, steps, args.seed, k) for k in range(args.n)]
+        scenes = [
+            pred.decode_generated(samples, k, steps, args.seed, k, cleanup=cleanup)
+            for k in range(args.n)
+        ]
         decode_s = time.perf_counter() - t0
         path = out / f"{name}.jsonl"
         path.write_text("".join(dumps_scene(s, indent=None) for s in scenes))
