@@ -25,16 +25,16 @@ demo: $(STAMP)
 	@echo "wrote demo-out/completed.json, demo-out/completed.png (overlay) and demo-out/completed_graph.png"
 
 test: $(STAMP)
-	$(VENV)/bin/ruff check sgpredict tests benchmarks
+	$(VENV)/bin/ruff check sgpredict tests benchmarks experiments tools
 	$(PY) -m pytest
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check sgpredict tests benchmarks
-	$(VENV)/bin/ruff format --check sgpredict tests benchmarks
+	$(VENV)/bin/ruff check sgpredict tests benchmarks experiments tools
+	$(VENV)/bin/ruff format --check sgpredict tests benchmarks experiments tools
 
 format: $(STAMP)
-	$(VENV)/bin/ruff format sgpredict tests benchmarks
-	$(VENV)/bin/ruff check --fix sgpredict tests benchmarks
+	$(VENV)/bin/ruff format sgpredict tests benchmarks experiments tools
+	$(VENV)/bin/ruff check --fix sgpredict tests benchmarks experiments tools
 
 clean:
 	rm -rf $(VENV) demo-out .pytest_cache .ruff_cache

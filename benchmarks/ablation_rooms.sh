@@ -8,11 +8,10 @@
 #   VARIANTS="cont-label-disc-edge" bash benchmarks/ablation_rooms.sh
 #   PREFIX=runs/abl3 STEPS=1212 EXTRA="--set model.pairwise_geometry=false" bash ...
 #
-# Session 3 (docs/results.md): PREFIX=runs/abl3 STEPS=1212; session 2 used a 6-minute budget
-# (--set train.max_minutes=6) with the eps recipe of its day.
+# The Table-1 run of docs/results.md: PREFIX=runs/abl3 STEPS=1212.
 cd "$(dirname "$0")/.."
 source .venv/bin/activate
-REF=${REF:-runs/h5b/train_ref1024_v2.jsonl}
+REF=${REF:-runs/train_ref1024.jsonl}
 PREFIX=${PREFIX:-runs/abl3}
 STEPS=${STEPS:-1212}
 VARIANTS=${VARIANTS:-"disc-label-disc-edge cont-label-disc-edge disc-label-cont-edge cont-label-cont-edge"}

@@ -37,7 +37,7 @@ is connected and the mean room area (m^2; the training split: 10.97).
 
 Usage (from the repository root):
     .venv/bin/python -m benchmarks.cleanup_ablation checkpoints/rooms.pt --out runs/cleanup \\
-        --ref runs/h5b/train_ref1024_v2.jsonl --n 1024 --fid
+        --ref runs/train_ref1024.jsonl --n 1024 --fid
 """
 
 from __future__ import annotations

@@ -75,7 +75,7 @@ def per_image(path: Path, k: int, threads: int | None, batch_size: int) -> int:
     print(
         f"{len(scenes)} images, threads {threads}, batch {ex.batch_size}: {wall:.2f} s, "
         f"{wall / len(scenes):.3f} s/image (render {ex.render_s:.2f} s, "
-        f"inception {ex.network_s:.2f} s); load average {os.getloadavg()[0]:.2f}"
+        f"inception {ex.network_s:.2f} s); 1-min system load {os.getloadavg()[0]:.2f}"
     )
     return 0
 

@@ -11,7 +11,7 @@ of the degree MMD^2 over N random subsets of ``--subset-size`` scenes of each la
 much one figure of that size moves by chance).
 
 Usage:
-    .venv/bin/python benchmarks/graph_structure.py runs/h5b/train_ref1024_v2.jsonl GEN.jsonl ...
+    .venv/bin/python benchmarks/graph_structure.py runs/train_ref1024.jsonl GEN.jsonl ...
 """
 
 from __future__ import annotations

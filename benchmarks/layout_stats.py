@@ -12,7 +12,7 @@ their nearest other room's centroid (``nearest_m``; scenes of two or more rooms)
 scenes.
 
 Usage:
-    .venv/bin/python benchmarks/layout_stats.py runs/h5b/train_ref1024_v2.jsonl runs/q/gen.jsonl
+    .venv/bin/python benchmarks/layout_stats.py runs/train_ref1024.jsonl runs/q/gen.jsonl
 """
 
 from __future__ import annotations

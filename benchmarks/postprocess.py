@@ -1,4 +1,4 @@
-"""Benchmark of the room-boundary post-processing (issue 4): recovery rate and time per stage.
+"""Benchmark of the room-boundary post-processing: recovery rate and time per stage.
 
 Generated truth: random Manhattan polygons (rectangles, L, U, T, combs; 4-16 corners; 2-12 m
 bounding-box sides; walls >= 1 m), boundary points sampled at 128 and 256 with 3 cm Gaussian

@@ -46,7 +46,7 @@ def load_model(fresh: bool, variant: str, latent_dim: int) -> tuple[RoomDiffusio
     if not fresh:
         try:
             from sgpredict.checkpoints import bundled_checkpoint, load_checkpoint
-            from sgpredict.rooms.predictor import model_from_config
+            from sgpredict.rooms.checkpoint import model_from_config
 
             ckpt = load_checkpoint(bundled_checkpoint("rooms.pt"))
             model = model_from_config(ckpt.config)
@@ -131,10 +131,10 @@ def main() -> None:
         from sgpredict.rooms.predictor import RoomPredictor
 
         pred = RoomPredictor.from_checkpoint()
-        pred.candidates = 1  # one sample per scene: docs/benchmarks.md times best-of-K
         for steps in args.steps:
             t0 = time.perf_counter()
-            scenes = pred.generate(64, seed=0, steps=steps, batch_size=64)
+            # one sample per scene: docs/benchmarks.md times best-of-K
+            scenes = pred.generate(64, seed=0, steps=steps, batch_size=64, candidates=1)
             dt = time.perf_counter() - t0
             rooms = sum(len(s.rooms) for s in scenes)
             print(f"generate() end to end, {steps:4d} steps, 64 scenes ({rooms} rooms): "

@@ -4,14 +4,16 @@ Generates ``--n`` scenes with a room checkpoint (room layer only, ``--steps`` re
 steps, seed ``--seed``), writes them to ``OUT/gen.jsonl`` and evaluates them against ``--ref``
 (a JSONL of training scenes) with the metrics of ``sgpredict evaluate`` (``--fid`` adds FID/KID;
 slow). Prints one JSON line with rooms and connections per scene and every metric, so two
-checkpoints of an A/B run compare in one glance. With ``--raw`` none of our clean-up runs
-(``RoomPredictor.set_raw()``: rooms may overlap, sampled edges as they are); with
-``--no-separate`` rooms are made overlap-free by clipping alone (the session-2 clean-up).
-``benchmarks/cleanup_ablation.py`` compares every clean-up step on the same samples.
+checkpoints of an A/B run compare in one glance. The clean-up is the ``connect`` one of
+``benchmarks/cleanup_ablation.py`` (the ``completion`` preset: no notch filling, no cycle
+breaking) and one sample per scene; with ``--raw`` the ``raw`` preset (rooms may overlap,
+sampled edges as they are); with ``--no-separate`` rooms are made overlap-free by clipping
+alone (the ``clip`` clean-up). ``benchmarks/cleanup_ablation.py`` compares every clean-up
+step on the same samples.
 
 Usage:
-    .venv/bin/python benchmarks/rooms_quality.py runs/rooms/model.pt --out runs/q \\
-        --ref runs/h5b/train_ref1024_v2.jsonl --n 128
+    .venv/bin/python -m benchmarks.rooms_quality runs/rooms/model.pt --out runs/q \\
+        --ref runs/train_ref1024.jsonl --n 128
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ import torch
 from sgpredict.io.json import dumps_scene
 from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
 from sgpredict.rooms.predictor import RoomPredictor
+
+from ._common import CLEANUPS
 
 
 def main() -> None:
@@ -45,16 +49,10 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    pred = RoomPredictor.from_checkpoint(args.checkpoint, shape_ae=args.shape_ae)
-    pred.set_raw(args.raw)
-    # as in the documented runs: session 8's notch filling and best-of-K and session 9's
-    # cycle breaking off
-    pred.fill_notch_area, pred.candidates, pred.break_cycles = 0.0, 1, False
-    if args.no_separate:  # the session-2 clean-up
-        pred.separate_overlaps = pred.compact_layout = pred.snap_gaps = False
-        pred.connect_rooms, pred.min_edge_belief = False, 0.0
+    cleanup = "raw" if args.raw else CLEANUPS["clip" if args.no_separate else "connect"]
+    pred = RoomPredictor.from_checkpoint(args.checkpoint, shape_ae=args.shape_ae, cleanup=cleanup)
     t0 = time.perf_counter()
-    scenes = pred.generate(args.n, seed=args.seed, steps=args.steps)
+    scenes = pred.generate(args.n, seed=args.seed, steps=args.steps, candidates=1)
     gen_s = time.perf_counter() - t0
     gen = out / "gen.jsonl"
     gen.write_text("".join(dumps_scene(s, indent=None) for s in scenes))

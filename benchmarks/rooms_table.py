@@ -1,12 +1,12 @@
 """Markdown table of `benchmarks/rooms_quality.py` results (one row per quality.json).
 
-Usage: .venv/bin/python benchmarks/rooms_table.py NAME=runs/q1/quality.json NAME2=...
+Usage: .venv/bin/python -m benchmarks.rooms_table NAME=runs/q1/quality.json NAME2=...
 """
 
 from __future__ import annotations
 
+import argparse
 import json
-import sys
 
 COLUMNS = [
     ("rooms_per_scene", "rooms / scene"),
@@ -31,9 +31,12 @@ def cell(value) -> str:
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+", metavar="NAME=QUALITY_JSON")
+    args = ap.parse_args()
     print("| run | " + " | ".join(c for _, c in COLUMNS) + " |")
     print("|---" * (len(COLUMNS) + 1) + "|")
-    for arg in sys.argv[1:]:
+    for arg in args.runs:
         name, path = arg.split("=", 1)
         q = json.load(open(path))
         vals = {**q.get("metrics", {}), **q}

@@ -18,18 +18,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from sgpredict.rooms.shape_codec import ShapeCodec, evaluate_reconstruction
+from sgpredict.train.shape_ae import load_room_polygons
 
-from sgpredict.rooms.shape_codec import ShapeCodec, evaluate_reconstruction  # noqa: E402
-from sgpredict.train.shape_ae import load_room_polygons  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def codec_from_state(state: Path, config: Path) -> ShapeCodec:

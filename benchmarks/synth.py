@@ -4,8 +4,8 @@
     .venv/bin/python benchmarks/synth.py -n 1000
 
 Prints scenes/s for the whole scene and for the floor plan alone, the CPU time per scene (single
-process) and the wall time 5,000 scenes would take. The machine is shared: the load average is
-printed next to the figures.
+process) and the wall time 5,000 scenes would take. The 1-minute system load is printed
+next to the figures (other processes slow a run).
 """
 
 from __future__ import annotations
@@ -38,7 +38,8 @@ def main() -> int:
     t_scene = time.perf_counter() - t0
     cpu = time.process_time() - c0  # this process only (not worker processes)
     per_scene = t_scene / args.n
-    print(f"scenes: {args.n} (seed {args.seed}), load average {load:.1f} on {os.cpu_count()} CPUs")
+    cpus = os.cpu_count()
+    print(f"scenes: {args.n} (seed {args.seed}), 1-min system load {load:.1f} on {cpus} CPUs")
     print(f"floor plans only      : {args.n / t_plan:7.1f} plans/s")
     print(f"complete scenes + JSON, {args.workers} worker(s): {1 / per_scene:7.1f} scenes/s")
     if args.workers <= 1:

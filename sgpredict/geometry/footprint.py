@@ -3,7 +3,7 @@
 After the clean-up (:mod:`sgpredict.geometry.compact`) the rooms of a generated layout no
 longer overlap and connected rooms share walls, but rooms of sizes that do not add up leave the
 footprint ragged: the union of the rooms covers about 73 % of its bounding box, where real and
-synthetic apartments cover about 97 % (docs/results.md, session 5). The free space of the
+synthetic apartments cover about 97 % (``benchmarks/layout_stats.py``). The free space of the
 bounding box falls into *notches* (free regions open to the outside) and *voids* (enclosed).
 
 :func:`fill_notches` hands each free region of at most ``max_area`` m^2 to the rooms around

@@ -3,9 +3,9 @@
 A generated layout the clean-up could not make compact is a poor sample: apartments tile a
 compact footprint (the synthetic ones cover 97 % of their bounding box, the bundled model's
 cleaned samples 73 %). Sampling K layouts per scene and keeping the most compact one makes
-the set look far more like real plans (docs/results.md, session 8), but compactness falls
-with the number of rooms, so keeping the plain maximum favours small layouts (rooms per scene
-7.07 -> 6.66 at K = 4, room-count KL 2.7 -> 8.2).
+the set look far more like real plans (docs/results.md, "Best-of-K generation"), but
+compactness falls with the number of rooms, so keeping the plain maximum favours small
+layouts (rooms per scene 7.07 -> 6.66 at K = 4, room-count KL 2.7 -> 8.2).
 
 The score is therefore the candidate's compactness *ranked among the model's own samples with
 as many rooms* (the empirical CDF per room count, from a calibration set of the same model and
@@ -15,7 +15,7 @@ most compact wins. Without a calibration only candidates with as many rooms as t
 compared (also count-neutral, but fewer candidates take part).
 
 The calibration is a small JSON file next to the room checkpoint (``rooms_candidates.json``),
-bound to the checkpoint by its SHA-256 and made by ``benchmarks/calibrate_candidates.py``.
+bound to the checkpoint by its SHA-256 and made by ``python -m tools.calibrate_candidates``.
 """
 
 from __future__ import annotations

@@ -40,7 +40,17 @@ import shapely
 
 from ..errors import InputError
 from ..geometry.align import ALIGN_TOLERANCE, align_walls
-from ..geometry.compact import DOOR_WIDTH, compact_rooms, snap_walls
+from ..geometry.compact import (
+    DOOR_WIDTH,
+    SNAP_ALIGN,
+    SNAP_COVER,
+    SNAP_GAP,
+    SNAP_MAX_HOLE,
+    SNAP_PASSES,
+    CompactionWeights,
+    compact_rooms,
+    snap_walls,
+)
 from ..geometry.footprint import NOTCH_MAX_AREA, fill_notches
 from ..geometry.polygons import clean_polygon, hole_free_piece, to_shapely
 from ..geometry.separate import separate_rooms
@@ -267,8 +277,10 @@ def connect(layout: Layout, settings: Connect) -> None:
 @dataclass(frozen=True)
 class Compact:
     """Translate new rooms so that connected rooms share a wall and the layout packs (input
-    rooms stay fixed)."""
+    rooms stay fixed); ``gravity``: the pull towards the layout's centre
+    (:class:`sgpredict.geometry.compact.CompactionWeights`)."""
 
+    gravity: float = CompactionWeights.gravity
     name: ClassVar[str] = "compact"
 
     def __call__(self, layout: Layout) -> None:
@@ -287,7 +299,10 @@ def compact(layout: Layout, settings: Compact) -> None:
     skip = {frozenset(p) for p in joined}
     pairs = [p for p in _pairs(layout, order) if frozenset(p) not in skip] + joined
     moved = compact_rooms(
-        [layout.polygons[i] for i in order], pairs, fixed=[layout.fixed[i] for i in order]
+        [layout.polygons[i] for i in order],
+        pairs,
+        fixed=[layout.fixed[i] for i in order],
+        weights=CompactionWeights(gravity=settings.gravity),
     )
     for a, i in enumerate(new):
         layout.polygons[i] = moved[a]
@@ -342,10 +357,15 @@ def clip(layout: Layout, settings: Clip) -> None:
 
 @dataclass(frozen=True)
 class SnapWalls:
-    """Move walls of new rooms facing another room across a narrow gap (up to
-    :data:`sgpredict.geometry.compact.SNAP_GAP`) out to meet it, and line outer walls up with
-    a nearby facade."""
+    """Move walls of new rooms facing another room across a gap of up to ``max_gap`` m out to
+    meet it, and line outer walls up with a nearby facade (the settings are those of
+    :func:`sgpredict.geometry.compact.snap_walls`)."""
 
+    max_gap: float = SNAP_GAP
+    min_cover: float = SNAP_COVER
+    align: float = SNAP_ALIGN
+    passes: int = SNAP_PASSES
+    max_hole: float = SNAP_MAX_HOLE
     name: ClassVar[str] = "snap-walls"
 
     def __call__(self, layout: Layout) -> None:
@@ -355,7 +375,16 @@ class SnapWalls:
 def snap(layout: Layout, settings: SnapWalls) -> None:
     if len(layout.polygons) < 2:
         return
-    _set_new(layout, snap_walls(layout.polygons, fixed=layout.fixed))
+    moved = snap_walls(
+        layout.polygons,
+        fixed=layout.fixed,
+        max_gap=settings.max_gap,
+        min_cover=settings.min_cover,
+        align=settings.align,
+        passes=settings.passes,
+        max_hole=settings.max_hole,
+    )
+    _set_new(layout, moved)
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,8 @@ in the edge (:attr:`sgpredict.rooms.model.SampleOutput.edge_scores`) (the ``hubs
 :data:`JOIN_RULES`; completion's). Sampled edges are never removed by it. Ours, not the
 paper's; the rule was chosen on the degree statistics (docs/results.md, "Clean-up steps").
 
-Generation (session 9) first reduces the sampled edges to their maximum-belief spanning
+Generation (the ``generation`` clean-up preset, :class:`sgpredict.rooms.cleanup.JoinGraph`
+with ``break_cycles``) first reduces the sampled edges to their maximum-belief spanning
 forest (:func:`spanning_forest`: the training plans are trees 96 % of the time, the sampled
 graphs close cycles 3x as often) and joins the pieces through rooms that share a wall first
 (``wall-hubs``), which brings the degree statistics closest to the data's (docs/results.md,

@@ -2,9 +2,9 @@
 
 Prints the Markdown table kept in docs/data.md.
 
-    .venv/bin/python benchmarks/calibrate.py                 # 1000 fresh scenes, seed 0
-    .venv/bin/python benchmarks/calibrate.py --src data/synth/val.jsonl
-    .venv/bin/python benchmarks/calibrate.py --front3d /work/shared/data/3dfront --json
+    .venv/bin/python -m experiments.calibrate                 # 1000 fresh scenes, seed 0
+    .venv/bin/python -m experiments.calibrate --src data/synth/val.jsonl
+    .venv/bin/python -m experiments.calibrate --front3d /work/shared/data/3dfront --json
 
 The real houses are read with sgpredict.io.front3d.load_front3d (all of them, including any the
 paper's filters would drop: this is about room statistics, not training data).

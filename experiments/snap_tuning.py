@@ -10,8 +10,8 @@ cached before ``SampleOutput.edge_scores`` existed are decoded with the sampled 
 belief (every sampled edge kept).
 
 Usage:
-    .venv/bin/python benchmarks/snap_tuning.py runs/s4/cleanup1024/samples.pt --n 512 \\
-        --ref runs/h5b/train_ref1024_v2.jsonl '{"gap": 2.5, "passes": 2, "cover": 0.3}'
+    .venv/bin/python -m experiments.snap_tuning runs/cleanup/samples.pt --n 512 \\
+        --ref runs/train_ref1024.jsonl '{"gap": 2.5, "passes": 2, "cover": 0.3}'
 """
 
 from __future__ import annotations
@@ -22,9 +22,10 @@ import time
 
 import torch
 
-import sgpredict.rooms.predictor as predictor_module
+from benchmarks._common import CLEANUPS
 from sgpredict.geometry import compact
 from sgpredict.metrics.report import EvaluateOptions, evaluate_scenes, table_values
+from sgpredict.rooms.cleanup import Compact, SnapWalls, replace
 from sgpredict.rooms.model import SampleOutput
 from sgpredict.rooms.predictor import RoomPredictor
 
@@ -44,28 +45,20 @@ def main() -> None:
         saved["edge_scores"] = saved["edges"].float()
     out = SampleOutput(**saved)
     pred = RoomPredictor.from_checkpoint(args.checkpoint)
-    # as in the documented (session-4) runs: session 8's notch filling and session 9's cycle
-    # breaking off
-    pred.fill_notch_area, pred.break_cycles = 0.0, False
-    steps = pred._steps(None)
+    steps = pred.sampling_steps()
     for text in args.settings:
         cfg = json.loads(text)
-        snap_args = {
-            "max_gap": cfg.get("gap", compact.SNAP_GAP),
-            "min_cover": cfg.get("cover", compact.SNAP_COVER),
-            "align": cfg.get("align", compact.SNAP_ALIGN),
-            "passes": cfg.get("passes", compact.SNAP_PASSES),
-            "max_hole": cfg.get("hole", compact.SNAP_MAX_HOLE),
-        }
-        weights = compact.CompactionWeights(gravity=cfg.get("gravity", 0.02))
-        predictor_module.snap_walls = lambda p, fixed=None, a=snap_args: compact.snap_walls(
-            p, fixed=fixed, **a
+        snap = SnapWalls(
+            max_gap=cfg.get("gap", compact.SNAP_GAP),
+            min_cover=cfg.get("cover", compact.SNAP_COVER),
+            align=cfg.get("align", compact.SNAP_ALIGN),
+            passes=cfg.get("passes", compact.SNAP_PASSES),
+            max_hole=cfg.get("hole", compact.SNAP_MAX_HOLE),
         )
-        predictor_module.compact_rooms = lambda *p, w=weights, **k: compact.compact_rooms(
-            *p, **{**k, "weights": w}
-        )
+        # the clean-up of the documented runs (no notch filling, no cycle breaking)
+        cleanup = replace(CLEANUPS["connect"], snap, Compact(gravity=cfg.get("gravity", 0.02)))
         t0 = time.perf_counter()
-        scenes = [pred.decode_generated(out, k, steps) for k in range(args.n)]
+        scenes = [pred.decode_generated(out, k, steps, cleanup=cleanup) for k in range(args.n)]
         report = evaluate_scenes(args.ref, scenes, EvaluateOptions(fid=True, threads=args.threads))
         m = table_values(report)
         print(json.dumps({"setting": cfg, "fid": round(m["fid"], 2), "kid": round(m["kid"], 2),

@@ -7,7 +7,7 @@ hold an object, and the accuracy of argmax p_theta(z_0 | G_t) over all slots.
 With --sweep STEPS..., also furnish the first --sweep-scenes emptied test scenes with each
 number of reverse steps and print the share of objects outside their room (H4's metric).
 
-Run: .venv/bin/python benchmarks/objects_diagnose.py [--checkpoint PATH] [--scenes 40]
+Run: .venv/bin/python -m experiments.objects_diagnose [--checkpoint PATH] [--scenes 40]
      [--sweep 50 100 200]
 """
 

@@ -1,40 +1,40 @@
 """Which room gives way when generated rooms overlap: largest first or smallest first.
 
-Re-plays the overlap resolution of ``RoomPredictor`` (``resolve_overlaps``: each room, in the
-chosen order, is clipped by the union of the rooms placed before it; the largest hole-free
-piece is kept, and a room dropped when under 0.5 m^2 or a quarter of its area is left) on a
-JSONL of *raw* generated scenes (``benchmarks/rooms_quality.py --raw``), and writes the
+Re-plays the overlap resolution of the :class:`~sgpredict.rooms.cleanup.Clip` step (each
+room, in the chosen order, is clipped by the union of the rooms placed before it; the largest
+hole-free piece is kept, and a room dropped when under 0.5 m^2 or a quarter of its area is
+left) on a JSONL of *raw* generated scenes (``benchmarks/rooms_quality.py --raw``), and writes the
 resolved scenes for ``sgpredict evaluate``. Connections of dropped rooms are dropped.
 
 Usage:
-    .venv/bin/python benchmarks/overlap_order.py runs/final/rq256_raw/gen.jsonl largest OUT.jsonl
-    .venv/bin/sgpredict evaluate runs/h5b/train_ref1024_v2.jsonl OUT.jsonl --no-fid --json
+    .venv/bin/python -m experiments.overlap_order runs/final/rq256_raw/gen.jsonl largest OUT.jsonl
+    .venv/bin/sgpredict evaluate runs/train_ref1024.jsonl OUT.jsonl --no-fid --json
 """
 
 from __future__ import annotations
 
-import sys
-from types import SimpleNamespace
+import argparse
 
 import numpy as np
 import shapely
 
 from sgpredict.geometry.polygons import to_shapely
 from sgpredict.io.json import dumps_scene, load_scenes
-from sgpredict.rooms.predictor import RoomPredictor
-
-MIN_FRACTION = 0.25  # RoomPredictor.min_clipped_fraction
+from sgpredict.rooms.cleanup import MIN_CLIPPED_FRACTION, clip_polygon
 
 
 def clip(poly: np.ndarray, space) -> np.ndarray | None:
-    """RoomPredictor's own clipping rule (the same code), with the default fraction."""
-    return RoomPredictor._clip(SimpleNamespace(min_clipped_fraction=MIN_FRACTION), poly, space)
+    """The clipping rule of the Clip step (the same code), with its default fraction."""
+    return clip_polygon(poly, space, MIN_CLIPPED_FRACTION)
 
 
 def main() -> None:
-    source, order, target = sys.argv[1], sys.argv[2], sys.argv[3]
-    if order not in ("largest", "smallest"):
-        raise SystemExit("order must be largest or smallest")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("source", help="JSONL of raw generated scenes")
+    ap.add_argument("order", choices=("largest", "smallest"), help="which room is placed first")
+    ap.add_argument("target", help="JSONL to write")
+    args = ap.parse_args()
+    source, order, target = args.source, args.order, args.target
     out = []
     for _, scene in load_scenes(source):
         items = [(r, np.asarray(r.polygon, dtype=np.float64)) for r in scene.rooms]

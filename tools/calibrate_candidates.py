@@ -9,10 +9,10 @@ of ``sgpredict generate``; a ``manifest.json`` in the output's folder gets the f
 (checked when the predictor loads it). Prints the calibration's summary as JSON.
 
 Usage (the bundled calibration, docs/results.md "Best-of-K generation"):
-    sgpredict generate -n 1024 --seed 101 --candidates 1 --no-objects -o runs/s8/pool101.jsonl
-    sgpredict generate -n 1024 --seed 102 --candidates 1 --no-objects -o runs/s8/pool102.jsonl
-    .venv/bin/python benchmarks/calibrate_candidates.py runs/s8/pool101.jsonl \\
-        runs/s8/pool102.jsonl --candidates 4 --out checkpoints/rooms_candidates.json
+    sgpredict generate -n 1024 --seed 101 --candidates 1 --no-objects -o runs/pool101.jsonl
+    sgpredict generate -n 1024 --seed 102 --candidates 1 --no-objects -o runs/pool102.jsonl
+    .venv/bin/python -m tools.calibrate_candidates runs/pool101.jsonl \\
+        runs/pool102.jsonl --candidates 4 --out checkpoints/rooms_candidates.json
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ def main() -> None:
                 sys.exit(f"{name}: generated best-of-K; calibrate on --candidates 1 samples")
             steps.add(info.get("steps"))
             layouts.append([np.asarray(r.polygon, dtype=np.float64) for r in scene.rooms])
-    made_by = "benchmarks/calibrate_candidates.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    made_by = "tools/calibrate_candidates.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     cal = build_calibration(
         layouts,
         checkpoint_sha256=sha,

@@ -11,8 +11,8 @@ the input's (the predictor re-runs its connectivity repair after the fill). Writ
 (JSONL) and prints the mean compactness (union over bounding box) before and after.
 
 Usage:
-    .venv/bin/python benchmarks/footprint_fill.py runs/s4/abl1024_hub/connect.jsonl \\
-        runs/s8/v2_fill8.jsonl --max-area 8
+    .venv/bin/python -m experiments.footprint_fill runs/cleanup/connect.jsonl \\
+        runs/v2_fill8.jsonl --max-area 8
 """
 
 from __future__ import annotations

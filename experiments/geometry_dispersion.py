@@ -11,7 +11,7 @@ scenes (random slots, padding included; geometry and edges free; the zero-shot c
 the completion), which separates label uncertainty from the geometry's own error.
 
 Usage:
-    .venv/bin/python benchmarks/geometry_dispersion.py checkpoints/rooms.pt \\
+    .venv/bin/python -m experiments.geometry_dispersion checkpoints/rooms.pt \\
         --data data/synth/test.jsonl --n 256 --steps 50,1000
 """
 

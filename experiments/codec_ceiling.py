@@ -9,8 +9,8 @@ autoencoder and post-processing: the gap between this row and the oracle is the 
 gap between it and the generated layouts is the network's. One JSON line per clean-up.
 
 Usage:
-    .venv/bin/python benchmarks/codec_ceiling.py data/synth/test.jsonl --out runs/ceiling \\
-        --ref runs/h5b/train_ref1024_v2.jsonl --n 1000 --cleanups raw,connect
+    .venv/bin/python -m experiments.codec_ceiling data/synth/test.jsonl --out runs/ceiling \\
+        --ref runs/train_ref1024.jsonl --n 1000 --cleanups raw,connect
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import torch
 import torch.nn.functional as F
-from cleanup_ablation import CLEANUPS  # benchmarks/, the script's folder, is on sys.path
 
+from benchmarks._common import CLEANUPS
 from sgpredict.io.json import dumps_scene, load_scenes
 from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
 from sgpredict.rooms.encoding import NUM_LABEL_CLASSES, collate, encode_scene
@@ -62,12 +62,14 @@ def main() -> None:
     pred = RoomPredictor.from_checkpoint(args.checkpoint)
     scenes = [s for _, s in load_scenes(args.scenes)][: args.n]
     truth = encode_truth(pred, scenes)
-    steps = pred._steps(None)
+    steps = pred.sampling_steps()
     for name in args.cleanups.split(","):
-        for attr, value in CLEANUPS[name].items():
-            setattr(pred, attr, value)
+        cleanup = CLEANUPS[name]
         t0 = time.perf_counter()
-        decoded = [pred.decode_generated(truth, k, steps, 0, k) for k in range(len(scenes))]
+        decoded = [
+            pred.decode_generated(truth, k, steps, 0, k, cleanup=cleanup)
+            for k in range(len(scenes))
+        ]
         decode_s = time.perf_counter() - t0
         path = out / f"{name}.jsonl"
         path.write_text("".join(dumps_scene(s, indent=None) for s in decoded))

@@ -9,8 +9,8 @@ of ``--cleanups`` and evaluated against ``--ref`` like ``cleanup_ablation.py``; 
 per clean-up, all in ``OUT/cleanups.json``.
 
 Usage:
-    .venv/bin/python benchmarks/refine_layouts.py runs/s7/base512/connect.jsonl --out runs/refine \\
-        --ref runs/h5b/train_ref1024_v2.jsonl --n 512 --level 10 --guide-overlap 1 --fid
+    .venv/bin/python -m experiments.refine_layouts runs/cleanup/connect.jsonl --out runs/refine \\
+        --ref runs/train_ref1024.jsonl --n 512 --level 10 --guide-overlap 1 --fid
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ import time
 from pathlib import Path
 
 import torch
-from cleanup_ablation import (  # benchmarks/, the script's folder, is on sys.path
+
+from benchmarks._common import (
     CLEANUPS,
     add_guidance_arguments,
     concat_samples,
@@ -31,7 +32,6 @@ from cleanup_ablation import (  # benchmarks/, the script's folder, is on sys.pa
     mean_room_area,
     share_connected,
 )
-
 from sgpredict.io.json import dumps_scene, load_scenes
 from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
 from sgpredict.rooms.encoding import collate, encode_scene
@@ -59,7 +59,7 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     pred = RoomPredictor.from_checkpoint(args.checkpoint)
-    steps = pred._steps(args.steps)
+    steps = pred.sampling_steps(args.steps)
     scenes = [s for _, s in itertools.islice(load_scenes(args.scenes), args.n)]
     guide = guidance_settings(args)
     guidance = None if guide is None else LayoutGuidance(pred.codec.decode, **guide)
@@ -77,9 +77,11 @@ def main() -> None:
     n = len(scenes)
     results = {}
     for name in args.cleanups.split(","):
-        for attr, value in CLEANUPS[name].items():
-            setattr(pred, attr, value)
-        decoded = [pred.decode_generated(samples, k, steps, args.seed, k) for k in range(n)]
+        cleanup = CLEANUPS[name]
+        decoded = [
+            pred.decode_generated(samples, k, steps, args.seed, k, cleanup=cleanup)
+            for k in range(n)
+        ]
         path = out / f"{name}.jsonl"
         path.write_text("".join(dumps_scene(s, indent=None) for s in decoded))
         report = evaluate(args.ref, path, EvaluateOptions(fid=args.fid, threads=args.threads))

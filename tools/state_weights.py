@@ -6,9 +6,9 @@ This writes either one as a checkpoint with the config of ``--template`` (the ru
 ``model.pt`` once it exists; for a run still training, a checkpoint of the same architecture,
 codec and data, e.g. ``checkpoints/rooms.pt``), so that both can be evaluated the same way:
 
-    .venv/bin/python benchmarks/state_weights.py runs/rooms_v5 --weights model \\
-        --template runs/rooms_v5/model.pt --out runs/s5/v5_last.pt
-    .venv/bin/python benchmarks/rooms_quality.py runs/s5/v5_last.pt --out runs/s5/q_last ...
+    .venv/bin/python -m tools.state_weights runs/rooms_v5 --weights model \\
+        --template runs/rooms_v5/model.pt --out runs/v5_last.pt
+    .venv/bin/python -m benchmarks.rooms_quality runs/v5_last.pt --out runs/q_last ...
 """
 
 from __future__ import annotations

@@ -2,17 +2,16 @@
 
 Usage::
 
-    python -m sgpredict.rooms.experiments generate --model runs/rooms/model.pt \\
+    python -m experiments.room_runs generate --model runs/rooms/model.pt \\
         --num 1024 --steps 100 --out runs/rooms/gen_100.jsonl
-    python -m sgpredict.rooms.experiments complete --model runs/rooms/model.pt \\
+    python -m experiments.room_runs complete --model runs/rooms/model.pt \\
         --inputs data/synth/test_masked/partial --out runs/rooms/completed/
     sgpredict evaluate data/synth/train.jsonl runs/rooms/gen_100.jsonl --json
     sgpredict evaluate data/synth/test_masked/full runs/rooms/completed \\
         --partial data/synth/test_masked/partial --json
 
-``--shape-ae`` picks the shape autoencoder (default: the bundled one); ``--box-codec D``
-uses the bounding-box stand-in of :mod:`sgpredict.rooms.testing` instead (the development runs
-made before the shape autoencoder existed). Timings go to stderr and to ``--timing FILE``.
+``--shape-ae`` picks the shape autoencoder (default: the one the model was trained with).
+Timings go to stderr and to ``--timing FILE``.
 """
 
 from __future__ import annotations
@@ -25,28 +24,18 @@ from pathlib import Path
 
 import torch
 
-from ..io.files import atomic_write_text
-from ..io.json import dumps_scene, load_scenes
-from .predictor import RoomPredictor
-from .testing import BoxCodec, box_points_to_polygon
-
-
-def _predictor(args: argparse.Namespace) -> RoomPredictor:
-    if args.box_codec:
-        pred = RoomPredictor.from_checkpoint(args.model, shape_ae=BoxCodec(args.box_codec))
-        pred.to_polygon = box_points_to_polygon
-        return pred
-    return RoomPredictor.from_checkpoint(args.model, shape_ae=args.shape_ae)
+from sgpredict.io.files import atomic_write_text
+from sgpredict.io.json import dumps_scene, load_scenes
+from sgpredict.rooms.predictor import RoomPredictor
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(prog="python -m sgpredict.rooms.experiments")
+    ap = argparse.ArgumentParser(prog="python -m experiments.room_runs")
     sub = ap.add_subparsers(dest="cmd", required=True)
     for name in ("generate", "complete"):
         p = sub.add_parser(name)
         p.add_argument("--model", required=True)
         p.add_argument("--shape-ae", default=None)
-        p.add_argument("--box-codec", type=int, default=0)
         p.add_argument("--steps", type=int, default=None)
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--threads", type=int, default=1)
@@ -60,7 +49,7 @@ def main(argv: list[str] | None = None) -> None:
             p.add_argument("--limit", type=int, default=0)
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
-    pred = _predictor(args)
+    pred = RoomPredictor.from_checkpoint(args.model, shape_ae=args.shape_ae)
     t0 = time.perf_counter()
     if args.cmd == "generate":
         scenes = pred.generate(args.num, seed=args.seed, steps=args.steps,

@@ -11,8 +11,8 @@ metrics of ``sgpredict evaluate`` (``--fid`` adds FID/KID); ``--k`` takes the fi
 only (several values: one row each).
 
 Usage:
-    .venv/bin/python benchmarks/best_of_k.py runs/s8/a/connect.jsonl runs/s8/b/connect.jsonl \\
-        --out runs/s8/bok --ref runs/h5b/train_ref1024_v2.jsonl --n 1024 --k 1,2 --fid
+    .venv/bin/python -m experiments.best_of_k runs/a/connect.jsonl runs/b/connect.jsonl \\
+        --out runs/bok --ref runs/train_ref1024.jsonl --n 1024 --k 1,2 --fid
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ of the implied noise estimate on real and on padding slots. A good denoiser beat
 at every t and approaches the spread of the data at large t.
 
 Usage:
-    .venv/bin/python benchmarks/rooms_denoise.py checkpoints/rooms.pt --data data/synth/val.jsonl
+    .venv/bin/python -m experiments.rooms_denoise checkpoints/rooms.pt --data data/synth/val.jsonl
 """
 
 from __future__ import annotations

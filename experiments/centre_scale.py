@@ -5,11 +5,11 @@ an ``OUT/samples.pt``) after multiplying every slot's centre by each factor in `
 (about the scene centre, shapes unchanged), with the raw decoding (``--raw``) or the
 predictor's default clean-up, and prints FID/KID, room IoU, degree MMD and the gap between
 connected rooms against ``--ref``. A diagnostic of the model's under-dispersed centres
-(docs/results.md, "Session 5"), not a step of the predictor.
+(``experiments/geometry_dispersion.py``), not a step of the predictor.
 
 Usage:
-    .venv/bin/python benchmarks/centre_scale.py runs/s4/abl1024_hub/samples.pt --n 512 \\
-        --ref runs/h5b/train_ref1024_v2.jsonl --scales 1.0,1.1,1.2 --raw
+    .venv/bin/python -m experiments.centre_scale runs/cleanup/samples.pt --n 512 \\
+        --ref runs/train_ref1024.jsonl --scales 1.0,1.1,1.2 --raw
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import json
 
 import torch
 
+from benchmarks._common import CLEANUPS
 from sgpredict.metrics.report import EvaluateOptions, evaluate_scenes, table_values
 from sgpredict.rooms.model import SampleOutput
 from sgpredict.rooms.predictor import RoomPredictor
@@ -36,11 +37,10 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     saved = torch.load(args.samples, weights_only=True)["out"]
-    pred = RoomPredictor.from_checkpoint(args.checkpoint)
-    pred.set_raw(args.raw)
-    # as in the documented runs: session 8's notch filling and session 9's cycle breaking off
-    pred.fill_notch_area, pred.break_cycles = 0.0, False
-    steps = pred._steps(None)
+    # the clean-up of the documented runs: no notch filling, no cycle breaking
+    cleanup = "raw" if args.raw else CLEANUPS["connect"]
+    pred = RoomPredictor.from_checkpoint(args.checkpoint, cleanup=cleanup)
+    steps = pred.sampling_steps()
     for scale in (float(s) for s in args.scales.split(",")):
         geometry = saved["geometry"].clone()
         geometry[..., :2] *= scale  # (B, N, 2) normalised centres

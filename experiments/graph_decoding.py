@@ -22,23 +22,27 @@ the scene files decoded (with the same geometry) from the ``i``-th ``--samples``
 by its rooms and its graph rebuilt under each variant (``selected`` in the output).
 
 Usage:
-    .venv/bin/python benchmarks/graph_decoding.py checkpoints/rooms.pt --ref $R \\
-        --samples runs/s4/abl1024_hub/samples.pt runs/s8/seed1/samples.pt --out runs/graphs
+    .venv/bin/python -m experiments.graph_decoding checkpoints/rooms.pt --ref $R \\
+        --samples runs/cleanup/samples.pt runs/seed1/samples.pt --out runs/graphs
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import torch
 from scipy.sparse.csgraph import connected_components
 
+from sgpredict.geometry.compact import DOOR_WIDTH
 from sgpredict.geometry.polygons import to_shapely
 from sgpredict.metrics import graph
 from sgpredict.metrics.report import load_scene_set
+from sgpredict.rooms.cleanup import JoinGraph, Layout
 from sgpredict.rooms.connectivity import (
     JOIN_RULES,
     connect_components,
@@ -46,33 +50,39 @@ from sgpredict.rooms.connectivity import (
     touching_pairs,
 )
 from sgpredict.rooms.model import SampleOutput
-from sgpredict.rooms.predictor import DOOR_WIDTH, RoomPredictor
+from sgpredict.rooms.predictor import RoomPredictor
+
+
+@dataclass
+class Record:
+    """A clean-up step that changes nothing: it records the slots of the rooms and which rooms
+    share a wall (the inputs of the graph joining that follows it)."""
+
+    records: list[dict] = field(default_factory=list)
+    name: ClassVar[str] = "record"
+
+    def __call__(self, layout: Layout) -> None:
+        geoms = [to_shapely(np.asarray(p, dtype=np.float64)).buffer(0) for p in layout.polygons]
+        many = len(geoms) > 1
+        self.records.append(
+            {
+                "slots": list(layout.slots),
+                "touching": touching_pairs(geoms, DOOR_WIDTH) if many else np.zeros((1, 1)),
+            }
+        )
 
 
 def capture(pred: RoomPredictor, samples: SampleOutput, n: int) -> list[dict]:
-    """Decode ``n`` samples with ``pred``; per scene the slots of its rooms and the touching
-    matrix of the final rooms (the inputs of the connection step)."""
-    records: dict[int, dict] = {}
-    original = pred._connecting_edges
-
-    def hook(out, k, rooms, conns, slot_room, known=None):
-        slot_of = {rid: slot for slot, rid in slot_room.items()}
-        geoms = [to_shapely(np.asarray(r.polygon, dtype=np.float64)).buffer(0) for r in rooms]
-        records[k] = {
-            "slots": [slot_of[r.id] for r in rooms],
-            "touching": touching_pairs(geoms, DOOR_WIDTH) if len(rooms) > 1 else np.zeros((1, 1)),
-        }
-        return original(out, k, rooms, conns, slot_room, known)
-
-    pred._connecting_edges = hook
-    try:
-        for k in range(n):
-            scene = pred.decode_generated(samples, k, 0, 0, k)
-            records.setdefault(k, {"slots": [], "touching": np.zeros((0, 0))})
-            assert len(records[k]["slots"]) == len(scene.rooms)
-    finally:
-        pred._connecting_edges = original
-    return [records[k] for k in range(n)]
+    """Decode ``n`` samples with ``pred``'s generation clean-up; per scene the slots of its
+    rooms and the touching matrix of the final rooms (the inputs of the graph joining)."""
+    record = Record()
+    steps = pred.generation_steps
+    last = max(i for i, s in enumerate(steps) if isinstance(s, JoinGraph))
+    cleanup = (*steps[:last], record, *steps[last:])
+    for k in range(n):
+        scene = pred.decode_generated(samples, k, 0, 0, k, cleanup=cleanup)
+        assert len(record.records[k]["slots"]) == len(scene.rooms)
+    return record.records
 
 
 def room_graph(rec: dict, edges: np.ndarray, scores: np.ndarray, threshold: float, rule: str,
@@ -90,7 +100,7 @@ def room_graph(rec: dict, edges: np.ndarray, scores: np.ndarray, threshold: floa
     e = np.triu(e, 1)
     b = scores[np.ix_(s, s)]
     if tree is not None:
-        # the predictor's forest (RoomPredictor.break_cycles), plus the confident cycle edges
+        # the predictor's forest (JoinGraph.break_cycles), plus the confident cycle edges
         e = np.triu(spanning_forest(e, b), 1) | (e & (b >= tree))
     adj[e] = 1
     adj = np.maximum(adj, adj.T)
@@ -125,8 +135,6 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     ref = [graph.adjacency(s) for _, s in load_scene_set(args.ref, "reference")]
     pred = RoomPredictor.from_checkpoint(args.checkpoint)
-    pred.set_raw(False)
-    pred.candidates = 1
     data = []
     for i, path in enumerate(args.samples):
         saved = torch.load(path, weights_only=True)["out"]
