@@ -6,7 +6,7 @@ box of its rooms are handed to the rooms around them
 with ``--keep-area RAW`` (the same scenes decoded raw, e.g. a ``raw.jsonl`` of
 ``cleanup_ablation.py`` from the same samples) the layout is then scaled about the centre of
 its bounding box so that the union of its rooms covers the sum of the raw rooms' areas. The
-geometry is what ``RoomPredictor`` returns with ``fill_notch_area`` set; the connections are
+geometry is what the :class:`sgpredict.rooms.cleanup.FillNotches` step makes; the connections are
 the input's (the predictor re-runs its connectivity repair after the fill). Writes ``OUT``
 (JSONL) and prints the mean compactness (union over bounding box) before and after.
 

@@ -1,7 +1,7 @@
 """How the sampled traversability edges are decoded into a room graph, on several seeds.
 
 The room graph of a generated scene is the network's sampled edges with a belief of at least
-``min_edge_belief`` (``RoomPredictor.min_edge_belief``), plus the edges
+``min_edge_belief`` (:class:`sgpredict.rooms.cleanup.BeliefFilter`), plus the edges
 :func:`sgpredict.rooms.connectivity.connect_components` adds so every room is reachable
 (``--rules``: which pair joins two pieces first). This script decodes cached raw samples
 (``samples.pt`` files of ``cleanup_ablation.py``, one per seed) once with the predictor's

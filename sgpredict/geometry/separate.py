@@ -1,7 +1,7 @@
 """Push overlapping rooms apart by translation, keeping their shapes (ours, not the paper's).
 
 The room diffusion decodes every room on its own, so two decoded rooms may overlap. Clipping
-one by the other (:meth:`sgpredict.rooms.predictor.RoomPredictor._decode_free`) removes the
+one by the other (:class:`sgpredict.rooms.cleanup.Clip`) removes the
 overlap but cuts notches into the larger room. :func:`separate_rooms` moves rooms instead: for
 each overlapping pair the intersection's bounding box gives the cheaper axis (its thinner
 side) and the distance that makes the two rooms touch along it; the pair is pushed apart along

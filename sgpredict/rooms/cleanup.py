@@ -124,10 +124,6 @@ class Layout:
     added: list[tuple[int, int]] = field(default_factory=list)
     dropped: list[dict] = field(default_factory=list)
 
-    @property
-    def num_fixed(self) -> int:
-        return sum(self.fixed)
-
     def new_rooms(self) -> list[int]:
         """Positions of the new rooms in :attr:`polygons`."""
         return [i for i, keep in enumerate(self.fixed) if not keep]

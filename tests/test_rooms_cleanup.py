@@ -1,0 +1,101 @@
+"""The clean-up steps of the room layer on hand-made layouts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+
+from sgpredict.errors import InputError
+from sgpredict.geometry.polygons import to_shapely
+from sgpredict.rooms import cleanup
+from sgpredict.rooms.cleanup import (
+    PRESETS,
+    BeliefFilter,
+    Clip,
+    FillNotches,
+    JoinGraph,
+    Layout,
+    Separate,
+)
+
+
+def box(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=np.float64)
+
+
+def layout(polygons, fixed=None, edges=None, scores=None) -> Layout:
+    n = len(polygons)
+    fixed = fixed or [False] * n
+    edges = np.zeros((n, n), dtype=np.int64) if edges is None else np.asarray(edges)
+    scores = np.ones((n, n), dtype=np.float32) if scores is None else np.asarray(scores)
+    return Layout(
+        polygons=[np.asarray(p, dtype=np.float64) for p in polygons],
+        fixed=list(fixed),
+        slots=list(range(n)),
+        labels=[None if f else "bedroom" for f in fixed],
+        sampled=edges.copy(),
+        scores=scores,
+        edges=edges.copy(),
+    )
+
+
+def overlap(polys) -> float:
+    geoms = [to_shapely(p) for p in polys]
+    return sum(
+        geoms[i].intersection(geoms[j]).area
+        for i in range(len(geoms))
+        for j in range(i + 1, len(geoms))
+    )
+
+
+def test_clip_places_the_smaller_room_first_and_drops_what_is_mostly_covered():
+    big, small, inside = box(0, 0, 6, 4), box(5, 0, 8, 3), box(1, 1, 2.5, 2)
+    lay = layout([big, small, inside])
+    Clip(each_other=True)(lay)
+    assert overlap(lay.polygons) == pytest.approx(0.0, abs=1e-9)
+    kept = sorted(round(to_shapely(p).area, 3) for p in lay.polygons)
+    assert kept[:2] == [1.5, 9.0]  # the smaller rooms stay whole: the big one gives way
+    assert 0.25 * 24.0 < kept[2] <= 24.0 - 3.0 - 1.5  # (cut free of the hole around "inside")
+    assert all(not to_shapely(p).interiors for p in lay.polygons)
+    assert lay.dropped == []
+    lay = layout([box(0, 0, 4, 4), box(0.1, 0.1, 3.9, 3.9)])  # one room almost covers the other
+    Clip(each_other=True)(lay)
+    assert len(lay.polygons) == 1 and lay.dropped[0]["reason"] == "inside observed space"
+
+
+def test_steps_never_move_fixed_rooms_and_separation_removes_overlap():
+    observed, new = box(0, 0, 4, 4), box(3, 0, 7, 4)
+    lay = layout([observed, new], fixed=[True, False])
+    lay.observed = shapely.box(0, 0, 4, 4)
+    cleanup.run(PRESETS["completion"], lay)
+    assert np.array_equal(lay.polygons[0], observed)
+    assert to_shapely(lay.polygons[1]).area == pytest.approx(16.0)  # pushed, not cut
+    assert overlap(lay.polygons) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_belief_filter_and_graph_joining():
+    a, b, c = box(0, 0, 3, 3), box(3, 0, 6, 3), box(6, 0, 9, 3)
+    edges = np.ones((3, 3), dtype=np.int64) - np.eye(3, dtype=np.int64)
+    scores = np.full((3, 3), 0.3, dtype=np.float32)
+    lay = layout([a, b, c], edges=edges, scores=scores)
+    BeliefFilter(min_belief=0.5)(lay)
+    assert lay.edges.sum() == 0 and lay.output_pairs() == []
+    JoinGraph()(lay)
+    assert sorted(lay.added) == [(0, 1), (1, 2)]  # rooms sharing walls, the fewest edges
+    tree = layout([a, b, c], edges=edges, scores=scores)
+    JoinGraph(break_cycles=True)(tree)
+    assert len(tree.output_pairs()) == 2 and tree.added == []  # the triangle became a path
+
+
+def test_presets_and_compositions():
+    assert [type(s) for s in PRESETS["raw"]] == [Clip]
+    assert cleanup.resolve("generation") == PRESETS["generation"]
+    wide = cleanup.replace("generation", FillNotches(max_area=20.0), Separate(0.1))
+    assert cleanup.find(wide, FillNotches).max_area == 20.0
+    assert [s.min_push_fraction for s in wide if isinstance(s, Separate)] == [0.1, 0.1]
+    assert cleanup.find(cleanup.without("generation", FillNotches), FillNotches) is None
+    with pytest.raises(InputError, match="preset"):
+        cleanup.resolve("tidy")
+    with pytest.raises(InputError, match="not a clean-up step"):
+        cleanup.resolve([object()])
