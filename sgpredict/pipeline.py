@@ -24,10 +24,13 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from .errors import InputError, SgpredictError
 from .schema import SceneGraph, check_scene
+
+if TYPE_CHECKING:  # the room layer imports torch: loaded on first use only
+    from .rooms.completer import RoomCompleter
 
 Method = Literal["diffusion", "retrieval"]
 METHODS: tuple[str, ...] = ("diffusion", "retrieval")
@@ -66,7 +69,7 @@ class Completer:
     #: Seconds spent per stage since the completer was made (``room_network_s``: the room
     #: network's reverse chains; ``rooms_s``/``objects_s``: the layers of batched runs).
     timings: dict[str, float] = field(default_factory=dict, repr=False)
-    _rooms: object | None = field(default=None, repr=False)
+    _rooms: RoomCompleter | None = field(default=None, repr=False)
     _objects: object | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -82,16 +85,18 @@ class Completer:
         return folder
 
     @property
-    def rooms(self):
-        """The room-layer predictor (loaded on first use)."""
+    def rooms(self) -> RoomCompleter:
+        """The room-layer completer of :attr:`method` (loaded on first use)."""
         if self._rooms is None:
             folder = self._folder()
             if self.method == "diffusion":
                 from .rooms.predictor import RoomPredictor
 
                 # the shape autoencoder is found by the SHA-256 the room model records
-                predictor = RoomPredictor.from_checkpoint(folder / "rooms.pt", device=self.device)
-                predictor.set_raw(self.raw)
+                cleanup = "raw" if self.raw else "default"
+                predictor = RoomPredictor.from_checkpoint(
+                    folder / "rooms.pt", device=self.device, cleanup=cleanup
+                )
                 if self.manhattan is not None and self.manhattan != predictor.manhattan:
                     from .rooms.predictor import postprocess_to_polygon
 
@@ -120,7 +125,7 @@ class Completer:
 
     @property
     def max_rooms(self) -> int | None:
-        return getattr(self.rooms, "max_rooms", None)
+        return self.rooms.max_rooms
 
     def complete(
         self,
@@ -149,11 +154,7 @@ class Completer:
                 raise InputError("retrieval completion needs at least one observed or partial room")
         if self.method == "diffusion":
             self._guide(completion=True)
-            samples = self.rooms.complete(
-                scene, num_samples=num_samples, seed=seed, steps=self.steps
-            )
-        else:
-            samples = self.rooms.complete(scene, num_samples=num_samples, seed=seed)
+        samples = self.rooms.complete(scene, num_samples=num_samples, seed=seed, steps=self.steps)
         completed = []
         for i, sample in enumerate(samples):
             if self.with_objects:

@@ -3,9 +3,9 @@
 A generated layout the clean-up could not make compact is a poor sample: apartments tile a
 compact footprint (the synthetic ones cover 97 % of their bounding box, the bundled model's
 cleaned samples 73 %). Sampling K layouts per scene and keeping the most compact one makes
-the set look far more like real plans (docs/results.md, session 8), but compactness falls
-with the number of rooms, so keeping the plain maximum favours small layouts (rooms per scene
-7.07 -> 6.66 at K = 4, room-count KL 2.7 -> 8.2).
+the set look far more like real plans (docs/results.md, "Best-of-K generation"), but
+compactness falls with the number of rooms, so keeping the plain maximum favours small
+layouts (rooms per scene 7.07 -> 6.66 at K = 4, room-count KL 2.7 -> 8.2).
 
 The score is therefore the candidate's compactness *ranked among the model's own samples with
 as many rooms* (the empirical CDF per room count, from a calibration set of the same model and
@@ -15,7 +15,7 @@ most compact wins. Without a calibration only candidates with as many rooms as t
 compared (also count-neutral, but fewer candidates take part).
 
 The calibration is a small JSON file next to the room checkpoint (``rooms_candidates.json``),
-bound to the checkpoint by its SHA-256 and made by ``benchmarks/calibrate_candidates.py``.
+bound to the checkpoint by its SHA-256 and made by ``python -m tools.calibrate_candidates``.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..errors import InputError
 from ..geometry.footprint import footprint_compactness
+from ..schema import SceneGraph
 
 FORMAT = "sgpredict.candidate_calibration"
 FILENAME = "rooms_candidates.json"
@@ -131,3 +132,27 @@ def candidate_scores(
     first = len(layouts[0]) if layouts else 0
     scores = [c if len(p) == first else -1.0 for p, c in zip(layouts, comp, strict=True)]
     return scores, comp, "same_count"
+
+
+def pick_candidate(
+    tried: Sequence[SceneGraph], calibration: CandidateCalibration | None
+) -> SceneGraph:
+    """The best of the candidate layouts ``tried`` of one scene (:func:`candidate_scores`; the
+    first on ties), its ``metadata.room_predictor.candidates`` saying how it was chosen."""
+    if len(tried) == 1:
+        return tried[0]
+    layouts = [[np.asarray(r.polygon, dtype=np.float64) for r in s.rooms] for s in tried]
+    scores, comp, rule = candidate_scores(layouts, calibration)
+    best = max(range(len(tried)), key=lambda j: (scores[j], comp[j], -j))
+    chosen = tried[best]
+    meta = dict(chosen.metadata)
+    info = dict(meta.get("room_predictor", {}))
+    info["candidates"] = {
+        "count": len(tried),
+        "chosen": best,
+        "rule": rule,
+        "score": [round(float(x), 4) for x in scores],
+        "compactness": [round(float(x), 4) for x in comp],
+    }
+    meta["room_predictor"] = info
+    return chosen.model_copy(update={"metadata": meta})
