@@ -21,6 +21,6 @@ for V in $VARIANTS; do
   sgpredict train rooms --variant "$V" --data data/synth --out "$O" --config configs/rooms.toml \
     --set train.steps="$STEPS" --set train.max_minutes=120 --set model.net.dropout=0 \
     --set train.lr_decay_every=0 $EXTRA --json > "$O.log" 2>&1
-  python benchmarks/rooms_quality.py "$O/model.pt" --out "$O/q" --ref "$REF" --n 1024 --raw \
+  python -m benchmarks.rooms_quality "$O/model.pt" --out "$O/q" --ref "$REF" --n 1024 --raw \
     --fid > "$O/q.log" 2>&1
 done

@@ -18,6 +18,7 @@ LAYERS: list[set[str]] = [
     {"geometry", "models", "diffusion"},
     {"schema"},
     {"io", "schema_export"},
+    {"resources"},
     {"checkpoints"},
     {"data"},
     {"train"},
@@ -25,13 +26,13 @@ LAYERS: list[set[str]] = [
     {"pipeline"},
     {"render"},
     {"metrics", "query"},
+    {"api", "batch"},
     {"cli"},
 ]
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}
 
-#: Module import cycles tolerated: the object metrics and the evaluation report import each
-#: other (inside functions). An entry excuses only that cycle; delete it once the cycle is gone.
-ALLOWED_CYCLES = {frozenset({"sgpredict.metrics.objects", "sgpredict.metrics.report"})}
+#: Module import cycles tolerated (none): an entry would excuse only that one cycle.
+ALLOWED_CYCLES: set[frozenset[str]] = set()
 
 
 def module_name(path: Path) -> str:
