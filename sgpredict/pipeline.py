@@ -64,7 +64,7 @@ class Completer:
     #: :mod:`sgpredict.rooms.guidance`): rooms that do not overlap before any clean-up.
     #: None = the measured best of each task: on for completion (FID 20.5 -> 18.7 on the
     #: masked test split, 63.2 -> 58.3 on the real houses), off for unconditioned generation
-    #: (where the clean-up does better without it); docs/results.md, "Layout guidance".
+    #: (where the clean-up does better without it); docs/results.md, "Unconditioned generation".
     guidance: bool | None = None
     #: Seconds spent per stage since the completer was made (``room_network_s``: the room
     #: network's reverse chains; ``rooms_s``/``objects_s``: the layers of batched runs).

@@ -8,7 +8,7 @@ evaluate), checks that every scene was made by it (``metadata.room_predictor
 of ``sgpredict generate``; a ``manifest.json`` in the output's folder gets the file's SHA-256
 (checked when the predictor loads it). Prints the calibration's summary as JSON.
 
-Usage (the bundled calibration, docs/results.md "Best-of-K generation"):
+Usage (the bundled calibration, docs/results.md "Unconditioned generation"):
     sgpredict generate -n 1024 --seed 101 --candidates 1 --no-objects -o runs/pool101.jsonl
     sgpredict generate -n 1024 --seed 102 --candidates 1 --no-objects -o runs/pool102.jsonl
     .venv/bin/python -m tools.calibrate_candidates runs/pool101.jsonl \\

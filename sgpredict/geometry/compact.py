@@ -225,7 +225,7 @@ def connected_gaps(polygons: Sequence[np.ndarray], connections: Sequence[tuple[i
 
 
 #: Defaults of :func:`snap_walls`, picked on 512 unconditioned samples of the bundled room
-#: model (FID against the training split; docs/results.md, "Clean-up"): metres of gap closed,
+#: model (FID against the training split; docs/results.md, "Unconditioned generation"): metres of gap closed,
 #: share of a wall the facing room must cover, metres an outer wall moves to line up, passes.
 SNAP_GAP = 2.5
 SNAP_COVER = 0.3

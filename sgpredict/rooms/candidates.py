@@ -3,7 +3,7 @@
 A generated layout the clean-up could not make compact is a poor sample: apartments tile a
 compact footprint (the synthetic ones cover 97 % of their bounding box, the bundled model's
 cleaned samples 73 %). Sampling K layouts per scene and keeping the most compact one makes
-the set look far more like real plans (docs/results.md, "Best-of-K generation"), but
+the set look far more like real plans (docs/results.md, "Unconditioned generation"), but
 compactness falls with the number of rooms, so keeping the plain maximum favours small
 layouts (rooms per scene 7.07 -> 6.66 at K = 4, room-count KL 2.7 -> 8.2).
 

@@ -9,14 +9,14 @@ connections (rooms are reached through circulation spaces, the hubs of the graph
 a living room), then rooms that share a wall (a door needs one), then by the network's belief
 in the edge (:attr:`sgpredict.rooms.model.SampleOutput.edge_scores`) (the ``hubs`` rule of
 :data:`JOIN_RULES`; completion's). Sampled edges are never removed by it. Ours, not the
-paper's; the rule was chosen on the degree statistics (docs/results.md, "Clean-up steps").
+paper's; the rule was chosen on the degree statistics (docs/results.md, "Unconditioned generation").
 
 Generation (the ``generation`` clean-up preset, :class:`sgpredict.rooms.cleanup.JoinGraph`
 with ``break_cycles``) first reduces the sampled edges to their maximum-belief spanning
 forest (:func:`spanning_forest`: the training plans are trees 96 % of the time, the sampled
 graphs close cycles 3x as often) and joins the pieces through rooms that share a wall first
 (``wall-hubs``), which brings the degree statistics closest to the data's (docs/results.md,
-"Room graphs as trees").
+"Unconditioned generation").
 """
 
 from __future__ import annotations
@@ -132,7 +132,7 @@ def spanning_forest(edges: np.ndarray, scores: np.ndarray) -> np.ndarray:
     ``2 - belief``, ties broken by scipy's order), so each piece of the graph keeps the same
     rooms and becomes a tree. Used by generation, where each pair's edge is sampled on its own
     and the sampled graphs close a cycle 3x as often as the training plans
-    (docs/results.md, "Room graphs as trees").
+    (docs/results.md, "Unconditioned generation").
     """
     from scipy.sparse.csgraph import minimum_spanning_tree
 

@@ -40,7 +40,7 @@ from .encoding import CENTRE_SCALE, symmetric_from_upper
 
 #: The setting ``RoomPredictor.use_guidance()`` (``--guide``) applies: every overlap removed,
 #: connected and facing rooms (gap < 1 m) pulled together, 10 gradient steps per reverse step,
-#: at every step (docs/results.md, "Layout guidance").
+#: at every step (docs/results.md, "Unconditioned generation").
 DEFAULT_GUIDANCE: dict[str, float] = {
     "overlap": 1.0,
     "attract": 1.0,
