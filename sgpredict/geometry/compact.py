@@ -225,8 +225,9 @@ def connected_gaps(polygons: Sequence[np.ndarray], connections: Sequence[tuple[i
 
 
 #: Defaults of :func:`snap_walls`, picked on 512 unconditioned samples of the bundled room
-#: model (FID against the training split; docs/results.md, "Unconditioned generation"): metres of gap closed,
-#: share of a wall the facing room must cover, metres an outer wall moves to line up, passes.
+#: model (FID against the training split; docs/results.md, "Unconditioned generation"): metres
+#: of gap closed, share of a wall the facing room must cover, metres an outer wall moves to
+#: line up, passes.
 SNAP_GAP = 2.5
 SNAP_COVER = 0.3
 SNAP_ALIGN = 1.0
