@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import typer
 
+from ..errors import InputError
 from .train_cmd import (
     CONFIG_OPTION,
     DATA_OPTION,
@@ -34,6 +36,11 @@ def train_rooms_cmd(
     shape_ae: Path | None = typer.Option(
         None, "--shape-ae", help="Shape autoencoder checkpoint (default: checkpoints/shape_ae.pt)."
     ),
+    init: Path | None = typer.Option(
+        None,
+        "--init",
+        help="Room checkpoint to fine-tune from (e.g. checkpoints/rooms.pt; config key init).",
+    ),
     overrides: list[str] = SET_OPTION,
     device: str | None = DEVICE_OPTION,
     resume: bool = RESUME_OPTION,
@@ -44,6 +51,9 @@ def train_rooms_cmd(
     Example: sgpredict train rooms --variant cont-label-disc-edge --data data/synth --out runs/rooms
 
     Options: --config configs/rooms.toml, --set train.max_minutes=45, --shape-ae PATH.
+
+    Conditional denoiser, fine-tuned from the bundled model: sgpredict train rooms --data
+    data/synth --out runs/rooms_cond --config configs/rooms_cond.toml --init checkpoints/rooms.pt
     """
     from ..rooms.train import RoomsTrainConfig, train_rooms
     from ..rooms.variants import get_variant
@@ -52,6 +62,10 @@ def train_rooms_cmd(
     if variant is not None:
         get_variant(variant)  # a clear error before anything is loaded
         extra.append(f'model.variant="{variant}"')
+    if init is not None:
+        if not init.is_file():
+            raise InputError(f"{init}: checkpoint not found")
+        extra.append(f"init={json.dumps(str(init))}")
     cfg = load_train_config(config, RoomsTrainConfig, overrides, device, extra)
     summary = train_rooms(data, out, cfg, shape_ae=shape_ae, resume=resume)
     report_run(

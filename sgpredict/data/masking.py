@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 from shapely.geometry import MultiPolygon, Polygon, box
 from shapely.geometry.polygon import orient
+from shapely.ops import unary_union
 
 from ..errors import InputError
 from ..io.json import dump_scene, load_scenes
@@ -221,3 +222,117 @@ def mask_dataset(
     if totals["scenes"] == 0:
         raise InputError(f"{src}: no scenes to mask")
     return totals
+
+
+# ---------------------------------------------------------------------- masks as arrays
+# Training draws many masks per scene; these give what a mask leaves seen without building a
+# partial SceneGraph: per room a status ("observed", "partial", "door": not seen but known to
+# exist behind a seen connection, or "removed") and the seen polygon of partial rooms, per
+# object whether it is seen.
+
+
+class RoomMask:
+    """What one mask of a scene leaves seen (rooms and objects in the scene's order)."""
+
+    def __init__(
+        self, status: list[str], seen: list[Polygon | None], objects_seen: list[bool]
+    ) -> None:
+        self.status = status
+        self.seen = seen
+        self.objects_seen = objects_seen
+
+
+def _objects_seen(
+    scene: SceneGraph, status: list[str], regions: list[Polygon | None]
+) -> list[bool]:
+    """Objects of observed rooms are seen; of partial rooms when their centre lies in the
+    room's seen part."""
+    index = {r.id: i for i, r in enumerate(scene.rooms)}
+    out = []
+    for o in scene.objects:
+        i = index.get(o.room)
+        if i is None or status[i] in ("removed", "door"):
+            out.append(False)
+        elif status[i] == "observed":
+            out.append(True)
+        else:
+            region = regions[i]
+            out.append(bool(region is not None and region.covers(_point(*o.position[:2]))))
+    return out
+
+
+def patch_room_mask(scene: SceneGraph, rng: np.random.Generator) -> RoomMask:
+    """The rectangular-patch protocol (:func:`sample_patch`, :func:`mask_scene`) as arrays."""
+    patch = sample_patch(scene, rng)
+    pbox = box(*patch)
+    status, seen = [], []
+    for p in _room_polys(scene):
+        s, piece = _classify(p, pbox)
+        status.append(s)
+        seen.append(piece)
+    x0, y0, x1, y1 = patch
+    index = {r.id: i for i, r in enumerate(scene.rooms)}
+    objects = [
+        o.room in index
+        and status[index[o.room]] != "removed"
+        and x0 <= o.position[0] <= x1
+        and y0 <= o.position[1] <= y1
+        for o in scene.objects
+    ]
+    return RoomMask(status, seen, objects)
+
+
+#: Robot-like masks: fraction of the rooms the walk visits, reach of the view beyond the
+#: walk (m), probability that a frontier room is not seen at all (only its door).
+WALK_FRACTION = (0.15, 0.7)
+WALK_VIEW = (0.4, 3.0)
+DOOR_ONLY = 0.2
+
+
+def walk_room_mask(scene: SceneGraph, rng: np.random.Generator) -> RoomMask:
+    """A robot-like observation: a random walk over the room graph.
+
+    Rooms on the walk are observed; rooms connected to the walk (the frontier) are seen in
+    part: their polygon clipped to the walk's rooms grown by a random reach of 0.4-3 m (a
+    sliver counts as not seen), or, with probability 0.2, not seen at all except for the
+    door (status "door"); every other room is removed. The walk starts in a uniformly drawn
+    room and visits a random 15-70 % of the rooms (at least one) where the graph allows.
+    """
+    polys = _room_polys(scene)
+    n = len(polys)
+    if n == 0:
+        raise InputError("scene has no rooms to mask")
+    index = {r.id: i for i, r in enumerate(scene.rooms)}
+    nbrs: list[set[int]] = [set() for _ in range(n)]
+    for c in scene.connections:
+        i, j = index.get(c.source), index.get(c.target)
+        if i is not None and j is not None and i != j:
+            nbrs[i].add(j)
+            nbrs[j].add(i)
+    target = max(1, int(round(float(rng.uniform(*WALK_FRACTION)) * n)))
+    cur = int(rng.integers(n))
+    visited = [cur]
+    for _ in range(8 * n):
+        if len(visited) >= target or not nbrs[cur]:
+            break
+        cur = int(rng.choice(sorted(nbrs[cur])))
+        if cur not in visited:
+            visited.append(cur)
+    walk = set(visited)
+    frontier = sorted({j for i in walk for j in nbrs[i]} - walk)
+    status = ["removed"] * n
+    seen: list[Polygon | None] = [None] * n
+    for i in walk:
+        status[i] = "observed"
+    if frontier:
+        reach = float(rng.uniform(*WALK_VIEW))
+        region = unary_union([polys[i] for i in walk]).buffer(reach, join_style=2)
+        for j in frontier:
+            if rng.random() < DOOR_ONLY:
+                status[j] = "door"
+                continue
+            s, piece = _classify(polys[j], region)
+            status[j] = "door" if s == "removed" else s
+            seen[j] = piece
+    regions = [seen[i] if status[i] == "partial" else None for i in range(n)]
+    return RoomMask(status, seen, _objects_seen(scene, status, regions))

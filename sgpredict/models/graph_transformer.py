@@ -6,7 +6,13 @@ The network sees a fully connected graph of ``N`` node slots with
 * edge features ``E`` of shape (B, N, N, edge_in) (symmetric; the diagonal is ignored),
 * a diffusion time ``t`` of shape (B,) in [0, 1] (the step index divided by T), turned into a
   sinusoidal embedding that is the initial global feature ``y`` (B, dy),
-* a node mask (B, N) that marks real slots (padding slots take part in nothing).
+* a node mask (B, N) that marks real slots (padding slots take part in nothing),
+* optionally, conditioning features per node ``C_x`` (B, N, cond_node_in) and per pair ``C_e``
+  (B, N, N, cond_edge_in) (what is known of the graph, for inpainting). They enter through
+  their own 2-layer MLPs whose last layer starts at zero, added to the embedded X and E, so a
+  network given conditioning inputs computes exactly what it computed without them until
+  training moves those weights (the zero-initialised-projection recipe of inpainting
+  fine-tunes).
 
 Each block (:class:`GraphTransformerLayer`) does what DiGress's "XEy" layer does, written here
 from the description in REFERENCE.md section 3:
@@ -58,6 +64,9 @@ class GraphTransformerConfig:
     #: Width of the per-channel attention scores (B, N, N, attn_dim); None = dx (DiGress).
     #: A smaller width cuts the cost of the memory-bound pair tensors on a CPU.
     attn_dim: int | None = None
+    #: Width of the per-node / per-pair conditioning inputs (0: none).
+    cond_node_in: int = 0
+    cond_edge_in: int = 0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -123,6 +132,14 @@ class _PoolToGlobal(nn.Module):
 def _ffn(d: int, hidden: int, dropout: float) -> nn.Sequential:
     """The feed-forward network of a block: d -> hidden -> d with ReLU and dropout."""
     return nn.Sequential(nn.Linear(d, hidden), nn.ReLU(), nn.Dropout(dropout), nn.Linear(hidden, d))
+
+
+def _zero_last_mlp(d_in: int, hidden: int, d_out: int) -> nn.Sequential:
+    """d_in -> hidden -> d_out with ReLU; the last layer's weight and bias are zero."""
+    mlp = nn.Sequential(nn.Linear(d_in, hidden), nn.ReLU(), nn.Linear(hidden, d_out))
+    nn.init.zeros_(mlp[2].weight)
+    nn.init.zeros_(mlp[2].bias)
+    return mlp
 
 
 class GraphTransformerLayer(nn.Module):
@@ -241,13 +258,25 @@ class GraphTransformer(nn.Module):
         self.in_x = nn.Sequential(nn.Linear(cfg.node_in, dx), nn.ReLU(), nn.Linear(dx, dx))
         self.in_e = nn.Sequential(nn.Linear(cfg.edge_in, de), nn.ReLU(), nn.Linear(de, de))
         self.in_y = nn.Sequential(nn.Linear(dy, dy), nn.ReLU(), nn.Linear(dy, dy))
+        # Conditioning inputs (optional): 2-layer MLPs whose last layer is zero at initialisation.
+        self.cond_x = _zero_last_mlp(cfg.cond_node_in, dx, dx) if cfg.cond_node_in else None
+        self.cond_e = _zero_last_mlp(cfg.cond_edge_in, cfg.ffn_e, de) if cfg.cond_edge_in else None
         self.layers = nn.ModuleList(GraphTransformerLayer(cfg) for _ in range(cfg.num_layers))
         self.out_x = nn.Sequential(nn.Linear(dx, dx), nn.ReLU(), nn.Linear(dx, cfg.node_out))
         self.out_e = nn.Sequential(nn.Linear(de, de), nn.ReLU(), nn.Linear(de, cfg.edge_out))
 
     def forward(
-        self, X: Tensor, E: Tensor, t: Tensor, node_mask: Tensor | None = None
+        self,
+        X: Tensor,
+        E: Tensor,
+        t: Tensor,
+        node_mask: Tensor | None = None,
+        cond_x: Tensor | None = None,
+        cond_e: Tensor | None = None,
     ) -> tuple[Tensor, Tensor]:
+        """``cond_x`` (B, N, cond_node_in) and ``cond_e`` (B, N, N, cond_edge_in): the
+        conditioning inputs of a network built with them (None: the branch is skipped, which
+        equals all-zero inputs only while its last layers are still zero)."""
         B, N, _ = X.shape
         if node_mask is None:
             node_mask = torch.ones(B, N, dtype=torch.bool, device=X.device)
@@ -258,6 +287,10 @@ class GraphTransformer(nn.Module):
         E = 0.5 * (E + E.transpose(1, 2))  # (B, N, N, edge_in): symmetric input
         h_x = self.in_x(X) * xm  # (B, N, dx)
         h_e = self.in_e(E) * em  # (B, N, N, de)
+        if self.cond_x is not None and cond_x is not None:
+            h_x = h_x + self.cond_x(cond_x) * xm  # (B, N, cond_node_in) -> (B, N, dx)
+        if self.cond_e is not None and cond_e is not None:
+            h_e = h_e + self.cond_e(cond_e) * em  # (B, N, N, cond_edge_in) -> (B, N, N, de)
         h_e = 0.5 * (h_e + h_e.transpose(1, 2))
         y = self.in_y(timestep_embedding(t, self.cfg.dy))  # (B, dy)
         for layer in self.layers:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +26,11 @@ from ..errors import InputError
 from ..io.files import atomic_write_bytes, sha256_file
 from ..io.json import load_scenes
 from ..schema import SceneGraph
+from ..vocab import NUM_OBJECT_LABELS
 from .encoding import (
     CENTRE_SCALE,
     MAX_ROOMS,
+    UNKNOWN_LABEL,
     EncodedScene,
     ShapeCodecLike,
     SlotBatch,
@@ -36,6 +39,19 @@ from .encoding import (
     label_index,
     rotate90,
     scene_origin,
+)
+from .observation import (
+    FREE,
+    OBSERVED,
+    PARTIAL,
+    UNSEEN,
+    Observation,
+    edge_states,
+    node_features,
+    object_bags,
+    observation_origin,
+    polygon_box,
+    slot_features,
 )
 
 ROTATIONS = (0, 1, 2, 3)
@@ -54,14 +70,11 @@ def encode_dataset(
     kept: list[SceneGraph] = []
     skipped = {"too_many_rooms": 0, "no_rooms": 0, "unknown_label": 0}
     for sc in scenes:
-        if not sc.rooms:
-            skipped["no_rooms"] += 1
-        elif len(sc.rooms) > max_rooms:
-            skipped["too_many_rooms"] += 1
-        elif any(r.label is None for r in sc.rooms):
-            skipped["unknown_label"] += 1
-        else:
+        problem = _unusable(sc, max_rooms)
+        if problem is None:
             kept.append(sc)
+        else:
+            skipped[problem] += 1
     polys = [[np.asarray(r.polygon, dtype=np.float64) for r in sc.rooms] for sc in kept]
     origins = [scene_origin(p) for p in polys]
     flat_index = [(s, i) for s, p in enumerate(polys) for i in range(len(p))]
@@ -94,6 +107,22 @@ def encode_dataset(
         )
         pos += n
     return out, skipped
+
+
+def _unusable(scene: SceneGraph, max_rooms: int) -> str | None:
+    """Why a scene cannot be a training scene (None: it can)."""
+    if not scene.rooms:
+        return "no_rooms"
+    if len(scene.rooms) > max_rooms:
+        return "too_many_rooms"
+    if any(r.label is None for r in scene.rooms):
+        return "unknown_label"
+    return None
+
+
+def usable_scenes(scenes: list[SceneGraph], max_rooms: int = MAX_ROOMS) -> list[SceneGraph]:
+    """The scenes :func:`encode_dataset` keeps, in the same order."""
+    return [sc for sc in scenes if _unusable(sc, max_rooms) is None]
 
 
 def _pack(encoded: list[EncodedScene]) -> dict:
@@ -189,3 +218,295 @@ def batch_from_dict(batch: dict) -> SlotBatch:
         edges=batch["edges"],
         occupied=batch["occupied"],
     )
+
+
+# ---------------------------------------------------------------------- conditional training
+# The conditional denoiser trains on scenes masked on the fly. The costly part of a mask (the
+# shapely clipping of rectangular patches and robot walks) is drawn once per scene into a
+# pool (:func:`observation_pool`, cached like the codes); each step then draws a pattern, one
+# pooled mask where the pattern needs one, and cheap per-room choices (labels and objects
+# known or not) with numpy, and builds the tensors with
+# :func:`sgpredict.rooms.observation.slot_features`, the function completion uses.
+
+POOL_VERSION = 1
+PATTERNS = ("drop", "patch", "walk", "full", "one_hidden")
+_STATUS_CODE = {"removed": 0, "observed": 1, "partial": 2, "door": 3}
+
+
+@dataclass
+class MaskingOptions:
+    """How conditional training examples are drawn (probabilities of the patterns sum to 1).
+
+    ``drop``: the condition dropped (all-zero observation, the building-centred frame of
+    unconditional training, so one checkpoint also serves generation); ``patch``: the
+    rectangular-patch protocol of :mod:`sgpredict.data.masking`; ``walk``: a robot-like walk
+    (:func:`~sgpredict.data.masking.walk_room_mask`); ``full``: every room observed (no
+    frontier: nothing to add); ``one_hidden``: one room hidden, all others observed.
+    """
+
+    drop: float = 0.15
+    patch: float = 0.3
+    walk: float = 0.3
+    full: float = 0.1
+    one_hidden: float = 0.15
+    #: probability that an example keeps every given label; otherwise each label of a seen
+    #: room is kept with a probability drawn from label_keep (uniform range)
+    all_labels: float = 0.5
+    label_keep: tuple[float, float] = (0.2, 1.0)
+    #: probability that an example knows no object at all / every seen room's objects;
+    #: otherwise each seen room's objects are known with probability room_objects
+    no_objects: float = 0.2
+    all_objects: float = 0.6
+    room_objects: float = 0.7
+    #: probability that a room seen only through its door is given as UNSEEN (else left out)
+    door_known: float = 0.5
+    #: probability that the hidden room of "one_hidden" is given as UNSEEN (else left out)
+    hidden_known: float = 0.2
+
+    def probabilities(self) -> np.ndarray:
+        p = np.array([getattr(self, k) for k in PATTERNS], dtype=np.float64)
+        if (p < 0).any() or p.sum() <= 0:
+            raise ValueError("masking pattern probabilities must be >= 0 with a positive sum")
+        return p / p.sum()
+
+
+def _scene_pool(scene: SceneGraph, seed: int, index: int, patches: int, walks: int) -> dict:
+    """Pooled masks of one scene: per mask room status (M, n), seen boxes (M, n, 4) and seen
+    object counts (M, n, 31); the rooms' own boxes (n, 4) and object counts (n, 31)."""
+    from ..data.masking import patch_room_mask, walk_room_mask
+
+    rng = np.random.default_rng([int(seed), int(index), 41])
+    ids = [r.id for r in scene.rooms]
+    room_boxes = np.stack([polygon_box(r.polygon) for r in scene.rooms]).astype(np.float32)
+    pairs = [(o.room, o.label) for o in scene.objects]
+    masks = [patch_room_mask(scene, rng) for _ in range(patches)]
+    masks += [walk_room_mask(scene, rng) for _ in range(walks)]
+    M, n = len(masks), len(ids)
+    status = np.zeros((M, n), dtype=np.int8)
+    boxes = np.zeros((M, n, 4), dtype=np.float32)
+    bags = np.zeros((M, n, NUM_OBJECT_LABELS), dtype=np.uint8)
+    for m, mask in enumerate(masks):
+        status[m] = [_STATUS_CODE[s] for s in mask.status]
+        for i, s in enumerate(mask.status):
+            if s == "observed":
+                boxes[m, i] = room_boxes[i]
+            elif s == "partial" and mask.seen[i] is not None:
+                boxes[m, i] = np.asarray(mask.seen[i].bounds, dtype=np.float32)
+        seen = [p for p, ok in zip(pairs, mask.objects_seen, strict=True) if ok]
+        bags[m] = np.minimum(object_bags(ids, seen), 255).astype(np.uint8)
+    return {
+        "status": status,
+        "boxes": boxes,
+        "bags": bags,
+        "room_boxes": room_boxes,
+        "room_bags": object_bags(ids, pairs),
+        "patches": np.array(patches),
+    }
+
+
+_POOL_SCENES: list[SceneGraph] = []
+
+
+def _pool_worker(args: tuple[int, int, int, int]) -> dict:
+    i, seed, patches, walks = args
+    return _scene_pool(_POOL_SCENES[i], seed, i, patches, walks)
+
+
+def observation_pool(
+    scenes: list[SceneGraph], seed: int = 0, patches: int = 6, walks: int = 10, workers: int = 1
+) -> list[dict]:
+    """Pooled masks of every scene (see :func:`_scene_pool`), ``patches`` rectangular-patch
+    masks and ``walks`` robot walks each; scene i's draws depend on (seed, i) only, so the
+    pool is the same however many ``workers`` processes build it."""
+    global _POOL_SCENES
+    jobs = [(i, seed, patches, walks) for i in range(len(scenes))]
+    if workers <= 1 or len(scenes) < 64:
+        pools = [_scene_pool(sc, seed, i, patches, walks) for i, sc in enumerate(scenes)]
+    else:
+        import multiprocessing as mp
+
+        _POOL_SCENES = scenes
+        try:  # numpy arrays travel between processes (torch tensors would need shared fds)
+            with mp.get_context("fork").Pool(workers) as pool:
+                pools = pool.map(_pool_worker, jobs, chunksize=32)
+        finally:
+            _POOL_SCENES = []
+    return [{k: torch.from_numpy(np.asarray(v)) for k, v in p.items()} for p in pools]
+
+
+def attach_pool(
+    data_file: str | Path,
+    encoded: list[EncodedScene],
+    cache_dir: str | Path | None,
+    seed: int = 0,
+    patches: int = 6,
+    walks: int = 10,
+    workers: int = 1,
+    max_rooms: int = MAX_ROOMS,
+) -> dict:
+    """Give every encoded scene of ``data_file`` its pooled masks (``extra["pool"]``), from
+    the cache in ``cache_dir`` when it holds them. Returns info."""
+    path = Path(data_file)
+    cache = None
+    if cache_dir is not None:
+        key = hashlib.sha256(
+            f"{sha256_file(path)}:{seed}:{patches}:{walks}:{max_rooms}:{POOL_VERSION}".encode()
+        ).hexdigest()[:16]
+        cache = Path(cache_dir) / f"observation_pool_{path.stem}_{key}.pt"
+    pools = None
+    if cache is not None and cache.is_file():
+        try:
+            pools = torch.load(cache, map_location="cpu", weights_only=True)
+        except Exception:  # a corrupt cache is rebuilt
+            pools = None
+    cached = pools is not None
+    if pools is None:
+        scenes = usable_scenes([sc for _, sc in load_scenes(path)], max_rooms)
+        if len(scenes) != len(encoded) or any(
+            [r.id for r in sc.rooms] != e.room_ids for sc, e in zip(scenes, encoded, strict=True)
+        ):
+            raise InputError(f"{path}: the scenes do not match their encoded rooms")
+        pools = observation_pool(scenes, seed, patches, walks, workers)
+        if cache is not None:
+            buffer = io.BytesIO()
+            torch.save(pools, buffer)
+            atomic_write_bytes(cache, buffer.getvalue())
+    if len(pools) != len(encoded):
+        raise InputError(f"{cache}: the observation pool does not match the data")
+    for e, p in zip(encoded, pools, strict=True):
+        e.extra["pool"] = p
+    return {"pool": None if cache is None else str(cache), "cached": cached}
+
+
+def draw_observation(
+    item: EncodedScene, rng: np.random.Generator, opts: MaskingOptions, pattern: str | None = None
+) -> dict | None:
+    """One random observation of a training scene (None: the condition is dropped).
+
+    Returns per room (the scene's n rooms) ``flags``, ``labels`` (UNKNOWN_LABEL where not
+    given), ``boxes`` (seen bounding boxes, metres, the scene's coordinates), ``bags`` and
+    ``objects_known``, the ``edges`` states and the frame ``origin`` (the bounding-box centre
+    of the seen outlines, the completion frame), plus the ``pattern`` drawn.
+    """
+    pool = item.extra["pool"]
+    n = item.num_rooms
+    if pattern is None:
+        pattern = PATTERNS[int(rng.choice(len(PATTERNS), p=opts.probabilities()))]
+    if pattern == "one_hidden" and n < 2:
+        pattern = "full"
+    if pattern == "drop":
+        return None
+    room_boxes = pool["room_boxes"].numpy().astype(np.float64)
+    if pattern in ("patch", "walk"):
+        P = int(pool["patches"])
+        M = pool["status"].shape[0]
+        lo, hi = (0, P) if pattern == "patch" else (P, M)
+        if hi <= lo:  # no pooled mask of this kind: a patch or a walk, whichever exists
+            lo, hi = 0, M
+        m = int(rng.integers(lo, hi))
+        status = pool["status"][m].numpy().astype(np.int64)
+        flags = np.full(n, FREE, dtype=np.int64)
+        flags[status == 1] = OBSERVED
+        flags[status == 2] = PARTIAL
+        door = status == 3
+        flags[door & (rng.random(n) < opts.door_known)] = UNSEEN
+        boxes = pool["boxes"][m].numpy().astype(np.float64)
+        bags = pool["bags"][m].numpy().astype(np.float32)
+    else:
+        flags = np.full(n, OBSERVED, dtype=np.int64)
+        if pattern == "one_hidden":
+            h = int(rng.integers(n))
+            flags[h] = UNSEEN if rng.random() < opts.hidden_known else FREE
+        boxes = room_boxes
+        bags = pool["room_bags"].numpy().astype(np.float32)
+    held = flags != FREE
+    seen = (flags == OBSERVED) | (flags == PARTIAL)
+    # labels: all given, or each seen room's with a drawn probability; UNSEEN rooms' rarely
+    labels = np.full(n, UNKNOWN_LABEL, dtype=np.int64)
+    if rng.random() < opts.all_labels:
+        keep = seen.copy()
+    else:
+        keep = seen & (rng.random(n) < float(rng.uniform(*opts.label_keep)))
+    keep |= (flags == UNSEEN) & (rng.random(n) < 0.3)
+    labels[keep] = item.labels[keep]
+    u = rng.random()
+    if u < opts.no_objects:
+        objects_known = np.zeros(n, dtype=bool)
+    elif u < opts.no_objects + opts.all_objects:
+        objects_known = seen.copy()
+    else:
+        objects_known = seen & (rng.random(n) < opts.room_objects)
+    origin = observation_origin(boxes, flags)
+    if origin is None:  # nothing seen (only UNSEEN rooms): the building's own frame
+        origin = np.asarray(item.origin, dtype=np.float64)
+    return {
+        "pattern": pattern,
+        "flags": flags,
+        "labels": labels,
+        "boxes": boxes,
+        "bags": bags * held[:, None],
+        "objects_known": objects_known,
+        "edges": edge_states(flags, item.edges),
+        "origin": origin,
+    }
+
+
+def make_conditional_collate(
+    max_rooms: int = MAX_ROOMS, opts: MaskingOptions | None = None, augment: bool = True
+):
+    """The loop's ``collate`` for the conditional denoiser: as :func:`make_collate` (random
+    rotation and slot order), plus a random observation per scene (:func:`draw_observation`)
+    whose frame the scene is moved to, and its tensors ``obs_nodes`` (B, N, F) and
+    ``obs_edges`` (B, P, 3)."""
+    opts = opts or MaskingOptions()
+
+    def collate_fn(items: list[EncodedScene], rng: np.random.Generator) -> dict:
+        moved: list[EncodedScene] = []
+        obs_nodes, obs_edges = [], []
+        perms = []
+        for it in items:
+            r = int(rng.integers(0, len(it.rotations))) if augment else 0
+            perm = rng.permutation(max_rooms) if augment else np.arange(max_rooms)
+            k = int(it.rotations[r])
+            centres = it.centres[r].astype(np.float64)  # (n, 2) building frame, rotated
+            codes = it.codes[r]  # (n, D)
+            obs = draw_observation(it, rng, opts)
+            if obs is not None:  # the completion frame: centred on the seen outlines
+                shift = rotate90(obs["origin"] - np.asarray(it.origin), k) / CENTRE_SCALE
+                centres = centres - shift[None, :]
+            centres = centres.astype(np.float32)
+            moved.append(
+                EncodedScene(
+                    room_ids=it.room_ids, labels=it.labels, centres=centres[None],
+                    codes=codes[None], edges=it.edges, origin=it.origin, rotations=(k,),
+                )
+            )  # fmt: skip
+            perms.append(perm)
+            D = codes.shape[-1]
+            if obs is None:
+                nodes = np.zeros((max_rooms, node_features(D)), dtype=np.float32)
+                edges = np.zeros((max_rooms * (max_rooms - 1) // 2, 3), dtype=np.float32)
+            else:
+                inverse = np.argsort(perm)  # room r (old slot r) -> its new slot
+                nodes, edges = slot_features(
+                    obs["flags"], obs["labels"], obs["boxes"],
+                    np.concatenate([centres, codes], axis=1), obs["bags"],
+                    obs["objects_known"], obs["edges"], obs["origin"], rotation=k,
+                    max_rooms=max_rooms, slots=inverse[: it.num_rooms],
+                )  # fmt: skip
+            obs_nodes.append(nodes)
+            obs_edges.append(edges)
+        b = collate(moved, rotation_index=None, max_rooms=max_rooms, permutations=perms)
+        out = {f: getattr(b, f) for f in ("labels", "centres", "codes", "edges", "occupied")}
+        out["obs_nodes"] = torch.from_numpy(np.stack(obs_nodes))
+        out["obs_edges"] = torch.from_numpy(np.stack(obs_edges))
+        return out
+
+    return collate_fn
+
+
+def observation_from_dict(batch: dict) -> Observation | None:
+    """The :class:`Observation` of a collated dict (None when it holds none)."""
+    if "obs_nodes" not in batch:
+        return None
+    return Observation(batch["obs_nodes"], batch["obs_edges"])

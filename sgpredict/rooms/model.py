@@ -23,6 +23,14 @@ Output per slot: 18 label logits (or label noise) followed by the geometry outpu
 noise, or x_0 / v); per pair: 2 edge logits (or edge noise).
 Padding slots are diffused like any other slot (the empty label, zero geometry), so the node
 mask of the network is all ones here: the number of rooms is itself generated.
+
+Conditional denoiser (ours, ``observation=True``): the network also sees an
+:class:`~sgpredict.rooms.observation.Observation`, per slot (B, N, F) and per pair (B, P, 3),
+through zero-initialised input projections (see :mod:`sgpredict.rooms.observation` for the
+layout). Training examples carry their observation (an all-zero one for condition-dropped
+examples); sampling takes one, with an optional classifier-free guidance scale ``cfg_scale``
+w: output = null + w (conditional - null) (w = 1: plain conditional). The paper's zero-shot
+replacement (:class:`~sgpredict.rooms.conditioning.Condition`) works with or without it.
 """
 
 from __future__ import annotations
@@ -45,6 +53,7 @@ from .encoding import (
     upper_triangle,
 )
 from .guidance import LayoutGuidance
+from .observation import EDGE_FEATURES, Observation, layout, node_features
 from .variants import Variant
 
 #: Number of edge classes of the discrete edge process: absent, present.
@@ -122,6 +131,7 @@ class RoomDiffusion(nn.Module):
         geometry_snr_clip: tuple[float, float] = (1.0, 5.0),
         pairwise_geometry: bool = False,
         centre_loss_weight: float = 1.0,
+        observation: bool = False,
     ) -> None:
         super().__init__()
         self.variant = variant
@@ -167,12 +177,17 @@ class RoomDiffusion(nn.Module):
         edge_in = EDGE_CLASSES + 1 if variant.discrete_edges else 1
         edge_in += PAIRWISE_FEATURES if self.pairwise_geometry else 0
         edge_out = EDGE_CLASSES if variant.discrete_edges else 1
+        # Ours: the conditional denoiser sees the observation through its own inputs.
+        self.observation = bool(observation)
+        net_kwargs = {k: v for k, v in (net or {}).items() if k not in _COND_KEYS}
         cfg = GraphTransformerConfig(
             node_in=label_in + self.geometry_dim,
             edge_in=edge_in,
             node_out=K + self.geometry_dim,
             edge_out=edge_out,
-            **(net or {}),
+            cond_node_in=node_features(latent_dim) if self.observation else 0,
+            cond_edge_in=EDGE_FEATURES if self.observation else 0,
+            **net_kwargs,
         )
         self.net = GraphTransformer(cfg)
         self.gauss = GaussianDiffusion(num_steps)
@@ -217,24 +232,50 @@ class RoomDiffusion(nn.Module):
             E = torch.cat([E, gap, gap.norm(dim=-1, keepdim=True)], dim=-1)  # (B, N, N, edge_in)
         return X, E
 
-    def denoise(self, state: GraphState, model_t: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    def _observation_inputs(
+        self, observation: Observation | None, batch: int, device
+    ) -> tuple[Tensor | None, Tensor | None]:
+        """Network conditioning inputs: nodes (B, N, F) and pairs (B, N, N, 3); all zeros
+        ("nothing known") when ``observation`` is None; (None, None) for an unconditional
+        model."""
+        if not self.observation:
+            return None, None
+        if observation is None:
+            observation = Observation.null(batch, self.max_rooms, self.latent_dim)
+        nodes = observation.nodes.to(device).float()  # (B, N, F)
+        pairs = symmetric_from_upper(observation.edges.to(device).float(), self.max_rooms)
+        return nodes, pairs  # (B, N, F), (B, N, N, 3)
+
+    def observation_config(self) -> dict | None:
+        """The observation layout stored with a conditional checkpoint (None: unconditional)."""
+        return layout(self.latent_dim) if self.observation else None
+
+    def denoise(
+        self, state: GraphState, model_t: Tensor, observation: Observation | None = None
+    ) -> tuple[Tensor, Tensor, Tensor]:
         """Network outputs for G_t: label (B,N,18), geometry (B,N,2+D), edge (B,P,c) heads.
 
-        ``model_t`` (B,) is the training-process timestep (0..T-1) of each sample.
+        ``model_t`` (B,) is the training-process timestep (0..T-1) of each sample;
+        ``observation`` (conditional models only; None = nothing known) what is known.
         """
         X, E = self._network_inputs(state)
         t_in = model_t.to(X.device).float() / self.num_steps  # (B,) in [0, 1)
-        out_x, out_e = self.net(X, E, t_in)  # (B, N, 18 + G), (B, N, N, c)
+        cx, ce = self._observation_inputs(observation, X.shape[0], X.device)
+        out_x, out_e = self.net(X, E, t_in, cond_x=cx, cond_e=ce)  # (B,N,18+G), (B,N,N,c)
         rows, cols = upper_triangle(self.max_rooms, X.device)
         K = NUM_LABEL_CLASSES
         return out_x[..., :K], out_x[..., K:], out_e[:, rows, cols]
 
     # ------------------------------------------------------------------ training
     def training_loss(
-        self, batch: SlotBatch, generator: torch.Generator | None = None
+        self,
+        batch: SlotBatch,
+        generator: torch.Generator | None = None,
+        observation: Observation | None = None,
     ) -> dict[str, Tensor]:
         """Joint loss of a batch: ``total`` and the per-domain means ``geometry``, ``labels``,
-        ``edges`` (scalars). One t per sample, shared by all domains."""
+        ``edges`` (scalars). One t per sample, shared by all domains. ``observation``: what
+        each example's network is told (conditional models; None = nothing known)."""
         v = self.variant
         x0 = self.clean_state(batch)
         B = batch.labels.shape[0]
@@ -256,7 +297,9 @@ class RoomDiffusion(nn.Module):
         else:
             noise_e = gauss_noise(x0.edges)
             xt_edge = self.gauss.q_sample(x0.edges, t, noise_e)
-        out_lab, out_geom, out_edge = self.denoise(GraphState(xt_lab, xt_geom, xt_edge), t)
+        out_lab, out_geom, out_edge = self.denoise(
+            GraphState(xt_lab, xt_geom, xt_edge), t, observation
+        )
 
         # Geometry: eps-MSE (or clamped-SNR x_0 MSE) per slot, padding slots weighted by
         # padding_geometry_weight.
@@ -296,9 +339,14 @@ class RoomDiffusion(nn.Module):
             "edges": loss_edge.mean().detach(),
         }
 
-    def forward(self, batch: SlotBatch, generator: torch.Generator | None = None) -> Tensor:
+    def forward(
+        self,
+        batch: SlotBatch,
+        generator: torch.Generator | None = None,
+        observation: Observation | None = None,
+    ) -> Tensor:
         """The scalar joint training loss (what data-parallel training differentiates)."""
-        return self.training_loss(batch, generator)["total"]
+        return self.training_loss(batch, generator, observation)["total"]
 
     # ------------------------------------------------------------------ sampling
     def processes(self, steps: int | None) -> dict[str, object]:
@@ -369,6 +417,8 @@ class RoomDiffusion(nn.Module):
         guidance: LayoutGuidance | None = None,
         init: GraphState | None = None,
         init_step: int | None = None,
+        observation: Observation | None = None,
+        cfg_scale: float = 1.0,
     ) -> SampleOutput:
         """Run the reverse chain (``steps`` respaced steps, default all T) for ``batch_size``
         graphs; with a :class:`~sgpredict.rooms.conditioning.Condition` the known parts are
@@ -380,7 +430,18 @@ class RoomDiffusion(nn.Module):
         every step before the reverse step is taken from it. With ``init`` (a clean graph
         G_0 of ``batch_size`` scenes) the chain starts from q(G_s | init) at respaced step
         ``init_step`` = s instead of the prior (SDEdit, Meng et al. 2022): the network redraws
-        the layout at that noise level (discrete parts noised by replacement only)."""
+        the layout at that noise level (discrete parts noised by replacement only).
+
+        ``observation`` (conditional models): what the network is told of each scene (B rows;
+        None = nothing known, i.e. generation); ``cfg_scale`` w: classifier-free guidance,
+        every output taken as null + w (conditional - null) (w = 1: the conditional output
+        alone, one network call per step; otherwise two)."""
+        if observation is not None and not self.observation:
+            raise ValueError("this room model is unconditional: it takes no observation")
+        if observation is not None and observation.batch_size != batch_size:
+            raise ValueError(
+                f"observation holds {observation.batch_size} scenes, batch_size is {batch_size}"
+            )
         procs = self.processes(steps)
         g: GaussianDiffusion = procs["gauss"]  # type: ignore[assignment]
         n = g.num_steps
@@ -400,7 +461,9 @@ class RoomDiffusion(nn.Module):
         for i in reversed(range(first + 1)):
             t = torch.full((batch_size,), i, dtype=torch.long)
             model_t = g.model_timesteps[t]
-            out_lab, out_geom, out_edge = self.denoise(state, model_t)
+            out_lab, out_geom, out_edge = self._guided_denoise(
+                state, model_t, observation, cfg_scale
+            )
             if i < EDGE_SCORE_STEPS:
                 score_sum = score_sum + self._edge_probability(g, state.edges, t, out_edge)
             x0_geom = g.x0_from_output(state.geometry, t, out_geom, self.geometry_target)
@@ -454,6 +517,29 @@ class RoomDiffusion(nn.Module):
             ),
         )
 
+    def _guided_denoise(
+        self,
+        state: GraphState,
+        model_t: Tensor,
+        observation: Observation | None,
+        cfg_scale: float,
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """:meth:`denoise`, with classifier-free guidance when ``cfg_scale`` != 1: the
+        conditional and the null ("nothing known") outputs from one batched call of 2B, then
+        null + w (cond - null) for each head (logits for discrete parts)."""
+        if observation is None or float(cfg_scale) == 1.0:
+            return self.denoise(state, model_t, observation)
+        B = state.geometry.shape[0]
+        both = GraphState(
+            torch.cat([state.labels, state.labels]),
+            torch.cat([state.geometry, state.geometry]),
+            torch.cat([state.edges, state.edges]),
+        )  # 2B graphs
+        obs2 = Observation.concat([observation, observation.null_like()])
+        outs = self.denoise(both, torch.cat([model_t, model_t]), obs2)
+        w = float(cfg_scale)
+        return tuple(o[B:] + w * (o[:B] - o[B:]) for o in outs)  # type: ignore[return-value]
+
     def _empty_probability(
         self, g: GaussianDiffusion, xt_labels: Tensor, t: Tensor, out_lab: Tensor
     ) -> Tensor:
@@ -475,6 +561,66 @@ class RoomDiffusion(nn.Module):
         return 0.5 * (x0 + 1.0)
 
 
+#: Network config keys that RoomDiffusion derives itself (never taken from a stored config).
+_COND_KEYS = ("cond_node_in", "cond_edge_in", "node_in", "edge_in", "node_out", "edge_out")
+
+
 def with_replaced(state: GraphState, **fields: Tensor) -> GraphState:
     """A copy of ``state`` with some fields replaced."""
     return replace(state, **fields)
+
+
+# ---------------------------------------------------------------------- configs
+def room_model_config(model: RoomDiffusion, kind: str = "rooms", **extra) -> dict:
+    """The JSON-like config that rebuilds ``model`` (what a checkpoint stores). A conditional
+    model adds ``observation``: its feature layout (:func:`sgpredict.rooms.observation.layout`);
+    an unconditional one's config is the same as before conditional models existed."""
+    net = model.net.cfg.to_dict()
+    for key in _COND_KEYS:
+        net.pop(key, None)
+    cfg = {
+        "kind": kind,
+        "variant": model.variant.name,
+        "latent_dim": model.latent_dim,
+        "max_rooms": model.max_rooms,
+        "num_steps": model.num_steps,
+        "padding_geometry_weight": model.padding_geometry_weight,
+        "x0_loss_weight": model.x0_loss_weight,
+        "geometry_target": model.geometry_target,
+        "geometry_snr_clip": list(model.geometry_snr_clip),
+        "pairwise_geometry": model.pairwise_geometry,
+        "centre_loss_weight": model.centre_loss_weight,
+        "net": net,
+    }
+    if model.observation:
+        cfg["observation"] = model.observation_config()
+    return {**cfg, **extra}
+
+
+def room_model_from_config(cfg: dict) -> RoomDiffusion:
+    """A freshly initialised :class:`RoomDiffusion` from a stored config (conditional when it
+    records an ``observation`` layout, which must be the one this code builds)."""
+    from .variants import get_variant
+
+    obs = cfg.get("observation")
+    model = RoomDiffusion(
+        get_variant(str(cfg["variant"])),
+        latent_dim=int(cfg["latent_dim"]),
+        max_rooms=int(cfg.get("max_rooms", MAX_ROOMS)),
+        num_steps=int(cfg.get("num_steps", 1000)),
+        net=dict(cfg.get("net") or {}),
+        padding_geometry_weight=float(cfg.get("padding_geometry_weight", 1.0)),
+        x0_loss_weight=float(cfg.get("x0_loss_weight", 0.0)),
+        geometry_target=str(cfg.get("geometry_target", "eps")),
+        geometry_snr_clip=tuple(cfg.get("geometry_snr_clip", (1.0, 5.0))),
+        pairwise_geometry=bool(cfg.get("pairwise_geometry", False)),
+        centre_loss_weight=float(cfg.get("centre_loss_weight", 1.0)),
+        observation=obs is not None,
+    )
+    if obs is not None and dict(obs) != model.observation_config():
+        version = layout(model.latent_dim)["version"]
+        raise ValueError(
+            "the stored observation layout is not the one this version builds "
+            f"(version {dict(obs).get('version')!r}, this code {version})"
+        )
+    return model

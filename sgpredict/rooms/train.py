@@ -6,6 +6,14 @@ autoencoder (cached in ``out_dir``), trains a :class:`~sgpredict.rooms.model.Roo
 the chosen variant with :func:`sgpredict.train.loop.train_loop` (progress bar, validation
 loss, resumable state, seeds, DDP under torchrun) and writes ``out_dir/model.pt`` (a
 :mod:`sgpredict.checkpoints` file that :meth:`RoomPredictor.from_checkpoint` loads).
+
+The conditional denoiser (``model.conditional = true``, ours) trains on scenes masked on the
+fly (``[masking]``, :func:`sgpredict.rooms.data.make_conditional_collate`), usually
+fine-tuned from an unconditional checkpoint (``init``): its weights are loaded and the new
+observation inputs, zero-initialised, start as a no-op, and the fine-tune keeps that
+checkpoint's code standardisation. ``snapshot_every`` > 0 also writes
+``out_dir/model_stepNNNNNN.pt`` (averaged weights) at every multiple of that many steps, for
+a learning curve; the run stays resumable across them.
 """
 
 from __future__ import annotations
@@ -18,13 +26,21 @@ import numpy as np
 import torch
 from pydantic import Field
 
-from ..checkpoints import bundled_checkpoint, sha256_file
+from ..checkpoints import bundled_checkpoint, load_checkpoint, sha256_file
 from ..errors import InputError
 from ..train.config import LoopConfig, StrictModel, config_to_dict
 from ..train.loop import seed_everything, setup_distributed, train_loop
-from .data import batch_from_dict, load_encoded, make_collate
+from .data import (
+    MaskingOptions,
+    attach_pool,
+    batch_from_dict,
+    load_encoded,
+    make_collate,
+    make_conditional_collate,
+    observation_from_dict,
+)
 from .encoding import MAX_ROOMS, code_statistics
-from .model import RoomDiffusion
+from .model import RoomDiffusion, room_model_from_config
 from .predictor import DEFAULT_SAMPLING_STEPS, load_shape_codec, save_room_checkpoint
 from .variants import DEFAULT_VARIANT, get_variant
 
@@ -74,18 +90,76 @@ class RoomModelConfig(StrictModel):
     )
     sampling_steps: int = Field(DEFAULT_SAMPLING_STEPS, ge=1, description="default reverse steps")
     manhattan: bool = Field(True, description="axis-aligned post-processing when decoding")
+    conditional: bool = Field(
+        False, description="ours: the denoiser sees the observation (rooms.observation)"
+    )
     net: RoomNetConfig = Field(default_factory=RoomNetConfig)
 
 
-class RoomsTrainConfig(StrictModel):
-    """``configs/rooms.toml``: [model], [model.net] and [train] (the generic loop)."""
+class MaskingConfig(StrictModel):
+    """``[masking]``: how conditional examples are drawn (see rooms.data.MaskingOptions)."""
 
+    drop: float = Field(0.15, ge=0, description="condition dropped (serves generation)")
+    patch: float = Field(0.3, ge=0, description="rectangular-patch protocol")
+    walk: float = Field(0.3, ge=0, description="robot-like walk over the room graph")
+    full: float = Field(0.1, ge=0, description="every room observed")
+    one_hidden: float = Field(0.15, ge=0, description="one room hidden")
+    all_labels: float = Field(0.5, ge=0, le=1)
+    label_keep: tuple[float, float] = (0.2, 1.0)
+    no_objects: float = Field(0.2, ge=0, le=1)
+    all_objects: float = Field(0.6, ge=0, le=1)
+    room_objects: float = Field(0.7, ge=0, le=1)
+    door_known: float = Field(0.5, ge=0, le=1)
+    hidden_known: float = Field(0.2, ge=0, le=1)
+    pool_patches: int = Field(6, ge=0, description="pooled patch masks per training scene")
+    pool_walks: int = Field(10, ge=0, description="pooled walks per training scene")
+    pool_seed: int = 0
+    pool_workers: int = Field(1, ge=1, description="processes that build the pool")
+
+    def options(self) -> MaskingOptions:
+        fields = self.model_dump(exclude={"pool_patches", "pool_walks", "pool_seed",
+                                          "pool_workers"})  # fmt: skip
+        fields["label_keep"] = tuple(fields["label_keep"])
+        return MaskingOptions(**fields)
+
+
+class RoomsTrainConfig(StrictModel):
+    """``configs/rooms.toml``: [model], [model.net], [masking] and [train] (the generic loop);
+    top-level ``init`` (a checkpoint to fine-tune from) and ``snapshot_every``."""
+
+    init: str | None = Field(None, description="room checkpoint whose weights start the run")
+    snapshot_every: int = Field(0, ge=0, description="model_stepNNNNNN.pt every N steps (0: off)")
     model: RoomModelConfig = Field(default_factory=RoomModelConfig)
+    masking: MaskingConfig = Field(default_factory=MaskingConfig)
     train: LoopConfig = Field(default_factory=LoopConfig)
 
 
 def _loss_fn(model: torch.nn.Module, batch: dict, generator: torch.Generator) -> torch.Tensor:
-    return model(batch_from_dict(batch), generator)
+    obs = observation_from_dict(batch)
+    if obs is None:
+        return model(batch_from_dict(batch), generator)
+    return model(batch_from_dict(batch), generator, observation=obs)
+
+
+def _load_init(model: RoomDiffusion, path: Path) -> dict[str, Any]:
+    """Load the weights of a room checkpoint into ``model``: every weight of the checkpoint
+    must fit; the only ones it may lack are the observation inputs (kept at zero)."""
+    ckpt = load_checkpoint(path)
+    try:
+        source = room_model_from_config(ckpt.config)
+    except (KeyError, ValueError) as exc:
+        raise InputError(f"{path}: not a room-model checkpoint ({exc})") from exc
+    if source.variant.name != model.variant.name or source.latent_dim != model.latent_dim:
+        raise InputError(f"{path}: variant or code size differs from the configured model")
+    try:
+        missing, unexpected = model.load_state_dict(ckpt.state_dict, strict=False)
+    except RuntimeError as exc:
+        raise InputError(f"{path}: weights do not fit the configured model ({exc})") from exc
+    bad = [k for k in missing if not k.startswith(("net.cond_x.", "net.cond_e."))]
+    if bad or unexpected:
+        raise InputError(f"{path}: weights do not fit the configured model "
+                         f"(missing {bad[:3]}, unexpected {list(unexpected)[:3]})")  # fmt: skip
+    return {"init": str(path), "init_sha256": ckpt.sha256, "config": ckpt.config}
 
 
 def train_rooms(
@@ -128,14 +202,32 @@ def train_rooms(
     encode_s = time.monotonic() - t0
     if not train_items:
         raise InputError(f"{data / 'train.jsonl'}: no usable training scenes")
+    m = cfg.model
+    pool_info: dict[str, Any] = {}
+    if m.conditional:
+        mk = cfg.masking
+        for split, items in (("train", train_items), ("val", val_items)):
+            pool_info[split] = attach_pool(
+                data / f"{split}.jsonl", items, out, seed=mk.pool_seed, patches=mk.pool_patches,
+                walks=mk.pool_walks, workers=mk.pool_workers, max_rooms=m.max_rooms,
+            )  # fmt: skip
+    init_path = Path(cfg.init) if cfg.init else None
+    init_cfg: dict[str, Any] = {}
+    if init_path is not None:
+        init_cfg = load_checkpoint(init_path).config
+        if init_cfg.get("shape_ae_sha256") and init_cfg["shape_ae_sha256"] != ae_sha:
+            raise InputError(f"{init_path}: trained with another shape autoencoder")
     code_stats: dict[str, Any] = {}
     if cfg.model.normalise_codes:
-        mean, scale = code_statistics(np.concatenate([e.codes for e in train_items], axis=1))
+        if init_cfg.get("code_mean") is not None:  # keep the initial model's standardisation
+            mean = np.asarray(init_cfg["code_mean"], dtype=np.float32)
+            scale = float(init_cfg["code_scale"])
+        else:
+            mean, scale = code_statistics(np.concatenate([e.codes for e in train_items], axis=1))
         for item in (*train_items, *val_items):
             item.codes = ((item.codes - mean) / scale).astype(np.float32)
         code_stats = {"code_mean": [float(v) for v in mean], "code_scale": scale}
     seed_everything(cfg.train.seed)
-    m = cfg.model
     model = RoomDiffusion(
         variant,
         latent_dim=int(codec.latent_dim),
@@ -148,20 +240,54 @@ def train_rooms(
         geometry_snr_clip=m.geometry_snr_clip,
         pairwise_geometry=m.pairwise_geometry,
         centre_loss_weight=m.centre_loss_weight,
+        observation=m.conditional,
     )
-    result = train_loop(
-        model,
-        _loss_fn,
-        train_items,
-        make_collate(m.max_rooms),
-        cfg.train,
-        out,
-        val_items=val_items or None,
-        resume=resume,
-        description=f"rooms {variant.name}",
-        show_progress=show_progress,
-        dist_info=info,
+    init_info = _load_init(model, init_path) if init_path is not None else {}
+    init_info.pop("config", None)
+    collate_fn = (
+        make_conditional_collate(m.max_rooms, cfg.masking.options())
+        if m.conditional
+        else make_collate(m.max_rooms)
     )
+
+    def export(path: Path, result_meta: dict[str, Any]) -> str:
+        meta = {**result_meta, "config": config_to_dict(cfg), **init_info}
+        extra = dict(code_stats)
+        if model.observation:
+            extra["observation"] = model.observation_config()
+        return save_room_checkpoint(
+            path, model, meta=meta, manhattan=m.manhattan, default_steps=m.sampling_steps,
+            shape_ae_sha256=ae_sha, **extra,
+        )  # fmt: skip
+
+    every = cfg.snapshot_every
+    done = _resumed_step(out) if resume else 0
+    resume_now = resume
+    while True:
+        # one segment up to the next snapshot (or the end); the loop resumes from its state
+        target = cfg.train.steps
+        if every > 0:
+            target = min(target, (done // every + 1) * every)
+        seg = cfg.train.model_copy(update={"steps": target})
+        result = train_loop(
+            model,
+            _loss_fn,
+            train_items,
+            collate_fn,
+            seg,
+            out,
+            val_items=val_items or None,
+            resume=resume_now,
+            description=f"rooms {variant.name}",
+            show_progress=show_progress,
+            dist_info=info,
+        )
+        done, resume_now = result.steps, True
+        if every > 0 and done == target and done % every == 0 and info.is_main:
+            export(out / f"model_step{done:06d}.pt", {"steps": done,
+                   "val_loss": result.val_loss, "train_loss": result.train_loss})  # fmt: skip
+        if result.stopped_by_budget or done >= cfg.train.steps or every == 0:
+            break
     summary: dict[str, Any] = {
         "variant": variant.name,
         "steps": result.steps,
@@ -178,22 +304,30 @@ def train_rooms(
         "data": str(data),
         "shape_ae": None if ae_path is None else str(ae_path),
         "shape_ae_sha256": ae_sha,
+        "conditional": m.conditional,
+        **init_info,
     }
+    if pool_info:
+        summary["observation_pool"] = pool_info
     if info.is_main:
         meta = {
             **{k: v for k, v in summary.items() if k != "rank"},
             "train_data_info": train_info,
-            "config": config_to_dict(cfg),
         }
-        sha = save_room_checkpoint(
-            out / MODEL_FILE,
-            model,
-            meta=meta,
-            manhattan=m.manhattan,
-            default_steps=m.sampling_steps,
-            shape_ae_sha256=ae_sha,
-            **code_stats,
-        )
+        sha = export(out / MODEL_FILE, meta)
         summary["model"] = str(out / MODEL_FILE)
         summary["sha256"] = sha
     return summary
+
+
+def _resumed_step(out: Path) -> int:
+    """The step a resumable state in ``out`` has reached (0 when there is none)."""
+    from ..train.loop import STATE_FILE
+
+    path = out / STATE_FILE
+    if not path.is_file():
+        return 0
+    try:
+        return int(torch.load(path, map_location="cpu", weights_only=True)["step"])
+    except Exception:
+        return 0  # train_loop reports the unreadable state itself
