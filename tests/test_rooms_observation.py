@@ -356,3 +356,14 @@ def test_fine_tuning_from_an_unconditional_run_with_snapshots_and_resume(tmp_pat
     cfg2 = load_config(None, RoomsTrainConfig, [*sets[:-1], "train.steps=6"])
     s2 = train_rooms(data, out, cfg2, shape_ae=BoxCodec(D), resume=True, show_progress=False)
     assert s2["steps"] == 6 and (out / "model_step000006.pt").is_file()
+
+
+def test_train_rooms_cli_rejects_a_missing_init_checkpoint(tmp_path):
+    from .conftest import run_cli_inprocess
+
+    data = tmp_path / "data"
+    data.mkdir()
+    res = run_cli_inprocess("train", "rooms", "--data", str(data), "--out", str(tmp_path / "o"),
+                            "--init", str(tmp_path / "nope.pt"))  # fmt: skip
+    assert res.returncode == 2
+    assert "nope.pt: checkpoint not found" in res.stderr and "Traceback" not in res.stderr
