@@ -257,13 +257,13 @@ def main() -> None:
     if not (args.masked / "full").is_dir():
         sys.exit(f"{args.masked}: no full/ folder (run sgpredict data mask first)")
     results = []
-    for path in args.ckpt:
-        model, codec = load_model(path)
-        modes = ["cond"] if model.observation else ["zero-shot"]
-        if model.observation and not args.no_zero_shot:
-            modes.append("zero-shot")
-        for kind in args.kinds:
-            pairs = inputs(args.masked, args.n, kind, args.hide_labels, args.seed)
+    models = {path: load_model(path) for path in args.ckpt}
+    for kind in args.kinds:  # kind by kind, so partial output already compares the models
+        pairs = inputs(args.masked, args.n, kind, args.hide_labels, args.seed)
+        for path, (model, codec) in models.items():
+            modes = ["cond"] if model.observation else ["zero-shot"]
+            if model.observation and not args.no_zero_shot:
+                modes.append("zero-shot")
             for mode in modes:
                 t0 = time.perf_counter()
                 rows = run(model, codec, pairs, args.steps, args.seed, args.cfg,

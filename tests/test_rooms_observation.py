@@ -34,6 +34,7 @@ from sgpredict.rooms.observation import (
     Observation,
     node_features,
     observe_scene,
+    scene_origin_of,
 )
 from sgpredict.rooms.testing import BoxCodec
 from sgpredict.rooms.train import RoomsTrainConfig, train_rooms
@@ -367,3 +368,32 @@ def test_train_rooms_cli_rejects_a_missing_init_checkpoint(tmp_path):
                             "--init", str(tmp_path / "nope.pt"))  # fmt: skip
     assert res.returncode == 2
     assert "nope.pt: checkpoint not found" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_training_and_completion_build_the_same_observation(tmp_path):
+    """A one-hidden training example and the partial scene it stands for, given to
+    observe_scene as completion would, get the same per-room tensors."""
+    scene = full_scene()
+    item = _item(scene, tmp_path)
+    opts = MaskingOptions(drop=0, patch=0, walk=0, full=0, one_hidden=1, hidden_known=0,
+                          all_labels=1, no_objects=0, all_objects=1)  # fmt: skip
+    rng = np.random.default_rng(5)
+    batch = make_conditional_collate(N, opts, augment=False)([item], rng)
+    nodes = batch["obs_nodes"][0]
+    flags = nodes[:, :NUM_FLAGS].argmax(dim=-1)
+    hidden = int(np.flatnonzero((flags[: item.num_rooms] == FREE).numpy())[0])
+    part = scene.model_copy(deep=True)
+    gone = part.rooms[hidden].id
+    part.rooms = [r for i, r in enumerate(part.rooms) if i != hidden]
+    part.connections = [c for c in part.connections if gone not in (c.source, c.target)]
+    part.objects = [o for o in part.objects if o.room != gone]
+    codec = BoxCodec(D)
+    origin = scene_origin_of(part)
+    local = [np.asarray(r.polygon, dtype=np.float64) - origin for r in part.rooms]
+    codes, centres = codec.encode_polygons(local)
+    geometry = torch.cat([torch.as_tensor(centres) / CENTRE_SCALE, codes], dim=1)
+    test = observe_scene(part, geometry, max_rooms=N)
+    kept = [i for i in range(item.num_rooms) if i != hidden]
+    assert torch.allclose(test.nodes[0, : len(kept)], nodes[kept], atol=1e-5)
+    # and the example's clean geometry is in the same frame as the completion's
+    assert torch.allclose(batch["centres"][0, kept], geometry[:, :2].float(), atol=1e-5)
