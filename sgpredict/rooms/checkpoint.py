@@ -22,9 +22,8 @@ from ..checkpoints import (
     save_checkpoint,
 )
 from ..errors import InputError
-from .encoding import MAX_ROOMS, NormalisedCodec, ShapeCodecLike
-from .model import RoomDiffusion
-from .variants import get_variant
+from .encoding import NormalisedCodec, ShapeCodecLike
+from .model import RoomDiffusion, room_model_config, room_model_from_config
 
 CHECKPOINT_KIND = "rooms"
 #: Reverse steps used when ``steps`` is not given (respaced from the 1,000 training steps).
@@ -32,42 +31,15 @@ DEFAULT_SAMPLING_STEPS = 100
 
 
 def model_config(model: RoomDiffusion, **extra: Any) -> dict[str, Any]:
-    """The JSON-like config that rebuilds ``model`` (stored in checkpoints)."""
-    net = model.net.cfg.to_dict()
-    for key in ("node_in", "edge_in", "node_out", "edge_out"):
-        net.pop(key)
-    return {
-        "kind": CHECKPOINT_KIND,
-        "variant": model.variant.name,
-        "latent_dim": model.latent_dim,
-        "max_rooms": model.max_rooms,
-        "num_steps": model.num_steps,
-        "padding_geometry_weight": model.padding_geometry_weight,
-        "x0_loss_weight": model.x0_loss_weight,
-        "geometry_target": model.geometry_target,
-        "geometry_snr_clip": list(model.geometry_snr_clip),
-        "pairwise_geometry": model.pairwise_geometry,
-        "centre_loss_weight": model.centre_loss_weight,
-        "net": net,
-        **extra,
-    }
+    """The JSON-like config that rebuilds ``model`` (stored in checkpoints; a conditional
+    model's records its observation layout)."""
+    return room_model_config(model, kind=CHECKPOINT_KIND, **extra)
 
 
 def model_from_config(cfg: dict[str, Any]) -> RoomDiffusion:
-    """A freshly initialised :class:`RoomDiffusion` from :func:`model_config` output."""
-    return RoomDiffusion(
-        get_variant(str(cfg["variant"])),
-        latent_dim=int(cfg["latent_dim"]),
-        max_rooms=int(cfg.get("max_rooms", MAX_ROOMS)),
-        num_steps=int(cfg.get("num_steps", 1000)),
-        net=dict(cfg.get("net") or {}),
-        padding_geometry_weight=float(cfg.get("padding_geometry_weight", 1.0)),
-        x0_loss_weight=float(cfg.get("x0_loss_weight", 0.0)),
-        geometry_target=str(cfg.get("geometry_target", "eps")),
-        geometry_snr_clip=tuple(cfg.get("geometry_snr_clip", (1.0, 5.0))),
-        pairwise_geometry=bool(cfg.get("pairwise_geometry", False)),
-        centre_loss_weight=float(cfg.get("centre_loss_weight", 1.0)),
-    )
+    """A freshly initialised :class:`RoomDiffusion` from :func:`model_config` output
+    (conditional when the config records an observation layout)."""
+    return room_model_from_config(cfg)
 
 
 def save_room_checkpoint(
