@@ -40,7 +40,6 @@ def main() -> None:
     parser.add_argument("--runs", type=Path, default=REPO / "runs" / "exp_hydra")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    torch.set_num_threads(2)
     if not args.dsg.exists():
         raise SystemExit(f"{args.dsg} not found")
     partial = load_hydra(args.dsg, labelspace=args.labelspace)
