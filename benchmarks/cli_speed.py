@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -29,14 +30,26 @@ REPO = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-c", "from sgpredict.cli import main; main()"]
 
 
-def wall(cmd: list[str], env: dict) -> float:
-    """Seconds from start to exit of ``cmd`` (which must succeed)."""
-    t0 = time.perf_counter()
+def _child_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def run_timed(cmd: list[str], env: dict) -> tuple[subprocess.CompletedProcess, float, float]:
+    """Run ``cmd`` (which must succeed): its result, wall seconds from start to exit, and CPU
+    seconds (user + system) of the process and its children."""
+    cpu0, t0 = _child_cpu(), time.perf_counter()
     res = subprocess.run(cmd, env=env, cwd=REPO, capture_output=True, text=True)
-    seconds = time.perf_counter() - t0
+    seconds, cpu = time.perf_counter() - t0, _child_cpu() - cpu0
     if res.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed:\n{res.stderr}")
-    return seconds
+    return res, seconds, cpu
+
+
+def wall(cmd: list[str], env: dict) -> tuple[float, float]:
+    """Wall and CPU seconds from start to exit of ``cmd`` (which must succeed)."""
+    _, seconds, cpu = run_timed(cmd, env)
+    return seconds, cpu
 
 
 def startup(repeat: int, env: dict, out_dir: Path) -> None:
@@ -45,40 +58,45 @@ def startup(repeat: int, env: dict, out_dir: Path) -> None:
                     "-o", str(out_dir / "one.json")]  # fmt: skip
     wall(torch_cmd, env)  # warm the file cache for both
     wall(complete_cmd, env)
-    t_torch, t_complete = [], []
+    t_torch, t_complete, c_torch, c_complete = [], [], [], []
     for _ in range(repeat):  # interleaved, so a change in the machine's load hits both
-        t_torch.append(wall(torch_cmd, env))
-        t_complete.append(wall(complete_cmd, env))
+        for walls, cpus, cmd in ((t_torch, c_torch, torch_cmd),
+                                 (t_complete, c_complete, complete_cmd)):  # fmt: skip
+            seconds, cpu = wall(cmd, env)
+            walls.append(seconds)
+            cpus.append(cpu)
     m_torch, m_complete = statistics.median(t_torch), statistics.median(t_complete)
-    print(f"python -c 'import torch'            median of {repeat}: {m_torch:.2f} s "
-          f"(min {min(t_torch):.2f}, max {max(t_torch):.2f})")  # fmt: skip
-    print(f"sgpredict complete, one scene       median of {repeat}: {m_complete:.2f} s "
-          f"(min {min(t_complete):.2f}, max {max(t_complete):.2f})")  # fmt: skip
+    cpu_torch, cpu_complete = statistics.median(c_torch), statistics.median(c_complete)
+    print(f"python -c 'import torch'            median of {repeat}: {m_torch:.2f} s wall "
+          f"(min {min(t_torch):.2f}, max {max(t_torch):.2f}), {cpu_torch:.2f} s CPU")  # fmt: skip
+    print(f"sgpredict complete, one scene       median of {repeat}: {m_complete:.2f} s wall "
+          f"(min {min(t_complete):.2f}, max {max(t_complete):.2f}), "
+          f"{cpu_complete:.2f} s CPU")  # fmt: skip
     ratio = m_complete / m_torch
     ok = m_complete <= 2.0 or ratio <= 1.6
-    print(f"  ratio {ratio:.2f}x the torch import; goal <= 2 s or <= 1.6x: "
-          f"{'met' if ok else 'NOT met'}")  # fmt: skip
+    print(f"  ratio {ratio:.2f}x the torch import (wall), {cpu_complete / cpu_torch:.2f}x (CPU); "
+          f"goal <= 2 s or <= 1.6x: {'met' if ok else 'NOT met'}")  # fmt: skip
 
 
 #: One scene in one process, the stages of a `complete` call timed one after the other.
 STAGES = """
 import json, sys, time
-t = [time.perf_counter()]
+t, c = [time.perf_counter()], [time.process_time()]
 import sgpredict.cli  # the command line and what it imports at start-up
-t.append(time.perf_counter())
+t.append(time.perf_counter()); c.append(time.process_time())
 import torch
-t.append(time.perf_counter())
+t.append(time.perf_counter()); c.append(time.process_time())
 from sgpredict.io.json import load_scene
 from sgpredict.pipeline import Completer
 completer = Completer()
 completer.rooms  # the room checkpoint, the shape autoencoder, their modules
-t.append(time.perf_counter())
+t.append(time.perf_counter()); c.append(time.process_time())
 completer.objects
-t.append(time.perf_counter())
+t.append(time.perf_counter()); c.append(time.process_time())
 completer.complete(load_scene(sys.argv[1]), samples=1, seed=0)
-t.append(time.perf_counter())
+t.append(time.perf_counter()); c.append(time.process_time())
 names = ["cli_import", "torch_import", "room_model_load", "object_model_load", "complete"]
-print(json.dumps({n: b - a for n, a, b in zip(names, t, t[1:])}))
+print(json.dumps({n: [b - a, d - e] for n, a, b, e, d in zip(names, t, t[1:], c, c[1:])}))
 """
 
 
@@ -92,8 +110,12 @@ def stages(repeat: int, env: dict) -> None:
         if res.returncode != 0:
             raise SystemExit(res.stderr)
         runs.append(json.loads(res.stdout))
-    parts = ", ".join(f"{k} {statistics.median(r[k] for r in runs):.2f} s" for k in runs[0])
-    print(f"  one scene in one process, median of {repeat}: {parts}")
+    parts = ", ".join(
+        f"{k} {statistics.median(r[k][0] for r in runs):.2f} s "
+        f"({statistics.median(r[k][1] for r in runs):.2f} s CPU)"
+        for k in runs[0]
+    )
+    print(f"  one scene in one process, median of {repeat} (wall, CPU): {parts}")
 
 
 def throughput(partial: Path, n: int, env: dict, out_dir: Path, batch_size: int) -> None:
@@ -110,17 +132,15 @@ def throughput(partial: Path, n: int, env: dict, out_dir: Path, batch_size: int)
     out = out_dir / "completed.jsonl"
     cmd = [*CLI, "complete", str(inputs), "-o", str(out), "--json",
            "--batch-size", str(batch_size)]  # fmt: skip
-    t0 = time.perf_counter()
-    res = subprocess.run(cmd, env=env, cwd=REPO, capture_output=True, text=True)
-    seconds = time.perf_counter() - t0
-    if res.returncode != 0:
-        raise SystemExit(f"{' '.join(cmd)} failed:\n{res.stderr}")
+    res, seconds, cpu = run_timed(cmd, env)
     report = json.loads(res.stdout)
     rate = report["completed"] / seconds
     t = report["timings_s"]
     print(f"sgpredict complete DIR -o OUT.jsonl, N = {n} inputs with objects, batch {batch_size}:"
-          f" {seconds:.1f} s wall, {rate:.2f} scenes/s; goal >= 1.5: "
+          f" {seconds:.1f} s wall, {cpu:.1f} s CPU, {rate:.2f} scenes/s; goal >= 1.5: "
           f"{'met' if rate >= 1.5 else 'NOT met'}")  # fmt: skip
+    print(f"  CPU per scene {cpu / report['completed']:.3f} s "
+          f"({report['completed'] / cpu:.2f} scenes per CPU second)")  # fmt: skip
     stages = ", ".join(f"{k} {v:.1f} s" for k, v in t.items() if k != "total")
     print(f"  the command's own timings: {stages}")
     print(f"  per scene: room layer {t.get('rooms_s', 0) / n:.3f} s (its network "

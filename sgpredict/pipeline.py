@@ -66,6 +66,11 @@ class Completer:
     #: masked test split, 63.2 -> 58.3 on the real houses), off for unconditioned generation
     #: (where the clean-up does better without it); docs/results.md, "Layout guidance".
     guidance: bool | None = None
+    #: torch CPU threads (``torch.set_num_threads``), set when the first predictor loads;
+    #: None leaves torch's setting. One thread is the default: the networks are small, and on
+    #: two cores one completion takes about 7x less CPU time with one thread than with two
+    #: (the threads of torch's pool spin waiting on each other); benchmarks/cli_speed.py.
+    threads: int | None = 1
     #: Seconds spent per stage since the completer was made (``room_network_s``: the room
     #: network's reverse chains; ``rooms_s``/``objects_s``: the layers of batched runs).
     timings: dict[str, float] = field(default_factory=dict, repr=False)
@@ -75,6 +80,13 @@ class Completer:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise InputError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+
+    def _set_threads(self) -> None:
+        if self.threads is not None and self.device == "cpu":
+            import torch
+
+            if torch.get_num_threads() != self.threads:
+                torch.set_num_threads(max(1, int(self.threads)))
 
     def _folder(self) -> Path:
         from .checkpoints import bundled_checkpoint_dir
@@ -88,6 +100,7 @@ class Completer:
     def rooms(self) -> RoomCompleter:
         """The room-layer completer of :attr:`method` (loaded on first use)."""
         if self._rooms is None:
+            self._set_threads()
             folder = self._folder()
             if self.method == "diffusion":
                 from .rooms.predictor import RoomPredictor
@@ -115,6 +128,7 @@ class Completer:
     def objects(self):
         """The object-layer predictor (loaded on first use)."""
         if self._objects is None:
+            self._set_threads()
             from .objects.predictor import ObjectPredictor
 
             self._objects = ObjectPredictor.from_checkpoint(

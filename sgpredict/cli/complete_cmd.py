@@ -82,6 +82,12 @@ def register(app: typer.Typer) -> None:
         as_json: bool = typer.Option(
             False, "--json", help="a JSON report (outputs, failures, timings) on stdout"
         ),
+        threads: int = typer.Option(
+            1,
+            "--threads",
+            min=0,
+            help="torch CPU threads (0: torch's default; 1 is fastest for these small networks)",
+        ),
     ) -> None:
         from ..pipeline import METHODS, Completer
 
@@ -120,6 +126,7 @@ def register(app: typer.Typer) -> None:
                 manhattan=manhattan_value,
                 raw=raw,
                 guidance=guide,
+                threads=threads or None,
             )
 
         if stream:

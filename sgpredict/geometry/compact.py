@@ -33,7 +33,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize
 
 #: Metres: the shared wall a connection needs (the synthetic plans' door width).
 DOOR_WIDTH = 0.9
@@ -150,6 +149,8 @@ def _solve_axis(
     bounds = [(None, None)] * len(movable) + [(0.0, None)] * (2 * len(door_pairs))
     z0 = np.zeros(m)
     z0[len(movable) :] = np.maximum(0.0, b.max(initial=0.0))  # slack start: feasible
+    from scipy.optimize import minimize  # SciPy's optimisers load in about 0.5 s: on use
+
     result = minimize(
         lambda z: 0.5 * z @ H @ z + f @ z,
         z0,
