@@ -27,7 +27,6 @@ from typing import Any
 
 import numpy as np
 import shapely
-from scipy.spatial import cKDTree
 from shapely.geometry import LineString, Polygon
 
 from sgpredict.geometry.manhattan import SOLVERS, ManhattanResult, manhattan_project
@@ -123,6 +122,25 @@ class PostprocessResult:
     diagnostics: dict[str, Any] = field(default_factory=dict)
 
 
+#: Point sets up to this size get their nearest neighbours from a dense distance matrix (numpy,
+#: no SciPy import); larger ones from a k-d tree.
+DENSE_NEAREST_MAX = 2048
+
+
+def nearest_other(points: np.ndarray) -> np.ndarray:
+    """(N,) distance from each of ``points`` (N >= 2, finite) to its nearest other point."""
+    pts = np.asarray(points, dtype=np.float64)  # (N, 2)
+    if len(pts) > DENSE_NEAREST_MAX:
+        from scipy.spatial import cKDTree
+
+        dist, _ = cKDTree(pts).query(pts, k=2)  # (N, 2): self, nearest other
+        return dist[:, 1]
+    diff = pts[:, None, :] - pts[None, :, :]  # (N, N, 2)
+    dist = np.sqrt((diff * diff).sum(axis=-1))  # (N, N)
+    np.fill_diagonal(dist, np.inf)
+    return dist.min(axis=1)
+
+
 def remove_outliers(points: np.ndarray, radius: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
     """Points (N, 2) whose nearest other point is within ``radius`` metres, and the (N,) mask of
     the kept ones. Non-finite rows are always dropped."""
@@ -132,8 +150,7 @@ def remove_outliers(points: np.ndarray, radius: float = 0.5) -> tuple[np.ndarray
     if len(finite) < 2:
         keep[:] = False
         return pts[keep], keep
-    dist, _ = cKDTree(finite).query(finite, k=2)  # (N', 2): self, nearest other
-    near = dist[:, 1] <= radius
+    near = nearest_other(finite) <= radius  # (N',)
     idx = np.flatnonzero(keep)
     keep[idx[~near]] = False
     return pts[keep], keep
@@ -144,8 +161,7 @@ def _median_spacing(points: np.ndarray) -> float:
     pts = points[np.all(np.isfinite(points), axis=1)]
     if len(pts) < 2:
         return 0.0
-    dist, _ = cKDTree(pts).query(pts, k=2)
-    return float(np.median(dist[:, 1]))
+    return float(np.median(nearest_other(pts)))
 
 
 def _rdp_closed(ring: np.ndarray, tolerance: float) -> np.ndarray:

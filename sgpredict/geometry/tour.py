@@ -24,7 +24,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.distance import cdist
 
 #: Routing costs are integers: metres times this factor (0.1 mm resolution).
 COST_SCALE = 1e4
@@ -69,7 +68,9 @@ def grid_downsample(points: np.ndarray, grid: float) -> np.ndarray:
 
 
 def _distance_matrix(points: np.ndarray) -> np.ndarray:
-    return cdist(points, points)  # (T, T) Euclidean
+    pts = np.asarray(points, dtype=np.float64)  # (T, 2)
+    diff = pts[:, None, :] - pts[None, :, :]  # (T, T, 2)
+    return np.sqrt((diff * diff).sum(axis=-1))  # (T, T) Euclidean
 
 
 def _tour_length(dist: np.ndarray, order: np.ndarray) -> float:
