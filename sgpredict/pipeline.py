@@ -67,9 +67,10 @@ class Completer:
     #: (where the clean-up does better without it); docs/results.md, "Layout guidance".
     guidance: bool | None = None
     #: torch CPU threads (``torch.set_num_threads``), set when the first predictor loads;
-    #: None leaves torch's setting. One thread is the default: the networks are small, and on
-    #: two cores one completion takes about 7x less CPU time with one thread than with two
-    #: (the threads of torch's pool spin waiting on each other); benchmarks/cli_speed.py.
+    #: None leaves torch's setting. One thread is the default: the networks are small, so a
+    #: second thread gains little on an idle machine (one-scene latency 1.09 -> 0.94 s on two
+    #: cores), while on a busy one torch's threads spin waiting on each other (one completion
+    #: 1.2 s CPU with one thread, 8 s with two; benchmarks/cli_speed.py, docs/benchmarks.md).
     threads: int | None = 1
     #: Seconds spent per stage since the completer was made (``room_network_s``: the room
     #: network's reverse chains; ``rooms_s``/``objects_s``: the layers of batched runs).

@@ -249,3 +249,18 @@ def test_cli_generate_candidates(tmp_path):
     bad = run_cli_inprocess("generate", "-n", "1", "--candidates", "0", "-o", str(tmp_path / "x"))
     assert bad.returncode != 0 and "--candidates" in bad.stderr
     assert "Traceback" not in bad.stderr and not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("threads, expected", [(1, 1), (2, 2), (None, 3)])
+def test_threads_set_when_a_predictor_loads(threads, expected):
+    import torch
+
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(3)
+        comp = Completer(threads=threads)
+        assert torch.get_num_threads() == 3  # nothing changes before a predictor loads
+        comp.objects  # noqa: B018
+        assert torch.get_num_threads() == expected
+    finally:
+        torch.set_num_threads(before)
