@@ -27,7 +27,8 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-CLI = [sys.executable, "-c", "from sgpredict.cli import main; main()"]
+#: what the installed ``sgpredict`` executable runs
+CLI = [sys.executable, "-c", "from sgpredict.cli import console; console()"]
 
 
 def _child_cpu() -> float:

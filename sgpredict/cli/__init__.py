@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import os
 import sys
 
 import typer
@@ -84,3 +85,27 @@ def main() -> None:
     except KeyboardInterrupt:  # pragma: no cover
         err_console.print("interrupted")
         sys.exit(130)
+
+
+def console() -> None:
+    """The ``sgpredict`` executable: :func:`main`, then exit without the interpreter's
+    teardown once torch is loaded (freeing torch's modules takes about 0.7 s of CPU at exit,
+    a fifth of a one-scene ``complete``). Output files are already closed (written to a temp
+    file, renamed into place); stdout and stderr are flushed first. An unexpected exception
+    propagates as usual, traceback included."""
+    try:
+        main()
+        code: int | str | None = 0
+    except SystemExit as exc:
+        code = exc.code
+    if "torch" not in sys.modules:
+        sys.exit(code)
+    if code is not None and not isinstance(code, int):
+        print(code, file=sys.stderr)  # what sys.exit(message) prints
+        code = 1
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except BrokenPipeError:  # pragma: no cover - e.g. piped into head
+        code = code or 1
+    os._exit(code or 0)
