@@ -66,6 +66,13 @@ class Completer:
     #: masked test split, 63.2 -> 58.3 on the real houses), off for unconditioned generation
     #: (where the clean-up does better without it); docs/results.md, "Unconditioned generation".
     guidance: bool | None = None
+    #: Completion conditioning of the diffusion room layer
+    #: (:data:`sgpredict.rooms.conditioning.CONDITIONINGS`): ``observation`` (a conditional
+    #: room model is told what is known), ``zero-shot`` (the paper's replacement only), None =
+    #: the checkpoint's own (observation when it is conditional). ``cfg_scale``: classifier-free
+    #: guidance scale of observation conditioning (1: the conditional output alone).
+    conditioning: str | None = None
+    cfg_scale: float = 1.0
     #: Seconds spent per stage since the completer was made (``room_network_s``: the room
     #: network's reverse chains; ``rooms_s``/``objects_s``: the layers of batched runs).
     timings: dict[str, float] = field(default_factory=dict, repr=False)
@@ -95,7 +102,11 @@ class Completer:
                 # the shape autoencoder is found by the SHA-256 the room model records
                 cleanup = "raw" if self.raw else "default"
                 predictor = RoomPredictor.from_checkpoint(
-                    folder / "rooms.pt", device=self.device, cleanup=cleanup
+                    folder / "rooms.pt",
+                    device=self.device,
+                    cleanup=cleanup,
+                    conditioning=self.conditioning,
+                    cfg_scale=self.cfg_scale,
                 )
                 if self.manhattan is not None and self.manhattan != predictor.manhattan:
                     from .rooms.predictor import postprocess_to_polygon

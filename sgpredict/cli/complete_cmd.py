@@ -70,6 +70,16 @@ def register(app: typer.Typer) -> None:
             help="layout guidance while sampling rooms (ours): rooms that fit together before "
             "any clean-up (default: on, the measured better)",
         ),
+        conditioning: str = typer.Option(
+            None,
+            "--conditioning",
+            help="diffusion completion: observation (a conditional room model is told what is "
+            "known) or zero-shot (the paper's replacement only); default: observation for a "
+            "conditional checkpoint, zero-shot otherwise",
+        ),
+        cfg_scale: float = typer.Option(
+            1.0, "--cfg-scale", help="classifier-free guidance scale of observation conditioning"
+        ),
         stream: bool = typer.Option(
             False,
             "--stream",
@@ -84,6 +94,7 @@ def register(app: typer.Typer) -> None:
         ),
     ) -> None:
         from ..pipeline import METHODS, Completer
+        from ..rooms.conditioning import CONDITIONINGS
 
         t_start = time.perf_counter()
         sources = list(sources or [])
@@ -91,6 +102,10 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"--samples must be at least 1, got {samples}")
         if method not in METHODS:
             raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+        if conditioning is not None and conditioning not in CONDITIONINGS:
+            raise InputError(
+                f"unknown conditioning {conditioning!r}; choose one of {', '.join(CONDITIONINGS)}"
+            )
         if stream:
             if sources and sources != ["-"]:
                 raise InputError("--stream reads stdin: give no input files (or -)")
@@ -120,6 +135,8 @@ def register(app: typer.Typer) -> None:
                 manhattan=manhattan_value,
                 raw=raw,
                 guidance=guide,
+                conditioning=conditioning,
+                cfg_scale=cfg_scale,
             )
 
         if stream:

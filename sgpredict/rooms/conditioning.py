@@ -34,6 +34,7 @@ import torch
 from shapely.affinity import translate as shapely_translate
 from torch import Tensor
 
+from ..errors import InputError
 from ..geometry.polygons import clean_polygon, to_shapely
 from ..schema import SceneGraph
 from .encoding import (
@@ -49,6 +50,39 @@ from .model import GraphState, RoomDiffusion, labels_to_continuous
 
 #: The paper applies rho in the last 10 denoising steps.
 DEFAULT_RHO_STEPS = 10
+
+#: How a completion is conditioned on its input: ``zero-shot`` (the paper's replacement of the
+#: known parts at every reverse step, any model) or ``observation`` (a conditional model is
+#: also told what is known, :mod:`sgpredict.rooms.observation`; the replacement stays).
+CONDITIONINGS: tuple[str, ...] = ("observation", "zero-shot")
+
+
+def resolve_conditioning(conditioning: str | None, conditional_model: bool) -> str:
+    """The conditioning a completion uses: ``conditioning``, or None for the model's own
+    (``observation`` for a conditional model, ``zero-shot`` otherwise). InputError for an
+    unknown name or for ``observation`` with an unconditional model."""
+    if conditioning is None:
+        return "observation" if conditional_model else "zero-shot"
+    if conditioning not in CONDITIONINGS:
+        raise InputError(
+            f"unknown conditioning {conditioning!r}; choose one of {', '.join(CONDITIONINGS)}"
+        )
+    if conditioning == "observation" and not conditional_model:
+        raise InputError(
+            "conditioning 'observation' needs a conditional room model; this checkpoint is "
+            "unconditional (use --conditioning zero-shot)"
+        )
+    return conditioning
+
+
+def conditioning_meta(conditioning: str, cfg_scale: float, conditional_model: bool) -> dict:
+    """The metadata entries that say how a completion was conditioned: none for an
+    unconditional model (always zero-shot), else the conditioning (and its guidance scale)."""
+    if not conditional_model:
+        return {}
+    if conditioning != "observation":
+        return {"conditioning": conditioning}
+    return {"conditioning": conditioning, "cfg_scale": float(cfg_scale)}
 
 
 @dataclass

@@ -14,6 +14,15 @@ autoencoder. It
   :meth:`RoomPredictor.generate`, or the paper's ``raw`` decoding,
 * in generation keeps the best of K cleaned-up candidates (:mod:`sgpredict.rooms.candidates`).
 
+Completion conditioning (:data:`sgpredict.rooms.conditioning.CONDITIONINGS`): ``zero-shot``
+is the paper's replacement of the known parts at every reverse step; ``observation`` (a
+conditional model, ``RoomDiffusion(observation=True)``) also tells the network what is known
+(:func:`sgpredict.rooms.observation.observe_scene`), with classifier-free guidance scale
+``cfg_scale``, and keeps the replacement. The default is ``observation`` for a conditional
+checkpoint and ``zero-shot`` for an unconditional one; asking an unconditional model for
+``observation`` is an :class:`~sgpredict.errors.InputError`. Generation is the same either
+way (no observation: the all-zero "nothing known" one).
+
 Guarantees of :meth:`RoomPredictor.complete`:
 
 * rooms keep their ids; objects and the building of the input pass through untouched;
@@ -47,11 +56,19 @@ from . import cleanup as cleanup_steps
 from .candidates import FILENAME as CALIBRATION_FILENAME
 from .candidates import CandidateCalibration, load_calibration, pick_candidate
 from .checkpoint import DEFAULT_SAMPLING_STEPS, load_room_model
-from .conditioning import DEFAULT_RHO_STEPS, Condition, prepare_condition
+from .conditioning import (
+    DEFAULT_RHO_STEPS,
+    Condition,
+    Prepared,
+    conditioning_meta,
+    prepare_condition,
+    resolve_conditioning,
+)
 from .decoding import SlotDecoder, ToPolygon, postprocess_to_polygon
 from .encoding import ShapeCodecLike
 from .guidance import DEFAULT_GUIDANCE, LayoutGuidance
 from .model import RoomDiffusion, SampleOutput
+from .observation import Observation, observe_scene
 
 #: Clean-up ``default``: the ``completion`` preset for completion, ``generation`` for
 #: generation; any other preset name or list of steps is used for both.
@@ -82,6 +99,8 @@ class RoomPredictor:
         guidance: LayoutGuidance | None = None,
         candidates: int = 1,
         calibration: CandidateCalibration | None = None,
+        conditioning: str | None = None,
+        cfg_scale: float = 1.0,
     ) -> None:
         if int(codec.latent_dim) != model.latent_dim:
             raise InputError(
@@ -106,6 +125,18 @@ class RoomPredictor:
         self.completion_steps: tuple[cleanup_steps.Step, ...] = ()
         self.generation_steps: tuple[cleanup_steps.Step, ...] = ()
         self.set_cleanup(cleanup)
+        self.conditioning = "zero-shot"
+        self.cfg_scale = 1.0
+        self.set_conditioning(conditioning, cfg_scale)
+
+    def set_conditioning(self, conditioning: str | None = None, cfg_scale: float = 1.0) -> None:
+        """Complete with ``conditioning`` (``observation``, ``zero-shot``, or None: the
+        model's own, observation when it is conditional) and classifier-free guidance scale
+        ``cfg_scale`` (observation only; 1 = the conditional output alone)."""
+        if not cfg_scale >= 0:
+            raise InputError(f"cfg_scale must be at least 0, got {cfg_scale}")
+        self.conditioning = resolve_conditioning(conditioning, self.model.observation)
+        self.cfg_scale = float(cfg_scale)
 
     def set_cleanup(self, cleanup: cleanup_steps.Cleanup) -> None:
         """Clean up completions and generated layouts with ``cleanup`` (a preset name, a list
@@ -138,13 +169,16 @@ class RoomPredictor:
         shape_ae: Any = None,
         device: str = "cpu",
         cleanup: cleanup_steps.Cleanup = DEFAULT_CLEANUP,
+        conditioning: str | None = None,
+        cfg_scale: float = 1.0,
     ) -> RoomPredictor:
         """Load a room model (default: the bundled ``checkpoints/rooms.pt``) and its shape
         autoencoder (a path, a codec object, or None for the one it was trained with; see
         :func:`sgpredict.rooms.checkpoint.load_room_model`). Best-of-K generation is on when
         a calibration file made for this checkpoint lies next to it (``rooms_candidates.json``,
         :mod:`sgpredict.rooms.candidates`), except with the ``raw`` clean-up: best-of-K scores
-        cleaned-up layouts, raw samples are returned one per scene."""
+        cleaned-up layouts, raw samples are returned one per scene. ``conditioning`` and
+        ``cfg_scale``: see :meth:`set_conditioning`."""
         loaded = load_room_model(path, shape_ae=shape_ae, device=device)
         cfg, ckpt = loaded.config, loaded.checkpoint
         predictor = cls(
@@ -155,6 +189,8 @@ class RoomPredictor:
             device=device,
             info={"checkpoint": str(loaded.path), "sha256": ckpt.sha256, **ckpt.meta},
             cleanup=cleanup,
+            conditioning=conditioning,
+            cfg_scale=cfg_scale,
         )
         calibration_file = loaded.path.parent / CALIBRATION_FILENAME
         if calibration_file.is_file():
@@ -256,10 +292,12 @@ class RoomPredictor:
         for start in range(0, num_samples, batch_size):
             b = min(batch_size, num_samples - start)
             cond = prepared.condition(b, self.codec, self.to_polygon, self.rho_steps)
+            obs = self._observe([scene], [prepared])
             t0 = time.perf_counter()
             out = self.model.sample(
                 b, steps=steps, generator=gen, condition=cond, device=self.device,
-                guidance=self.guidance,
+                guidance=self.guidance, observation=None if obs is None else obs.repeat(b),
+                cfg_scale=self.cfg_scale,
             )  # fmt: skip
             sample_s = time.perf_counter() - t0
             for k in range(b):
@@ -290,10 +328,11 @@ class RoomPredictor:
             cond = Condition.concat(
                 [p.condition(1, self.codec, self.to_polygon, self.rho_steps) for p in preps]
             )
+            obs = self._observe(chunk, preps)
             t0 = time.perf_counter()
             out = self.model.sample(
                 len(chunk), steps=steps, generator=gen, condition=cond, device=self.device,
-                guidance=self.guidance,
+                guidance=self.guidance, observation=obs, cfg_scale=self.cfg_scale,
             )  # fmt: skip
             per = (time.perf_counter() - t0) / len(chunk)
             for k, (sc, prep) in enumerate(zip(chunk, preps, strict=True)):
@@ -310,8 +349,20 @@ class RoomPredictor:
                     f"{self.max_rooms}"
                 )
 
-    def _prepare(self, scene: SceneGraph):
+    def _prepare(self, scene: SceneGraph) -> Prepared:
         return prepare_condition(scene, self.codec, self.max_rooms, self.model.geometry_dim)
+
+    def _observe(
+        self, scenes: Sequence[SceneGraph], preps: Sequence[Prepared]
+    ) -> Observation | None:
+        """The observation of each scene (one row each), in the frame and with the geometry
+        of its conditioning; None under zero-shot conditioning."""
+        if self.conditioning != "observation":
+            return None
+        return Observation.concat([
+            observe_scene(sc, p.geometry0[: len(sc.rooms)], self.max_rooms, p.origin)
+            for sc, p in zip(scenes, preps, strict=True)
+        ])  # fmt: skip
 
     def _completed(
         self, scene, prepared, out: SampleOutput, k: int, steps: int, seed: int, index: int,
@@ -339,4 +390,5 @@ class RoomPredictor:
             "dropped": dropped,
             "sampling_seconds_per_scene": round(seconds, 4),
             "checkpoint_sha256": self.info.get("sha256"),
+            **conditioning_meta(self.conditioning, self.cfg_scale, self.model.observation),
         }

@@ -1,0 +1,148 @@
+"""Completion with a conditional room model: loading, observation vs zero-shot conditioning,
+the CLI flags, and the error for an unconditional model asked for observation conditioning."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from sgpredict.checkpoints import bundled_checkpoint_dir
+from sgpredict.errors import InputError
+from sgpredict.io.files import sha256_file
+from sgpredict.rooms.checkpoint import save_room_checkpoint
+from sgpredict.rooms.conditioning import resolve_conditioning
+from sgpredict.rooms.model import RoomDiffusion
+from sgpredict.rooms.predictor import RoomPredictor
+from sgpredict.rooms.variants import get_variant
+
+from .box_codec import BoxCodec, box_points_to_polygon
+from .conftest import EXAMPLES, run_cli_inprocess
+from .test_rooms_observation import TINY_NET, partial_scene
+
+
+def _model(observation: bool, latent_dim: int = 4, max_rooms: int = 6) -> RoomDiffusion:
+    torch.manual_seed(0)
+    model = RoomDiffusion(
+        get_variant("disc-label-disc-edge"), latent_dim=latent_dim, max_rooms=max_rooms,
+        num_steps=20, net=TINY_NET, x0_loss_weight=0.5, geometry_target="v",
+        pairwise_geometry=True, observation=observation,
+    )  # fmt: skip
+    if observation:  # untrained conditional inputs start at zero: make them matter
+        with torch.no_grad():
+            for p in model.net.cond_x.parameters():
+                p.normal_(0, 0.5)
+    return model
+
+
+def _predictor(tmp_path, observation: bool, **kwargs) -> RoomPredictor:
+    path = tmp_path / ("cond.pt" if observation else "uncond.pt")
+    save_room_checkpoint(path, _model(observation), default_steps=4)
+    pred = RoomPredictor.from_checkpoint(path, shape_ae=BoxCodec(4), **kwargs)
+    pred.to_polygon = box_points_to_polygon
+    return pred
+
+
+def _kept(source, completed) -> None:
+    out = {r.id: r for r in completed.rooms}
+    for room in source.rooms:
+        if room.status == "observed":
+            assert out[room.id].polygon == room.polygon
+            assert out[room.id].status == "observed"
+
+
+def test_conditional_checkpoint_completes_both_ways_and_keeps_observed_rooms(tmp_path):
+    pred = _predictor(tmp_path, observation=True)
+    assert pred.model.observation and pred.conditioning == "observation"
+    scene = partial_scene()
+    seen: list = []
+    sample = pred.model.sample
+
+    def spy(*args, **kw):
+        seen.append(kw.get("observation"))
+        return sample(*args, **kw)
+
+    pred.model.sample = spy  # type: ignore[method-assign]
+    outputs = {}
+    for how in ("observation", "zero-shot"):
+        pred.set_conditioning(how, cfg_scale=2.0)
+        done = pred.complete(scene, num_samples=2, seed=3)
+        many = pred.complete_many([scene, scene], seed=3)
+        for c in [*done, *many]:
+            _kept(scene, c)
+            meta = c.metadata["room_predictor"]
+            assert meta["conditioning"] == how
+            assert ("cfg_scale" in meta) == (how == "observation")
+        outputs[how] = [r.polygon for r in done[0].rooms]
+    # observation runs were told the scene (B rows), zero-shot runs nothing
+    assert [o is not None for o in seen] == [True, True, False, False]
+    assert seen[0].batch_size == 2 and seen[1].batch_size == 2
+    assert seen[0].nodes.abs().sum() > 0
+    assert outputs["observation"] != outputs["zero-shot"]  # the observation changes the sample
+
+
+def test_unconditional_checkpoint_defaults_to_zero_shot_and_refuses_observation(tmp_path):
+    pred = _predictor(tmp_path, observation=False)
+    assert pred.conditioning == "zero-shot"
+    _kept(partial_scene(), pred.complete(partial_scene(), seed=0)[0])
+    with pytest.raises(InputError, match="needs a conditional room model"):
+        pred.set_conditioning("observation")
+    with pytest.raises(InputError, match="unknown conditioning"):
+        resolve_conditioning("both", True)
+    with pytest.raises(InputError, match="cfg_scale"):
+        _predictor(tmp_path, observation=True, cfg_scale=-1.0)
+
+
+needs_bundled = pytest.mark.skipif(
+    not (bundled_checkpoint_dir() / "shape_ae.pt").exists(), reason="bundled checkpoints absent"
+)
+
+
+def _folder(tmp_path, observation: bool):
+    """A checkpoint folder: a tiny room model for the bundled shape autoencoder."""
+    folder = tmp_path / ("cond" if observation else "uncond")
+    folder.mkdir()
+    ae = bundled_checkpoint_dir() / "shape_ae.pt"
+    (folder / "shape_ae.pt").symlink_to(ae)
+    save_room_checkpoint(
+        folder / "rooms.pt", _model(observation, latent_dim=32, max_rooms=8),
+        default_steps=3, shape_ae_sha256=sha256_file(ae),
+    )  # fmt: skip
+    return folder
+
+
+def _complete(folder, out, *flags: str):
+    return run_cli_inprocess(
+        "complete", str(EXAMPLES / "apartment_partial.json"), "-o", str(out),
+        "--no-objects", "--checkpoints", str(folder), *flags,
+    )  # fmt: skip
+
+
+@needs_bundled
+def test_cli_flags_reach_the_predictor(tmp_path):
+    folder = _folder(tmp_path, observation=True)
+    for flags, how, cfg in (((), "observation", 1.0),
+                            (("--conditioning", "zero-shot"), "zero-shot", None),
+                            (("--cfg-scale", "2.5"), "observation", 2.5)):  # fmt: skip
+        out = tmp_path / "out.json"
+        res = _complete(folder, out, *flags)
+        assert res.returncode == 0, res.stderr
+        meta = json.loads(out.read_text())["metadata"]["room_predictor"]
+        assert meta["conditioning"] == how and meta.get("cfg_scale") == cfg
+
+
+@needs_bundled
+def test_cli_observation_with_an_unconditional_model_is_a_one_line_error(tmp_path):
+    folder = _folder(tmp_path, observation=False)
+    out = tmp_path / "out.json"
+    res = _complete(folder, out, "--conditioning", "observation")
+    assert res.returncode == 2
+    assert "needs a conditional room model" in res.stderr
+    assert "Traceback" not in res.stderr and not out.exists()
+    res = _complete(folder, out, "--conditioning", "both")
+    assert res.returncode == 2 and "unknown conditioning" in res.stderr
+    res = _complete(folder, out)  # default: zero-shot for an unconditional model
+    assert res.returncode == 0, res.stderr
+    # an unconditional model completes zero-shot, and its metadata stays as it was
+    assert "conditioning" not in json.loads(out.read_text())["metadata"]["room_predictor"]
