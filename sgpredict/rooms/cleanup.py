@@ -25,8 +25,13 @@ dataclass; calling it on a :class:`Layout` runs the named function of the same s
    generation from the maximum-belief spanning forest of the sampled connections).
 
 :data:`PRESETS` names the step lists the product uses: ``raw`` (the paper's decoding; only the
-observed space of a completion is kept free), ``completion`` and ``generation``. Input rooms
-never move or change; the steps only move, cut or drop new rooms and add connections.
+observed space of a completion is kept free), ``completion`` and ``generation``. The two
+differ in the room graph only: ``generation`` first reduces the sampled connections to their
+maximum-belief spanning forest and joins pieces through shared walls first (in completion
+that made the degree distribution further from the truth on masked validation scenes, while
+filling notches made the footprints more accurate; ``benchmarks/completion_cleanup.py``).
+Input rooms never move or change; the steps only move, cut or drop new rooms and add
+connections.
 """
 
 from __future__ import annotations
@@ -462,6 +467,7 @@ PRESETS: dict[str, tuple[Step, ...]] = {
         Separate(),
         Clip(),
         SnapWalls(),
+        FillNotches(),
         JoinGraph(),
     ),
     "generation": (
