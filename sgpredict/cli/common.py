@@ -17,8 +17,9 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-# Human messages go to stderr so that stdout stays clean for data (``-o -``, ``--json``).
-err_console = Console(stderr=True)
+# Human messages go to stderr so that stdout stays clean for data (``-o -``, ``--json``);
+# lines are never wrapped, so a long path and its status stay on one line for scripts.
+err_console = Console(stderr=True, soft_wrap=True)
 
 
 #: How many problems of one input the commands other than ``validate`` print.
