@@ -90,6 +90,7 @@ def run_method(
     steps: int | None,
     checkpoints: Path | None = None,
     guidance: bool | None = None,
+    candidates: int = 1,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
@@ -101,6 +102,7 @@ def run_method(
             manhattan=m,
             checkpoints=checkpoints,
             guidance=guidance if method == "diffusion" else None,
+            candidates=candidates if method == "diffusion" else 1,
         )
         for m in set(manhattan.values()) or {True}
     }
@@ -197,6 +199,12 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--no-fid", action="store_true")
+    parser.add_argument(
+        "--masked", type=Path, default=REPO / "data" / "synth" / "test_masked",
+        help="synthetic: the `sgpredict data mask` folder (default: the test split's)",
+    )  # fmt: skip
+    parser.add_argument("--candidates", type=int, default=1,
+                        help="diffusion: best-of-K completion (Completer.candidates)")  # fmt: skip
     guide = parser.add_mutually_exclusive_group()
     guide.add_argument(
         "--guide", dest="guide", action="store_true", default=None,
@@ -231,7 +239,7 @@ def main() -> None:
     folder.mkdir(parents=True, exist_ok=True)
     manhattan: dict[str, bool] = {}
     if args.setting == "synthetic":
-        source = REPO / "data" / "synth" / "test_masked"
+        source = args.masked
         full_dir, partial_dir = folder / "full", folder / "partial"
         for d, src in ((full_dir, source / "full"), (partial_dir, source / "partial")):
             shutil.rmtree(d, ignore_errors=True)
@@ -249,7 +257,14 @@ def main() -> None:
     for method in args.methods.split(","):
         gen_dir = folder / method
         runs[method] = run_method(
-            method, partial_dir, gen_dir, manhattan, args.steps, args.checkpoints, args.guide
+            method,
+            partial_dir,
+            gen_dir,
+            manhattan,
+            args.steps,
+            args.checkpoints,
+            args.guide,
+            args.candidates,
         )
         print(
             f"{method}: {runs[method]['completed']} completed, "

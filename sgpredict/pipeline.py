@@ -79,6 +79,10 @@ class Completer:
     #: guidance scale of observation conditioning (1: the conditional output alone).
     conditioning: str | None = None
     cfg_scale: float = 1.0
+    #: Diffusion completion, best-of-K: room layouts sampled and cleaned up per returned
+    #: hypothesis, of which the one with the most compact footprint for its room count is
+    #: kept (:func:`sgpredict.rooms.candidates.pick_candidate`); 1 keeps every sample.
+    candidates: int = 1
     #: Seconds spent per stage since the completer was made (``room_network_s``: the room
     #: network's reverse chains; ``rooms_s``/``objects_s``: the layers of batched runs).
     timings: dict[str, float] = field(default_factory=dict, repr=False)
@@ -88,6 +92,8 @@ class Completer:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise InputError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+        if int(self.candidates) < 1:
+            raise InputError(f"--candidates must be at least 1, got {self.candidates}")
 
     def _set_threads(self) -> None:
         if self.threads is not None and self.device == "cpu":
@@ -122,6 +128,7 @@ class Completer:
                     conditioning=self.conditioning,
                     cfg_scale=self.cfg_scale,
                 )
+                predictor.completion_candidates = int(self.candidates)
                 if self.manhattan is not None and self.manhattan != predictor.manhattan:
                     from .rooms.predictor import postprocess_to_polygon
 

@@ -236,6 +236,32 @@ def test_best_of_k_generation_keeps_the_most_compact_candidate():
         completer.generate(1, seed=0, candidates=0)
 
 
+def test_best_of_k_completion_keeps_the_observation_and_the_most_compact_candidate(partial):
+    from sgpredict.geometry.footprint import footprint_compactness
+
+    completer = Completer(steps=5, with_objects=False, candidates=3)
+    for scenes in (completer.complete(partial, num_samples=2, seed=1),
+                   completer.complete_many([partial, partial], seed=1)):  # fmt: skip
+        assert len(scenes) == 2
+        for s in scenes:
+            assert check_scene(s) == []
+            info = s.metadata["room_predictor"]["candidates"]
+            assert info["count"] == 3
+            rank = [(info["score"][j], info["compactness"][j], -j) for j in range(3)]
+            assert info["chosen"] == max(range(3), key=rank.__getitem__)
+            polys = [r.polygon for r in s.rooms]
+            chosen = info["compactness"][info["chosen"]]
+            assert footprint_compactness(polys) == pytest.approx(chosen, abs=1e-4)
+            by_id = {r.id: r for r in s.rooms}
+            for room in partial.rooms:  # the input is kept whichever candidate wins
+                if room.status == "observed":
+                    assert by_id[room.id].polygon == room.polygon
+    one = Completer(steps=5, with_objects=False).complete(partial, num_samples=1, seed=1)[0]
+    assert "candidates" not in one.metadata["room_predictor"]
+    with pytest.raises(InputError, match="candidates"):
+        Completer(candidates=0)
+
+
 def test_cli_generate_candidates(tmp_path):
     from .conftest import run_cli_inprocess
 
@@ -264,3 +290,17 @@ def test_threads_set_when_a_predictor_loads(threads, expected):
         assert torch.get_num_threads() == expected
     finally:
         torch.set_num_threads(before)
+
+
+def test_cli_complete_candidates(tmp_path):
+    from .conftest import run_cli_inprocess
+
+    out = tmp_path / "c.json"
+    r = run_cli_inprocess("complete", str(EXAMPLES / "apartment_partial.json"), "-o", str(out),
+                          "--steps", "4", "--no-objects", "--candidates", "2")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert '"candidates"' in out.read_text()
+    bad = run_cli_inprocess("complete", str(EXAMPLES / "apartment_partial.json"), "-o",
+                            str(tmp_path / "x.json"), "--candidates", "0")  # fmt: skip
+    assert bad.returncode != 0 and "--candidates" in bad.stderr
+    assert "Traceback" not in bad.stderr and not (tmp_path / "x.json").exists()

@@ -80,6 +80,13 @@ def register(app: typer.Typer) -> None:
         cfg_scale: float = typer.Option(
             1.0, "--cfg-scale", help="classifier-free guidance scale of observation conditioning"
         ),
+        candidates: int = typer.Option(
+            1,
+            "--candidates",
+            min=1,
+            help="diffusion: layouts sampled per hypothesis, the most compact for its room "
+            "count kept (best-of-K)",
+        ),
         stream: bool = typer.Option(
             False,
             "--stream",
@@ -144,6 +151,7 @@ def register(app: typer.Typer) -> None:
                 threads=threads or None,
                 conditioning=conditioning,
                 cfg_scale=cfg_scale,
+                candidates=candidates,
             )
 
         if stream:

@@ -121,6 +121,8 @@ class RoomPredictor:
         #: None: the plain chain.
         self.guidance = guidance
         self.candidates = candidates
+        #: Best-of-K for completion: candidates sampled per returned completion (1: none).
+        self.completion_candidates = 1
         self.calibration = calibration
         self.completion_steps: tuple[cleanup_steps.Step, ...] = ()
         self.generation_steps: tuple[cleanup_steps.Step, ...] = ()
@@ -282,8 +284,18 @@ class RoomPredictor:
         seed: int = 0,
         steps: int | None = None,
         batch_size: int = 64,
+        candidates: int | None = None,
     ) -> list[SceneGraph]:
-        """``num_samples`` completions of the room layer of ``scene`` (see module docstring)."""
+        """``num_samples`` completions of the room layer of ``scene`` (see module docstring).
+
+        ``candidates`` (default :attr:`completion_candidates`): completions sampled and
+        cleaned up per returned one, of which the one with the most compact footprint for its
+        room count is kept (:func:`~sgpredict.rooms.candidates.pick_candidate`)."""
+        k_cand = self._completion_k(candidates)
+        if k_cand > 1:
+            tried = self.complete(scene, num_samples * k_cand, seed, steps, batch_size, 1)
+            return [pick_candidate(tried[i * k_cand : (i + 1) * k_cand], self.calibration)
+                    for i in range(num_samples)]  # fmt: skip
         self._check_size([scene])
         steps = self.sampling_steps(steps)
         gen = torch.Generator().manual_seed(int(seed))
@@ -311,12 +323,20 @@ class RoomPredictor:
         seed: int = 0,
         steps: int | None = None,
         batch_size: int = 64,
+        candidates: int | None = None,
     ) -> list[SceneGraph]:
         """One completion of each of ``scenes``, several scenes per batch (evaluation runs).
 
         Same guarantees as :meth:`complete`; the samples differ from ``complete(scene,
-        seed=seed)`` because the random streams are shared across the batch.
+        seed=seed)`` because the random streams are shared across the batch. ``candidates``:
+        see :meth:`complete` (``batch_size`` counts network rows, candidates included).
         """
+        k_cand = self._completion_k(candidates)
+        if k_cand > 1:
+            repeated = [sc for sc in scenes for _ in range(k_cand)]  # K rows per scene
+            tried = self.complete_many(repeated, seed, steps, batch_size, 1)
+            return [pick_candidate(tried[i * k_cand : (i + 1) * k_cand], self.calibration)
+                    for i in range(len(scenes))]  # fmt: skip
         scenes = list(scenes)
         self._check_size(scenes)
         steps = self.sampling_steps(steps)
@@ -340,6 +360,12 @@ class RoomPredictor:
         return results
 
     # ------------------------------------------------------------------ internals
+    def _completion_k(self, candidates: int | None) -> int:
+        k = int(self.completion_candidates if candidates is None else candidates)
+        if k < 1:
+            raise InputError(f"candidates must be at least 1, got {k}")
+        return k
+
     def _check_size(self, scenes: list[SceneGraph]) -> None:
         for i, scene in enumerate(scenes):
             if len(scene.rooms) > self.max_rooms:
