@@ -4,7 +4,8 @@ After :func:`sgpredict.geometry.separate.separate_rooms` the rooms of a generate
 longer overlap, but the pushes leave gaps: connected rooms stand apart although a
 traversability connection means a door in a shared wall, and the rooms no longer tile a
 footprint. :func:`compact_rooms` moves every movable room by a translation ``u_i`` (shapes never
-change), found by a convex quadratic program solved once per axis (VLSI-style compaction).
+change), found by a convex quadratic program solved once per axis (VLSI-style compaction;
+:func:`sgpredict.geometry.qp.solve_qp` finds its exact optimum).
 
 Each pair of rooms is given, from the current positions, the axis along which their
 axis-aligned bounding boxes are most apart and their order along it; the program keeps that
@@ -33,6 +34,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from .qp import QPInfeasibleError, solve_qp
 
 #: Metres: the shared wall a connection needs (the synthetic plans' door width).
 DOOR_WIDTH = 0.9
@@ -146,23 +149,11 @@ def _solve_axis(
         for k, c in coeffs.items():
             A[r, k] += c
     b = np.asarray(rhs)
-    bounds = [(None, None)] * len(movable) + [(0.0, None)] * (2 * len(door_pairs))
-    z0 = np.zeros(m)
-    z0[len(movable) :] = np.maximum(0.0, b.max(initial=0.0))  # slack start: feasible
-    from scipy.optimize import minimize  # SciPy's optimisers load in about 0.5 s: on use
-
-    result = minimize(
-        lambda z: 0.5 * z @ H @ z + f @ z,
-        z0,
-        jac=lambda z: H @ z + f,
-        constraints=[{"type": "ineq", "fun": lambda z: A @ z - b, "jac": lambda z: A}],
-        bounds=bounds,
-        method="SLSQP",
-        options={"maxiter": 200, "ftol": 1e-9},
-    )
-    z = result.x
-    if not np.all(np.isfinite(z)) or (A @ z - b).min(initial=0.0) < -1e-6:
-        return np.zeros(n)  # the solver failed: leave this axis as it was
+    slacks = np.eye(m)[len(movable) :]  # (2 D, m): the slack bounds z_s >= 0
+    try:
+        z = solve_qp(H, f, np.vstack([A, slacks]), np.concatenate([b, np.zeros(len(slacks))])).x
+    except (QPInfeasibleError, np.linalg.LinAlgError):
+        return np.zeros(n)  # no solution: leave this axis as it was
     return _scatter(z, movable, n)
 
 
