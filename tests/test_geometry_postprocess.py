@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 from shapely.geometry import Polygon
 
+import sgpredict.geometry.postprocess as postprocess
 from sgpredict.geometry.polygons import iou, is_valid_polygon, signed_area
 from sgpredict.geometry.postprocess import (
     PostprocessSettings,
     insert_corner_slots,
+    nearest_other,
     points_to_polygon,
     refit_walls,
     remove_outliers,
@@ -30,6 +33,35 @@ def test_remove_outliers_drops_isolated_and_nonfinite():
     kept, mask = remove_outliers(pts, 0.5)
     assert mask.tolist() == [True, True, True, False, False]
     assert len(kept) == 3
+
+
+def kd_nearest(pts: np.ndarray) -> np.ndarray:
+    dist, _ = cKDTree(pts).query(pts, k=2)
+    return dist[:, 1]
+
+
+@pytest.mark.parametrize("block", [postprocess.NEAREST_BLOCK, 7])  # 7: many blocks, a partial one
+def test_nearest_other_is_the_kd_tree_distance_to_the_bit(monkeypatch, block):
+    monkeypatch.setattr(postprocess, "NEAREST_BLOCK", block)
+    rng = np.random.default_rng(2)
+    for trial in range(40):
+        n = int(rng.integers(2, 400))
+        pts = rng.normal(scale=rng.uniform(0.01, 10), size=(n, 2))
+        if trial % 3 == 0:  # duplicates and points on a grid (equal distances)
+            pts = np.round(pts * 2) / 2
+            pts[rng.integers(0, n, size=n // 4)] = pts[0]
+        assert np.array_equal(nearest_other(pts), kd_nearest(pts)), trial
+        for radius in (0.05, 0.5):
+            finite = np.all(np.isfinite(pts), axis=1)
+            _, mask = remove_outliers(pts, radius)
+            assert np.array_equal(mask, finite & (kd_nearest(pts) <= radius))
+    assert nearest_other(np.zeros((2, 2))).tolist() == [0.0, 0.0]  # duplicates: distance 0
+
+
+def test_nearest_other_of_a_large_cloud_uses_the_kd_tree(monkeypatch):
+    monkeypatch.setattr(postprocess, "KD_TREE_MIN", 50)
+    pts = np.random.default_rng(4).normal(size=(120, 2))
+    assert np.array_equal(nearest_other(pts), kd_nearest(pts))
 
 
 def test_simplify_square_ring_to_corners():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import shapely
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 
 from sgpredict.errors import InputError
 from sgpredict.metrics.graph import adjacency
@@ -22,6 +22,7 @@ from sgpredict.rooms.cleanup import (
 from sgpredict.rooms.connectivity import (
     JOIN_RULES,
     connect_components,
+    minimum_spanning_forest,
     spanning_forest,
     touching_pairs,
 )
@@ -179,6 +180,38 @@ def test_spanning_forest_drops_the_least_believed_edge_of_every_cycle():
     forest = spanning_forest(edges, scores)
     assert forest[0, 2] and not forest[0, 1]
     assert not spanning_forest(np.zeros((3, 3)), scores[:3, :3]).any()
+
+
+def test_minimum_spanning_forest_is_scipys_ties_and_non_edges_included():
+    rng = np.random.default_rng(5)
+    for trial in range(300):
+        n = int(rng.integers(1, 31))
+        levels = rng.choice([1.0, 1.5, 2.0], size=(n, n)) if trial % 2 else rng.random((n, n))
+        weight = np.where(rng.random((n, n)) < rng.uniform(0.05, 0.6), levels, 0.0)  # (n, n)
+        special = rng.random((n, n))
+        weight[special < 0.03] = np.nan  # no edge, for SciPy too
+        weight[(special >= 0.03) & (special < 0.05)] = np.inf  # no edge either
+        weight[(special >= 0.05) & (special < 0.07)] = -1.0  # negative: an edge
+        if trial % 3 == 0:
+            weight = np.triu(weight, 1)  # the way spanning_forest asks
+        expected = minimum_spanning_tree(weight).toarray() != 0  # (n, n)
+        assert np.array_equal(minimum_spanning_forest(weight), expected), trial
+    with pytest.raises(ValueError, match="square"):
+        minimum_spanning_forest(np.ones((2, 3)))
+
+
+def test_spanning_forest_keeps_scipys_choice_among_equal_beliefs():
+    rng = np.random.default_rng(9)
+    for _ in range(200):
+        n = int(rng.integers(2, 25))
+        edges = rng.random((n, n)) < 0.3
+        edges = edges | edges.T
+        scores = rng.choice([0.2, 0.5, 0.9, 1.0, 1.3], size=(n, n))  # ties; 1.3 clips to 1
+        scores[rng.random((n, n)) < 0.05] = np.nan  # no edge, as with SciPy
+        e = np.triu(edges, 1)
+        weight = np.where(e, 2.0 - np.clip(scores, 0.0, 1.0), 0.0)
+        tree = minimum_spanning_tree(weight).toarray() > 0
+        assert np.array_equal(spanning_forest(edges, scores), tree | tree.T)
 
 
 def test_join_rules_order_walls_degrees_and_beliefs_differently():

@@ -122,23 +122,40 @@ class PostprocessResult:
     diagnostics: dict[str, Any] = field(default_factory=dict)
 
 
-#: Point sets up to this size get their nearest neighbours from a dense distance matrix (numpy,
-#: no SciPy import); larger ones from a k-d tree.
-DENSE_NEAREST_MAX = 2048
+#: Entries of the (rows, N) block of squared distances :func:`nearest_other` computes at once
+#: (8 bytes each: 2 MB, so that a block stays in the cache).
+NEAREST_BLOCK = 1 << 18
+#: From this many points on :func:`nearest_other` builds a k-d tree (SciPy, about 0.5 s to
+#: import) instead: there the brute force takes longer than that (20,000 points: about 3 s).
+KD_TREE_MIN = 8192
 
 
 def nearest_other(points: np.ndarray) -> np.ndarray:
-    """(N,) distance from each of ``points`` (N >= 2, finite) to its nearest other point."""
+    """(N,) distance from each of ``points`` (N >= 2, finite) to its nearest other point.
+
+    Below :data:`KD_TREE_MIN` points (the decoded boundaries have a few hundred), brute force
+    over all pairs, a block of rows of the distance matrix at a time, numpy only; the same
+    distances as ``scipy.spatial.cKDTree`` to the last bit. A duplicate point is at distance 0.
+    """
     pts = np.asarray(points, dtype=np.float64)  # (N, 2)
-    if len(pts) > DENSE_NEAREST_MAX:
+    n = len(pts)
+    if n >= KD_TREE_MIN:
         from scipy.spatial import cKDTree
 
         dist, _ = cKDTree(pts).query(pts, k=2)  # (N, 2): self, nearest other
         return dist[:, 1]
-    diff = pts[:, None, :] - pts[None, :, :]  # (N, N, 2)
-    dist = np.sqrt((diff * diff).sum(axis=-1))  # (N, N)
-    np.fill_diagonal(dist, np.inf)
-    return dist.min(axis=1)
+    x, y = pts[:, 0], pts[:, 1]  # (N,), (N,)
+    rows = max(1, NEAREST_BLOCK // max(n, 1))
+    out = np.empty(n)  # (N,)
+    for start in range(0, n, rows):
+        stop = min(start + rows, n)
+        dx = x[start:stop, None] - x[None, :]  # (r, N)
+        dy = y[start:stop, None] - y[None, :]  # (r, N)
+        sq = dx * dx + dy * dy  # (r, N) squared distances
+        r = np.arange(stop - start)
+        sq[r, start + r] = np.inf  # not itself
+        out[start:stop] = sq.min(axis=1)
+    return np.sqrt(out)  # sqrt is monotonic: the root of the least square is the least root
 
 
 def remove_outliers(points: np.ndarray, radius: float = 0.5) -> tuple[np.ndarray, np.ndarray]:

@@ -124,21 +124,42 @@ def touching_pairs(geoms: list, door_width: float, tolerance: float = 0.05) -> n
     return out
 
 
+def minimum_spanning_forest(weight: np.ndarray) -> np.ndarray:
+    """The entries (n, n) bool of ``weight`` (n, n) that form its minimum spanning forest.
+
+    The same forest as ``scipy.sparse.csgraph.minimum_spanning_tree(weight)``, ties included:
+    an entry that is zero, infinite or NaN is no edge; every other entry ``(i, j)`` is an edge
+    between rooms ``i`` and ``j`` (both triangles are read); Kruskal takes the edges by
+    weight, equal weights in row-major order (a stable sort), and keeps each that joins two
+    pieces. The kept entries keep their position (an edge given as ``(j, i)`` is marked there).
+    """
+    w = np.asarray(weight, dtype=np.float64)  # (n, n)
+    if w.ndim != 2 or w.shape[0] != w.shape[1]:
+        raise ValueError(f"weight must be a square matrix, not {w.shape}")
+    rows, cols = np.nonzero(np.isfinite(w) & (w != 0))  # (E,), (E,) row-major
+    order = np.argsort(w[rows, cols], kind="stable")  # (E,)
+    uf = _UnionFind(len(w))
+    kept = np.zeros(w.shape, dtype=bool)
+    for e in order:
+        i, j = int(rows[e]), int(cols[e])
+        if uf.union(i, j):
+            kept[i, j] = True
+    return kept
+
+
 def spanning_forest(edges: np.ndarray, scores: np.ndarray) -> np.ndarray:
     """The maximum-belief spanning forest (n, n) bool, symmetric, of the graph ``edges``.
 
     ``edges`` (n, n) is a 0/1 (or bool) adjacency, ``scores`` (n, n) the network's belief in
     each pair, in [0, 1]. Of every cycle the least believed edge is dropped (Kruskal on
-    ``2 - belief``, ties broken by scipy's order), so each piece of the graph keeps the same
-    rooms and becomes a tree. Used by generation, where each pair's edge is sampled on its own
-    and the sampled graphs close a cycle 3x as often as the training plans
-    (docs/results.md, "Unconditioned generation").
+    ``2 - belief``, equal beliefs in row-major order: :func:`minimum_spanning_forest`), so each
+    piece of the graph keeps the same rooms and becomes a tree. Used by generation, where each
+    pair's edge is sampled on its own and the sampled graphs close a cycle 3x as often as the
+    training plans (docs/results.md, "Unconditioned generation").
     """
-    from scipy.sparse.csgraph import minimum_spanning_tree
-
     e = np.triu(np.asarray(edges).astype(bool), 1)  # (n, n) upper triangle
     if not e.any():
         return np.zeros(e.shape, dtype=bool)
     weight = np.where(e, 2.0 - np.clip(np.asarray(scores, dtype=np.float64), 0.0, 1.0), 0.0)
-    forest = minimum_spanning_tree(weight).toarray() > 0  # (n, n), one direction per edge
+    forest = minimum_spanning_forest(weight)  # (n, n), one direction per edge
     return forest | forest.T
