@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from sgpredict.rooms.encoding import CENTRE_SCALE, upper_triangle
+from sgpredict.rooms.encoding import CENTRE_SCALE, symmetric_from_upper, upper_triangle
 from sgpredict.rooms.guidance import LayoutGuidance
 from sgpredict.rooms.model import GraphState, RoomDiffusion
 from sgpredict.rooms.variants import get_variant
@@ -134,3 +134,30 @@ def test_contact_range_pulls_facing_rooms_without_a_connection() -> None:
     gap_ab = float(out[0, 1, 0] - out[0, 0, 0]) * CENTRE_SCALE - 4.0
     assert gap_ab == pytest.approx(0.0, abs=1e-4)
     assert float(out[0, 2, 0]) * CENTRE_SCALE == pytest.approx(-7.0 + 0.0, abs=1e-4)
+
+
+def test_the_guided_step_is_the_gradient_of_the_public_energy_bit_for_bit() -> None:
+    """The step (pair weights computed once) equals steps on :meth:`energy` recomputing them."""
+    torch.manual_seed(3)
+    N = 7
+    x0 = box_geometry([tuple(v) for v in torch.randn(N, 2).tolist()], [(3.0, 2.5)] * N)
+    occupancy = torch.rand(1, N)
+    beliefs = torch.rand(1, N * (N - 1) // 2)
+    fixed = torch.tensor([[True, False, False, True, False, False, False]])
+    guide = LayoutGuidance(CODEC.decode, overlap=1.0, attract=1.0, contact_range=1.0,
+                           gravity=0.1, iterations=3)  # fmt: skip
+    for fix in (None, fixed):
+        lo, hi = guide.boxes(x0)
+        belief = symmetric_from_upper(beliefs, N)
+        c = x0[..., :2] * CENTRE_SCALE
+        for _ in range(guide.iterations):
+            for cohesion in (True, False):
+                c = c.detach().requires_grad_(True)
+                energy = guide.energy(c, lo, hi, occupancy, belief, fix, cohesion)
+                (grad,) = torch.autograd.grad(energy, c)
+                if fix is not None:
+                    grad = grad.masked_fill(fix[..., None], 0.0)
+                c = c - 0.5 * grad
+        out = guide(x0, occupancy, beliefs, step=0, num_steps=10, fixed=fix)
+        assert torch.equal(out[..., :2], c.detach() / CENTRE_SCALE)
+        assert not torch.equal(out[..., :2], x0[..., :2])  # it moved something

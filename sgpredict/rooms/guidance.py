@@ -110,19 +110,40 @@ class LayoutGuidance:
         overlap term, or with ``cohesion`` the attraction and gravity terms. Pairs of one
         ``fixed`` (B, N) room and a free one count twice (the free one takes the whole step),
         pairs of two fixed rooms not at all."""
-        a_lo, a_hi = centres + lo, centres + hi  # (B, N, 2)
-        # d[b, i, j, a]: penetration depth of boxes i and j along axis a (< 0: apart by -d)
-        d = torch.minimum(
-            a_hi[:, :, None] - a_lo[:, None, :], a_hi[:, None, :] - a_lo[:, :, None]
-        )  # (B, N, N, 2)
-        N = centres.shape[1]
-        upper = torch.triu(torch.ones(N, N, dtype=torch.bool, device=centres.device), 1)
-        pen = d.min(dim=-1).values.clamp_min(0.0)  # (B, N, N)
+        w, upper = self.pair_weights(occupancy, fixed)
+        return self._energy(centres, lo, hi, occupancy, edge_belief, w, upper, cohesion)
+
+    @staticmethod
+    def pair_weights(occupancy: Tensor, fixed: Tensor | None) -> tuple[Tensor, Tensor]:
+        """The weight (B, N, N) of each pair i < j in :meth:`energy` (zero for i >= j) and the
+        upper-triangle mask (N, N) bool; they do not change while the centres move."""
+        N = occupancy.shape[1]
+        upper = torch.triu(torch.ones(N, N, dtype=torch.bool, device=occupancy.device), 1)
         w = occupancy[:, :, None] * occupancy[:, None, :] * upper  # (B, N, N)
         if fixed is not None:
             free = (~fixed).to(w.dtype)  # (B, N)
             n_free = free[:, :, None] + free[:, None, :]  # (B, N, N): 2, 1 or 0 free rooms
             w = w * torch.where(n_free > 1.5, 1.0, 2.0 * n_free)
+        return w, upper
+
+    def _energy(
+        self,
+        centres: Tensor,
+        lo: Tensor,
+        hi: Tensor,
+        occupancy: Tensor,
+        edge_belief: Tensor,
+        w: Tensor,
+        upper: Tensor,
+        cohesion: bool,
+    ) -> Tensor:
+        """:meth:`energy` with the pair weights ``w`` (B, N, N) and ``upper`` (N, N) given."""
+        a_lo, a_hi = centres + lo, centres + hi  # (B, N, 2)
+        # d[b, i, j, a]: penetration depth of boxes i and j along axis a (< 0: apart by -d)
+        d = torch.minimum(
+            a_hi[:, :, None] - a_lo[:, None, :], a_hi[:, None, :] - a_lo[:, :, None]
+        )  # (B, N, N, 2)
+        pen = d.min(dim=-1).values.clamp_min(0.0)  # (B, N, N)
         if not cohesion:
             return self.overlap * 0.5 * (w * pen.pow(2)).sum()
         e = centres.new_zeros(())
@@ -165,11 +186,12 @@ class LayoutGuidance:
         c = x0[..., :2].detach() * self.centre_scale  # (B, N, 2) metres
         # cohesion first, overlap last: the estimate handed on has the overlaps resolved
         terms = ([True] if self.attract > 0 or self.gravity > 0 else []) + [False]
+        w, upper = self.pair_weights(occ, fixed)  # (B, N, N), (N, N): the same every step
         for _ in range(self.iterations):
             for cohesion in terms:
                 c = c.detach().requires_grad_(True)
                 with torch.enable_grad():
-                    energy = self.energy(c, lo, hi, occ, belief, fixed, cohesion)
+                    energy = self._energy(c, lo, hi, occ, belief, w, upper, cohesion)
                     (grad,) = torch.autograd.grad(energy, c)  # (B, N, 2)
                 if fixed is not None:
                     grad = grad.masked_fill(fixed[..., None], 0.0)
