@@ -8,6 +8,12 @@
    goal: at least 1.5 scenes/s), wall time of the whole command, start-up included, with the
    command's own --json timings (loading, room layer, object layer).
 
+Before timing, the package's bytecode is compiled (``compileall``, into the gitignored
+``__pycache__`` folders), as an installed wheel has it (pip compiles at install) and a checkout
+gets on its first run, unless PYTHONDONTWRITEBYTECODE is set; ``--cold-bytecode`` skips that,
+removing them instead, so that with PYTHONDONTWRITEBYTECODE every run compiles the package's
+sources.
+
 Run: .venv/bin/python benchmarks/cli_speed.py [--n 1024] [--repeat 5] [--skip-throughput]
 (needs the bundled checkpoints; part 2 needs data/synth/test_masked from `sgpredict data mask`)
 """
@@ -15,6 +21,7 @@ Run: .venv/bin/python benchmarks/cli_speed.py [--n 1024] [--repeat 5] [--skip-th
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import resource
@@ -149,6 +156,18 @@ def throughput(partial: Path, n: int, env: dict, out_dir: Path, batch_size: int)
           f"object layer {t.get('objects_s', 0) / n:.3f} s")  # fmt: skip
 
 
+def bytecode(cold: bool, env: dict) -> str:
+    """Compile the package's bytecode (or, ``cold``, remove it); says which was done."""
+    if not cold:
+        compileall.compile_dir(REPO / "sgpredict", quiet=1)
+        return "compiled before timing"
+    for cache in (REPO / "sgpredict").rglob("__pycache__"):
+        shutil.rmtree(cache)
+    if env.get("PYTHONDONTWRITEBYTECODE"):
+        return "cold: caches removed, PYTHONDONTWRITEBYTECODE set (sources compiled every run)"
+    return "cold: caches removed (the warm-up run writes them again)"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=1024, help="inputs of the throughput run")
@@ -157,11 +176,14 @@ def main() -> None:
     parser.add_argument("--batch-size", type=int, default=64)
     parser.add_argument("--skip-startup", action="store_true")
     parser.add_argument("--skip-throughput", action="store_true")
+    parser.add_argument("--cold-bytecode", action="store_true",
+                        help="do not compile the package's bytecode first")  # fmt: skip
     args = parser.parse_args()
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), env.get("PYTHONPATH")]))
     threads = env.get("OMP_NUM_THREADS", "default")
     print(f"{os.cpu_count()} CPU cores, OMP_NUM_THREADS={threads}, python {sys.version.split()[0]}")
+    print(f"bytecode: {bytecode(args.cold_bytecode, env)}")
     out_dir = Path(tempfile.mkdtemp(prefix="sgpredict-cli-speed-"))
     try:
         if not args.skip_startup:
