@@ -18,7 +18,9 @@ Karush-Kuhn-Tucker conditions hold to rounding error:
 
 It is meant for small problems (a few hundred variables and constraints): the active normals'
 Gram matrix in the ``H^-1`` metric is formed and solved afresh each step (O(k_active^3)), with
-no factor updates. Plain numpy, so that loading it costs nothing.
+no factor updates; ``H^-1 a_i`` is computed only for the constraints the method meets, and
+variables that ``H`` couples to no other (slacks) are inverted on their own. Plain numpy, so
+that loading it costs nothing.
 """
 
 from __future__ import annotations
@@ -51,6 +53,29 @@ class QPResult:
     objective: float
 
 
+def _inverse(H: np.ndarray):
+    """``v -> H^-1 v`` for a symmetric positive definite ``H`` (m, m): the variables that ``H``
+    couples to no other (a zero row off the diagonal, such as the compaction's slacks) are
+    divided by their diagonal entry, the rest go through the Cholesky factor of their block.
+    Raises ``numpy.linalg.LinAlgError`` when ``H`` is not positive definite."""
+    diag = np.diag(H).copy()  # (m,)
+    off = H - np.diag(diag)  # (m, m)
+    coupled = np.flatnonzero(np.any(off != 0.0, axis=0))  # (c,)
+    alone = np.flatnonzero(~np.any(off != 0.0, axis=0))  # (m - c,)
+    if np.any(diag[alone] <= 0.0):
+        raise np.linalg.LinAlgError("H is not positive definite")
+    L_inv = np.linalg.inv(np.linalg.cholesky(H[np.ix_(coupled, coupled)]))  # (c, c)
+    block_inv = L_inv.T @ L_inv  # (c, c) the inverse of the coupled block
+
+    def apply(v: np.ndarray) -> np.ndarray:
+        out = np.empty_like(v, dtype=np.float64)  # (m,)
+        out[alone] = v[alone] / diag[alone]
+        out[coupled] = block_inv @ v[coupled]
+        return out
+
+    return apply
+
+
 def solve_qp(
     H: np.ndarray,
     f: np.ndarray,
@@ -76,14 +101,18 @@ def solve_qp(
     k = A.shape[0]
     if H.shape != (m, m) or b.shape[0] != k:
         raise ValueError(f"shapes do not agree: H {H.shape}, f {f.shape}, A {A.shape}, b {b.shape}")
-    L = np.linalg.cholesky(0.5 * (H + H.T))  # (m, m), H = L L^T; raises if not PD
-    L_inv = np.linalg.inv(L)  # (m, m)
-    H_inv = L_inv.T @ L_inv  # (m, m)
-    HiAt = H_inv @ A.T  # (m, k): H^-1 a_i for every constraint normal a_i
+    h_inv = _inverse(0.5 * (H + H.T))  # v -> H^-1 v
+    columns: dict[int, np.ndarray] = {}  # i -> (m,) H^-1 a_i, for the constraints met so far
+
+    def h_inv_a(i: int) -> np.ndarray:
+        if i not in columns:
+            columns[i] = h_inv(A[i])
+        return columns[i]
+
     slack_tol = tol * (1.0 + np.abs(b))  # (k,)
     limit = 10 * (k + m) + 100 if max_steps is None else max_steps
 
-    z = -H_inv @ f  # (m,) the unconstrained minimum
+    z = -h_inv(f)  # (m,) the unconstrained minimum
     active: list[int] = []  # indices into the rows of A
     lam = np.zeros(0)  # (len(active),) their multipliers, >= 0
     steps = 0
@@ -99,10 +128,10 @@ def solve_qp(
             if steps > limit:
                 raise QPInfeasibleError(f"no optimum after {limit} steps")
             n_p = A[p]  # (m,)
-            Hn = HiAt[:, p]  # (m,) H^-1 n_p
+            Hn = h_inv_a(p)  # (m,) H^-1 n_p
             if active:
                 N = A[active].T  # (m, q) active normals
-                HiN = HiAt[:, active]  # (m, q)
+                HiN = np.stack([h_inv_a(i) for i in active], axis=1)  # (m, q)
                 r = np.linalg.solve(N.T @ HiN, HiN.T @ n_p)  # (q,) dual step direction
                 d = Hn - HiN @ r  # (m,) primal direction; N^T d = 0 keeps the active ones tight
             else:
