@@ -91,6 +91,7 @@ def run_method(
     checkpoints: Path | None = None,
     guidance: bool | None = None,
     candidates: int = 1,
+    conditioning: str | None = None,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
@@ -103,6 +104,7 @@ def run_method(
             checkpoints=checkpoints,
             guidance=guidance if method == "diffusion" else None,
             candidates=candidates if method == "diffusion" else 1,
+            conditioning=conditioning if method == "diffusion" else None,
         )
         for m in set(manhattan.values()) or {True}
     }
@@ -203,6 +205,11 @@ def main() -> None:
         "--masked", type=Path, default=REPO / "data" / "synth" / "test_masked",
         help="synthetic: the `sgpredict data mask` folder (default: the test split's)",
     )  # fmt: skip
+    parser.add_argument(
+        "--conditioning",
+        default=None,
+        help="diffusion: observation or zero-shot (default: the model's)",
+    )
     parser.add_argument("--candidates", type=int, default=1,
                         help="diffusion: best-of-K completion (Completer.candidates)")  # fmt: skip
     guide = parser.add_mutually_exclusive_group()
@@ -265,6 +272,7 @@ def main() -> None:
             args.checkpoints,
             args.guide,
             args.candidates,
+            args.conditioning,
         )
         print(
             f"{method}: {runs[method]['completed']} completed, "

@@ -224,12 +224,14 @@ def test_best_of_k_generation_keeps_the_most_compact_candidate():
         assert check_scene(s) == []
         info = s.metadata["room_predictor"]["candidates"]
         assert info["count"] == 3 and len(info["compactness"]) == 3
-        assert info["chosen"] == max(range(3), key=lambda j: (info["compactness"][j], -j))
+        rank = [(info["score"][j], info["compactness"][j], -j) for j in range(3)]
+        assert info["chosen"] == max(range(3), key=rank.__getitem__)
         polys = [r.polygon for r in s.rooms]
         chosen = info["compactness"][info["chosen"]]
         assert footprint_compactness(polys) == pytest.approx(chosen, abs=1e-4)
-        # same-count selection: a candidate of another room count is never eligible (-1)
-        assert all(c == -1.0 or 0.0 <= c <= 1.0 for c in info["compactness"])
+        # count-rank scores lie in [0, 1]; same-count selection gives -1 to other counts
+        assert info["rule"] in ("count_rank", "same_count")
+        assert all(c == -1.0 or 0.0 <= c <= 1.0 for c in info["score"])
     single = completer.generate(2, seed=2, candidates=1)
     assert all("candidates" not in s.metadata["room_predictor"] for s in single)
     with pytest.raises(InputError, match="candidates"):
