@@ -21,7 +21,11 @@ choosing settings without looking at the test split.
 
 ``--count-prior {checkpoint,train,off}`` / ``--guidance JSON`` override the checkpoint's
 sampling settings (the count prior of :mod:`sgpredict.objects.counts`, the placement guidance of
-:mod:`sgpredict.objects.guidance`; ``--guidance off`` switches guidance off).
+:mod:`sgpredict.objects.guidance`; ``--guidance off`` switches guidance off). ``--wall-snap
+{checkpoint,off,GAP[:SLIDE]}`` overrides the clean-up's wall snapping (snap within GAP metres of
+a wall, sliding up to SLIDE metres along it where the spot is taken; the categories that stand
+against a wall fitted on the training split by
+:func:`sgpredict.objects.placement.wall_snap_settings`).
 
 Run: .venv/bin/python benchmarks/objects_eval.py --checkpoint checkpoints/objects.pt
      --data data/synth --front3d ../shared/data/3dfront --out runs/objects_eval
@@ -40,6 +44,7 @@ import torch
 from sgpredict.io.json import dumps_scene, load_scenes
 from sgpredict.objects.baseline import FrequencyBaseline
 from sgpredict.objects.counts import CountPrior
+from sgpredict.objects.placement import wall_snap_settings
 from sgpredict.objects.predictor import ObjectPredictor
 from sgpredict.schema import SceneGraph
 
@@ -92,6 +97,12 @@ def main() -> None:
         "own count",
     )
     parser.add_argument("--guidance", default=None, help="JSON ObjectGuidance settings, or off")
+    parser.add_argument(
+        "--wall-snap",
+        default="checkpoint",
+        help="checkpoint, off, or GAP[:SLIDE]: the largest gap (m) closed and the largest slide "
+        "along the wall (m); categories fitted on the training split",
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -108,6 +119,13 @@ def main() -> None:
     baseline = FrequencyBaseline.fit(train)
     if args.count_prior == "train":
         predictor.count_prior = CountPrior.fit(train)
+    if args.wall_snap == "off":
+        predictor.wall_snap = None
+    elif args.wall_snap != "checkpoint":
+        gap, _, slide = args.wall_snap.partition(":")
+        predictor.wall_snap = wall_snap_settings(
+            train, max_gap=float(gap), slide=float(slide or 0.0)
+        )
     summary: dict = {
         "checkpoint": args.checkpoint or "checkpoints/objects.pt",
         "checkpoint_sha256": predictor.sha256,
@@ -116,6 +134,7 @@ def main() -> None:
         "split": args.split,
         "count_prior": predictor.count_prior is not None,
         "guidance": predictor.guidance,
+        "wall_snap": predictor.wall_snap,
         "raw": args.raw,
         "sets": {},
     }

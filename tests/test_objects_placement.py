@@ -79,3 +79,78 @@ def test_rotated_object_near_a_reflex_corner_ends_fully_inside():
 
     foot = shapely.Polygon(corner_offsets((0.8, 0.5, 0.6), p.yaw) + np.array(p.position[:2]))
     assert foot.difference(room).area <= 0.02 * foot.area
+
+
+# ------------------------------------------------------------------ wall snapping
+
+
+def test_snap_to_wall_puts_the_back_on_the_nearest_wall_facing_in():
+    from sgpredict.objects.placement import WALL_GAP, snap_to_wall
+
+    room = shapely.Polygon(L_ROOM)
+    # a 1.0 x 0.5 cabinet 0.2 m off the south wall y = 0, turned to face the wall
+    got = snap_to_wall(room, (1.0, 0.45, 0.4), (1.0, 0.5, 0.8), math.pi)
+    assert got is not None
+    (x, y, z), yaw = got
+    assert (x, z) == (pytest.approx(1.0), 0.4)  # slid along the wall's normal only
+    assert y == pytest.approx(0.25 + WALL_GAP)
+    assert yaw == pytest.approx(0.0)  # front (+y) into the room
+
+
+def test_snap_to_wall_leaves_far_objects_and_respects_obstacles():
+    from sgpredict.objects.placement import snap_to_wall
+
+    room = shapely.Polygon([(0, 0), (4, 0), (4, 4), (0, 4)])
+    assert snap_to_wall(room, (2.0, 2.0, 0.4), (1.0, 0.5, 0.8), 0.0, max_gap=0.3) is None
+    blocker = shapely.box(0.5, 0.0, 1.5, 0.3)  # already on the wall where it would go
+    got = snap_to_wall(room, (1.0, 0.6, 0.4), (1.0, 0.5, 0.8), 0.0, [blocker], max_gap=0.4)
+    assert got is None
+    # allowed to slide along the wall: the nearest free spot, clear of the blocker
+    got = snap_to_wall(
+        room, (1.0, 0.6, 0.4), (1.0, 0.5, 0.8), 0.0, [blocker], max_gap=0.4, slide=1.0
+    )
+    assert got is not None
+    (x, y, _), yaw = got
+    assert y == pytest.approx(0.26) and yaw == pytest.approx(0.0)
+    assert 1.9 <= x <= 2.1  # slid about 1 m east, just clear of the blocker's 5 % allowance
+    # a free wall that the object stands sideways to: a quarter turn to face into the room
+    got = snap_to_wall(room, (3.6, 2.0, 0.4), (1.0, 0.5, 0.8), 0.0, max_gap=0.3)
+    assert got is not None
+    (x, y, _), yaw = got
+    assert yaw == pytest.approx(math.pi / 2)  # front (-1, 0): away from the east wall x = 4
+    assert x == pytest.approx(4 - 0.25 - 0.01) and y == pytest.approx(2.0)
+
+
+def test_wall_categories_are_those_standing_against_walls():
+    from sgpredict.objects.placement import wall_categories
+    from sgpredict.schema import SceneGraph, SceneObject
+
+    def obj(i, label, x, y):
+        return SceneObject(
+            id=f"O{i}", room="R0", label=label, position=(x, y, 0.4), size=(0.6, 0.4, 0.8)
+        )
+
+    scene = SceneGraph(
+        rooms=[Room(id="R0", label="bedroom", polygon=[(0, 0), (4, 0), (4, 4), (0, 4)])],
+        objects=[
+            obj(0, "wardrobe", 1.0, 0.21),  # back 0.01 m off the south wall
+            obj(1, "wardrobe", 3.0, 0.23),
+            obj(2, "dining_table", 2.0, 2.0),  # free-standing
+            obj(3, "ceiling_lamp", 2.0, 0.21),  # never counted
+        ],
+    )
+    assert wall_categories([scene]) == ["wardrobe"]
+
+
+def test_fit_decoded_snaps_only_the_wall_categories():
+    room = Room(id="r", label="bedroom", polygon=[(0, 0), (4, 0), (4, 4), (0, 4)])
+    decoded = [
+        ("wardrobe", (2.0, 0.5, 1.0), (1.2, 0.6, 2.0), 0.0),  # 0.2 m off the south wall
+        ("dining_table", (2.0, 3.3, 0.4), (1.2, 0.8, 0.75), 0.0),  # 0.3 m off the north wall
+    ]
+    snap = {"categories": ["wardrobe"], "max_gap": 0.4}
+    out = fit_decoded(room, decoded, wall_snap=snap)
+    assert out[0][1][1] == pytest.approx(0.31) and out[0][3] == pytest.approx(0.0)
+    assert out[1][1] == decoded[1][1] and out[1][3] == pytest.approx(0.0)
+    plain = fit_decoded(room, decoded)  # no snapping without the setting
+    assert [p[1] for p in plain] == [d[1] for d in decoded]

@@ -132,3 +132,63 @@ def test_guided_raw_objects_stay_inside_more_often():
     pred.guidance = {"wall": 0.5, "overlap": 0.5, "iterations": 6}
     guided = outside(pred.furnish_many(empty, seed=2))
     assert free > 0.2 and guided < 0.75 * free  # an untrained model: some boxes fit nowhere
+
+
+def test_wall_snap_puts_predicted_objects_against_walls_and_keeps_raw_poses():
+    import shapely
+
+    from sgpredict.metrics.objects import raw_scene
+    from sgpredict.vocab import OBJECT_LABELS
+
+    pred = _tiny_predictor()
+    # three objects per room (one observed): room enough at the walls for all of them
+    pred.count_prior = CountPrior.fit([_scene_with_counts([(3.0, 3)] * 20)], bins=1, min_rooms=5)
+    partial = [s.model_copy(update={"objects": s.objects[:1]}, deep=True) for s in toy_scenes(4)]
+    for s in partial:
+        for r in s.rooms:
+            r.label = "bedroom"
+    cats = [c for c in OBJECT_LABELS if c != "ceiling_lamp"]
+
+    def against(outs) -> tuple[float, int]:
+        """Share of predicted objects whose back (local -y side) is on a wall."""
+        near = []
+        for out in outs:
+            rooms = out.room_by_id()
+            for o in out.objects:
+                if o.status == "predicted" and o.label != "ceiling_lamp":
+                    ring = shapely.Polygon(rooms[o.room].polygon).exterior
+                    front = np.array([-np.sin(o.yaw), np.cos(o.yaw)])
+                    back = np.asarray(o.position[:2]) - 0.5 * o.size[1] * front
+                    near.append(ring.distance(shapely.Point(back)) <= 0.02)
+        return sum(near) / len(near), len(near)
+
+    plain = pred.furnish_many(partial, seed=3)
+    pred.wall_snap = {"categories": cats, "max_gap": 10.0, "slide": 0.5}
+    snapped = pred.furnish_many(partial, seed=3)
+    (share0, n0), (share1, n1) = against(plain), against(snapped)
+    assert n0 > 10 and n1 >= n0 and share1 > share0 + 0.3, (share0, share1)
+    for inp, a, b in zip(partial, plain, snapped, strict=True):
+        k = len(inp.objects)
+        assert [o.model_dump() for o in b.objects[:k]] == [o.model_dump() for o in inp.objects]
+        # the recorded raw poses are those of the unsnapped sample (same seed, same network)
+        ra, rb = raw_scene(a), raw_scene(b)
+        pose = lambda s: sorted((o.label, o.position, o.yaw) for o in s.objects)  # noqa: E731
+        assert pose(ra) == pose(rb)
+
+
+def test_checkpoint_wall_snap_setting_is_read(tmp_path):
+    from sgpredict.checkpoints import save_checkpoint
+
+    pred = _tiny_predictor()
+    config = {
+        "kind": "objects",
+        "model": pred.model.cfg.to_dict(),
+        "bounds": pred.bounds.to_dict(),
+        "wall_snap": {"categories": ["wardrobe"], "max_gap": 0.5, "slide": 0.0},
+    }
+    save_checkpoint(tmp_path / "o.pt", pred.model.state_dict(), config, {})
+    loaded = ObjectPredictor.from_checkpoint(tmp_path / "o.pt")
+    assert loaded.wall_snap == {"categories": ["wardrobe"], "max_gap": 0.5, "slide": 0.0}
+    del config["wall_snap"]
+    save_checkpoint(tmp_path / "o.pt", pred.model.state_dict(), config, {})
+    assert ObjectPredictor.from_checkpoint(tmp_path / "o.pt").wall_snap is None

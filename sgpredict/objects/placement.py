@@ -174,3 +174,130 @@ def merge_raw_records(old: dict | None, new: dict) -> dict:
         "moved": {**old.get("moved", {}), **new["moved"]},
         "dropped": [*old.get("dropped", []), *new["dropped"]],
     }
+
+
+# ---------------------------------------------------------------------------------------------
+# Wall snapping
+
+#: Gap (m) between a footprint and a wall up to which the object counts as against that wall.
+AGAINST_WALL = 0.05
+#: Share of a category's training objects against a wall from which the category is snapped.
+WALL_SHARE = 0.9
+#: Gap (m) kept between the back of a snapped object and its wall.
+WALL_GAP = 0.01
+#: Default largest gap (m) between a predicted object and a wall that snapping closes.
+SNAP_MAX_GAP = 0.3
+#: Default largest slide (m) along the wall when the snapped spot is taken.
+SNAP_SLIDE = 0.0
+#: Largest share of the smaller footprint a snapped object may share with another object.
+SNAP_OVERLAP = 0.05
+
+
+def wall_gap(room: shapely.Geometry, position, size, yaw: float) -> float:
+    """Distance (m) from the floor footprint of an object to the boundary of ``room``."""
+    foot = shapely.Polygon(corner_offsets(size, yaw) + np.asarray(position[:2], dtype=float))
+    return float(room.boundary.distance(foot))
+
+
+def wall_categories(scenes, share: float = WALL_SHARE) -> list[str]:
+    """Object categories of which at least ``share`` of the objects in ``scenes`` (the training
+    split) stand against a wall (floor footprint within :data:`AGAINST_WALL` of it), sorted.
+    Ceiling lamps are never counted (they hang free of the walls)."""
+    near: dict[str, list[bool]] = {}
+    for scene in scenes:
+        rooms = scene.room_by_id()
+        polys: dict[str, shapely.Geometry] = {}
+        for obj in scene.objects:
+            room = rooms.get(obj.room)
+            if room is None or obj.label == "ceiling_lamp":
+                continue
+            poly = polys.get(room.id)
+            if poly is None:
+                poly = polys[room.id] = shapely.Polygon(room.polygon)
+            gap = wall_gap(poly, obj.position, obj.size, obj.yaw)
+            near.setdefault(obj.label, []).append(gap <= AGAINST_WALL)
+    return sorted(k for k, v in near.items() if v and float(np.mean(v)) >= share)
+
+
+def wall_snap_settings(scenes, max_gap: float = SNAP_MAX_GAP, slide: float = SNAP_SLIDE) -> dict:
+    """The ``wall_snap`` sampling setting of an object-layer checkpoint: the categories of
+    :func:`wall_categories` of ``scenes`` (the training split), the largest gap closed and the
+    largest slide along the wall (:func:`snap_to_wall`)."""
+    return {"categories": wall_categories(scenes), "max_gap": float(max_gap), "slide": float(slide)}
+
+
+def _walls(room: shapely.Geometry) -> list[tuple[np.ndarray, np.ndarray, float, np.ndarray]]:
+    """(start, unit direction, length, inward unit normal) of every edge of the room's outer
+    ring."""
+    ring = room.exterior if isinstance(room, shapely.Polygon) else None
+    if ring is None:
+        return []
+    pts = np.asarray(ring.coords, dtype=np.float64)  # (V + 1, 2)
+    sign = 1.0 if ring.is_ccw else -1.0  # the inward normal is the left of a ccw edge
+    out = []
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        length = float(np.hypot(*(b - a)))
+        if length < 1e-9:
+            continue
+        u = (b - a) / length
+        out.append((a, u, length, sign * np.array([-u[1], u[0]])))
+    return out
+
+
+def snap_to_wall(
+    room: shapely.Geometry,
+    position: tuple[float, float, float],
+    size: tuple[float, float, float],
+    yaw: float,
+    obstacles: list[shapely.Geometry] = (),
+    max_gap: float = SNAP_MAX_GAP,
+    slide: float = 0.0,
+) -> tuple[tuple[float, float, float], float] | None:
+    """The pose (position, yaw) of an object moved with its back onto the nearest wall, facing
+    into the room, or None when no wall lies within ``max_gap`` or no such pose fits.
+
+    Walls within ``max_gap`` of the footprint are tried, those the object already turns its
+    back or front to first (a half turn keeps the footprint), then by gap. The object slides
+    along the wall's inward normal (its position along the wall is kept, clamped to the
+    wall's ends), and where that pose is taken, up to ``slide`` metres along the wall in steps
+    of :data:`SEARCH_STEP`, nearest first; the new footprint must lie inside the room (at most
+    :data:`INSIDE_TOLERANCE` outside) and share at most :data:`SNAP_OVERLAP` of the smaller
+    footprint with each of ``obstacles``.
+    """
+    if not isinstance(room, shapely.Polygon) or room.is_empty:
+        return None
+    foot = shapely.Polygon(corner_offsets(size, yaw) + np.asarray(position[:2], dtype=float))
+    front = np.array([-math.sin(yaw), math.cos(yaw)])
+    cands = []
+    for a, u, length, n in _walls(room):
+        gap = float(shapely.LineString([a, a + u * length]).distance(foot))
+        if gap > max_gap:
+            continue
+        quarter = abs(float(front @ n)) < math.cos(math.radians(45.0))
+        cands.append((quarter, gap, a, u, length, n))
+    cands.sort(key=lambda c: (c[0], c[1]))
+    centre = np.asarray(position[:2], dtype=np.float64)
+    k = int(round(max(slide, 0.0) / SEARCH_STEP))
+    shifts = [0.0] + [sign * j * SEARCH_STEP for j in range(1, k + 1) for sign in (1, -1)]
+    w, d = float(size[0]), float(size[1])
+    for _, _, a, u, length, n in cands:
+        new_yaw = math.atan2(-n[0], n[1])
+        new_yaw = 0.0 if abs(new_yaw) < 1e-12 else new_yaw
+        offsets = corner_offsets(size, new_yaw)
+        t0 = float((centre - a) @ u)
+        for shift in shifts:
+            t = t0 + shift
+            if length >= w:
+                t = min(max(t, w / 2), length - w / 2)
+            new = a + u * t + n * (d / 2 + WALL_GAP)
+            moved = shapely.Polygon(offsets + new)
+            if moved.difference(room).area > INSIDE_TOLERANCE * moved.area:
+                continue
+            if any(
+                moved.intersection(g).area > SNAP_OVERLAP * min(moved.area, g.area)
+                for g in obstacles
+                if g.area > 0
+            ):
+                continue
+            return (float(new[0]), float(new[1]), float(position[2])), new_yaw
+    return None

@@ -30,10 +30,12 @@ from .guidance import ObjectGuidance, room_polygons
 from .model import ObjectLayoutDiffusion, ObjectModelConfig
 from .placement import (
     RAW_METADATA_KEY,
+    SNAP_MAX_GAP,
     corner_offsets,
     merge_raw_records,
     place_inside,
     raw_record,
+    snap_to_wall,
     wall_direction,
 )
 
@@ -80,6 +82,12 @@ class ObjectPredictor:
         #: Placement guidance inside the reverse chain (:mod:`sgpredict.objects.guidance`):
         #: keyword arguments of :class:`~sgpredict.objects.guidance.ObjectGuidance`, or None.
         self.guidance: dict | None = None
+        #: Wall snapping in the clean-up (``{"categories": [...], "max_gap": m}``): predicted
+        #: objects of the categories that stand against a wall in the training data
+        #: (:func:`~sgpredict.objects.placement.wall_categories`) and lie within ``max_gap``
+        #: of one are moved back onto it, facing into the room. None = no snapping. Read from
+        #: the checkpoint's ``wall_snap`` when it has one.
+        self.wall_snap: dict | None = None
         self.model = model.to(self.device).eval()
         self.bounds = bounds
         self.meta: dict = {}  # provenance recorded in the checkpoint (data, steps, losses)
@@ -127,6 +135,8 @@ class ObjectPredictor:
         predictor.count_prior = count_prior
         guidance = config.get("guidance")
         predictor.guidance = dict(guidance) if guidance else None
+        snap = config.get("wall_snap")
+        predictor.wall_snap = dict(snap) if snap else None
         return predictor
 
     # ----------------------------------------------------------------- prediction
@@ -234,7 +244,9 @@ class ObjectPredictor:
                 probs[b][free], labels[b][free], geometry[b][free], room, self.bounds
             )
             if self.fit_to_room:
-                pairs = clear_of_observed(fit_decoded_pairs(room, decoded), chunk[b][2])
+                observed = chunk[b][2]
+                pairs = fit_decoded_pairs(room, decoded, self.wall_snap, observed)
+                pairs = clear_of_observed(pairs, observed)
             else:
                 pairs = [(d, d) for d in decoded]
             moved, dropped = records.setdefault(i, ({}, []))
@@ -300,14 +312,23 @@ def clear_of_observed(pairs: list, observed: list[SceneObject]) -> list:
     return out
 
 
-def fit_decoded(room, decoded: list) -> list:
+def fit_decoded(room, decoded: list, wall_snap: dict | None = None) -> list:
     """Decoded (label, position, size, yaw) objects of ``room`` after placement clean-up."""
-    return [placed for _, placed in fit_decoded_pairs(room, decoded) if placed is not None]
+    pairs = fit_decoded_pairs(room, decoded, wall_snap=wall_snap)
+    return [placed for _, placed in pairs if placed is not None]
 
 
-def fit_decoded_pairs(room, decoded: list) -> list:
+def fit_decoded_pairs(
+    room, decoded: list, wall_snap: dict | None = None, observed: list[SceneObject] = ()
+) -> list:
     """(raw, cleaned) for each decoded (label, position, size, yaw) object of ``room``;
-    cleaned is None for an object the clean-up dropped (it fits nowhere in the room)."""
+    cleaned is None for an object the clean-up dropped (it fits nowhere in the room).
+
+    ``wall_snap`` (``{"categories": [...], "max_gap": m, "slide": m}``): then each kept
+    object of those categories within ``max_gap`` of a wall is moved back onto it, facing into
+    the room, and up to ``slide`` along it where its spot is taken
+    (:func:`~sgpredict.objects.placement.snap_to_wall`), unless that would run it into
+    another object of the room (``observed`` ones included) or out of the room."""
     poly = shapely.Polygon(room.polygon)
     if not poly.is_valid:
         poly = shapely.make_valid(poly)
@@ -322,4 +343,33 @@ def fit_decoded_pairs(room, decoded: list) -> list:
             out.append((raw, None))
         else:
             out.append((raw, (label, placed.position, size, placed.yaw)))
+    if wall_snap and wall_snap.get("categories"):
+        out = _snap_pairs(poly, out, wall_snap, observed)
+    return out
+
+
+def _snap_pairs(poly, pairs: list, wall_snap: dict, observed) -> list:
+    """The wall-snapping pass of :func:`fit_decoded_pairs`, object by object in order."""
+    cats = set(wall_snap["categories"])
+    max_gap = float(wall_snap.get("max_gap", SNAP_MAX_GAP))
+    slide = float(wall_snap.get("slide", 0.0))
+
+    def foot(position, size, yaw) -> shapely.Polygon:
+        return shapely.Polygon(corner_offsets(size, yaw) + np.asarray(position[:2]))
+
+    fixed = [foot(o.position, o.size, o.yaw) for o in observed if o.label != "ceiling_lamp"]
+    feet = [
+        None if p is None or p[0] == "ceiling_lamp" else foot(p[1], p[2], p[3]) for _, p in pairs
+    ]
+    out = list(pairs)
+    for k, (raw, placed) in enumerate(pairs):
+        if placed is None or placed[0] not in cats:
+            continue
+        label, position, size, yaw = placed
+        others = fixed + [f for j, f in enumerate(feet) if j != k and f is not None]
+        snapped = snap_to_wall(poly, position, size, yaw, others, max_gap=max_gap, slide=slide)
+        if snapped is None:
+            continue
+        out[k] = (raw, (label, snapped[0], size, snapped[1]))
+        feet[k] = foot(snapped[0], size, snapped[1])
     return out
