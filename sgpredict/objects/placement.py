@@ -187,8 +187,12 @@ WALL_SHARE = 0.9
 WALL_GAP = 0.01
 #: Default largest gap (m) between a predicted object and a wall that snapping closes.
 SNAP_MAX_GAP = 0.3
+#: Added to the gap (m) of a wall that the object would need a quarter turn to face from.
+QUARTER_TURN_COST = 0.3
 #: Default largest slide (m) along the wall when the snapped spot is taken.
 SNAP_SLIDE = 0.0
+#: Default distance (m) within which unsnapped neighbours move with a snapped object.
+SNAP_FOLLOW = 0.0
 #: Largest share of the smaller footprint a snapped object may share with another object.
 SNAP_OVERLAP = 0.05
 
@@ -219,11 +223,20 @@ def wall_categories(scenes, share: float = WALL_SHARE) -> list[str]:
     return sorted(k for k, v in near.items() if v and float(np.mean(v)) >= share)
 
 
-def wall_snap_settings(scenes, max_gap: float = SNAP_MAX_GAP, slide: float = SNAP_SLIDE) -> dict:
+def wall_snap_settings(
+    scenes, max_gap: float = SNAP_MAX_GAP, slide: float = SNAP_SLIDE, follow: float = SNAP_FOLLOW
+) -> dict:
     """The ``wall_snap`` sampling setting of an object-layer checkpoint: the categories of
-    :func:`wall_categories` of ``scenes`` (the training split), the largest gap closed and the
-    largest slide along the wall (:func:`snap_to_wall`)."""
-    return {"categories": wall_categories(scenes), "max_gap": float(max_gap), "slide": float(slide)}
+    :func:`wall_categories` of ``scenes`` (the training split), the largest gap closed, the
+    largest slide along the wall (:func:`snap_to_wall`) and the distance within which
+    neighbours move with a snapped object
+    (:func:`sgpredict.objects.predictor.fit_decoded_pairs`)."""
+    return {
+        "categories": wall_categories(scenes),
+        "max_gap": float(max_gap),
+        "slide": float(slide),
+        "follow": float(follow),
+    }
 
 
 def _walls(room: shapely.Geometry) -> list[tuple[np.ndarray, np.ndarray, float, np.ndarray]]:
@@ -256,8 +269,9 @@ def snap_to_wall(
     """The pose (position, yaw) of an object moved with its back onto the nearest wall, facing
     into the room, or None when no wall lies within ``max_gap`` or no such pose fits.
 
-    Walls within ``max_gap`` of the footprint are tried, those the object already turns its
-    back or front to first (a half turn keeps the footprint), then by gap. The object slides
+    Walls within ``max_gap`` of the footprint are tried by gap, plus
+    :data:`QUARTER_TURN_COST` for those the object stands sideways to (a quarter turn changes
+    its footprint; a half turn keeps it). The object slides
     along the wall's inward normal (its position along the wall is kept, clamped to the
     wall's ends), and where that pose is taken, up to ``slide`` metres along the wall in steps
     of :data:`SEARCH_STEP`, nearest first; the new footprint must lie inside the room (at most
@@ -274,13 +288,13 @@ def snap_to_wall(
         if gap > max_gap:
             continue
         quarter = abs(float(front @ n)) < math.cos(math.radians(45.0))
-        cands.append((quarter, gap, a, u, length, n))
-    cands.sort(key=lambda c: (c[0], c[1]))
+        cands.append((gap + QUARTER_TURN_COST * quarter, a, u, length, n))
+    cands.sort(key=lambda c: c[0])
     centre = np.asarray(position[:2], dtype=np.float64)
     k = int(round(max(slide, 0.0) / SEARCH_STEP))
     shifts = [0.0] + [sign * j * SEARCH_STEP for j in range(1, k + 1) for sign in (1, -1)]
     w, d = float(size[0]), float(size[1])
-    for _, _, a, u, length, n in cands:
+    for _, a, u, length, n in cands:
         new_yaw = math.atan2(-n[0], n[1])
         new_yaw = 0.0 if abs(new_yaw) < 1e-12 else new_yaw
         offsets = corner_offsets(size, new_yaw)
