@@ -11,7 +11,12 @@ of them slightly rotated or poking through a wall. For every *predicted* object 
    (the room eroded by the footprint: the intersection of the room translated by each corner
    offset, exact for a convex room; in a non-convex room, where a reflex corner can still poke
    into the footprint, the nearest grid points of that region are tried until one fits); an
-   object that fits nowhere is dropped.
+   object that fits nowhere is dropped;
+3. wall snapping (with the predictor's ``wall_snap`` setting): an object of a category that
+   stands against a wall in the training data (:func:`wall_categories`) is moved with its back
+   onto the nearest wall, facing into the room (:func:`snap_to_wall`), when that wall is within
+   ``max_gap`` and the new pose fits; the synthetic generator puts every object of those
+   categories against a wall, the network leaves many of them standing off it.
 
 Observed objects are never touched. Everything is deterministic (no randomness).
 """
@@ -185,13 +190,15 @@ AGAINST_WALL = 0.05
 WALL_SHARE = 0.9
 #: Gap (m) kept between the back of a snapped object and its wall.
 WALL_GAP = 0.01
-#: Default largest gap (m) between a predicted object and a wall that snapping closes.
-SNAP_MAX_GAP = 0.3
+#: Default largest gap (m) between a predicted object and a wall that snapping closes (chosen on
+#: the validation split: 0.3, 0.6, 1.0 and 3.0 m tried; checkpoints/objects.md).
+SNAP_MAX_GAP = 3.0
 #: Added to the gap (m) of a wall that the object would need a quarter turn to face from.
 QUARTER_TURN_COST = 0.3
 #: Default largest slide (m) along the wall when the snapped spot is taken.
-SNAP_SLIDE = 0.0
-#: Default distance (m) within which unsnapped neighbours move with a snapped object.
+SNAP_SLIDE = 0.5
+#: Default distance (m) within which unsnapped neighbours move with a snapped object (0: none;
+#: 0.15 m made no difference on the validation split).
 SNAP_FOLLOW = 0.0
 #: Largest share of the smaller footprint a snapped object may share with another object.
 SNAP_OVERLAP = 0.05
