@@ -62,8 +62,9 @@ class Completer:
     raw: bool = False
     #: Layout guidance inside the room layer's reverse chain (ours, not the paper's; see
     #: :mod:`sgpredict.rooms.guidance`): rooms that do not overlap before any clean-up.
-    #: None = the measured best of each task: on for completion (FID 20.5 -> 18.7 on the
-    #: masked test split, 63.2 -> 58.3 on the real houses), off for unconditioned generation
+    #: None = the measured best of each task: on for completion (the unconditional room
+    #: model's FID 20.5 -> 18.7 on the masked test split, 63.2 -> 58.3 on the real houses),
+    #: off for unconditioned generation
     #: (where the clean-up does better without it); docs/results.md, "Unconditioned generation".
     guidance: bool | None = None
     #: torch CPU threads (``torch.set_num_threads``), set when the first predictor loads;
