@@ -22,10 +22,10 @@ choosing settings without looking at the test split.
 ``--count-prior {checkpoint,train,off}`` / ``--guidance JSON`` override the checkpoint's
 sampling settings (the count prior of :mod:`sgpredict.objects.counts`, the placement guidance of
 :mod:`sgpredict.objects.guidance`; ``--guidance off`` switches guidance off). ``--wall-snap
-{checkpoint,off,GAP[:SLIDE[:FOLLOW]]}`` overrides the clean-up's wall snapping (snap within GAP
-metres of a wall, sliding up to SLIDE metres along it where the spot is taken, the neighbours
-within FOLLOW metres moving along; the categories that stand against a wall fitted on the
-training split by :func:`sgpredict.objects.placement.wall_snap_settings`).
+{checkpoint,off,GAP[:SLIDE]}`` overrides the clean-up's wall snapping (snap within GAP metres
+of a wall, sliding up to SLIDE metres along it where the spot is taken; the categories that
+stand against a wall fitted on the training split by
+:func:`sgpredict.objects.placement.wall_snap_settings`).
 
 Run: .venv/bin/python benchmarks/objects_eval.py --checkpoint checkpoints/objects.pt
      --data data/synth --front3d ../shared/data/3dfront --out runs/objects_eval
@@ -100,9 +100,8 @@ def main() -> None:
     parser.add_argument(
         "--wall-snap",
         default="checkpoint",
-        help="checkpoint, off, or GAP[:SLIDE[:FOLLOW]]: the largest gap (m) closed, the largest "
-        "slide along the wall (m), the distance (m) within which neighbours move along; "
-        "categories fitted on the training split",
+        help="checkpoint, off, or GAP[:SLIDE]: the largest gap (m) closed and the largest "
+        "slide along the wall (m); categories fitted on the training split",
     )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -123,10 +122,11 @@ def main() -> None:
     if args.wall_snap == "off":
         predictor.wall_snap = None
     elif args.wall_snap != "checkpoint":
-        gap, slide, follow = (args.wall_snap.split(":") + ["0", "0"])[:3]
-        predictor.wall_snap = wall_snap_settings(
-            train, max_gap=float(gap), slide=float(slide), follow=float(follow)
-        )
+        parts = args.wall_snap.split(":")
+        if len(parts) > 2:
+            raise SystemExit(f"--wall-snap: GAP[:SLIDE], got {args.wall_snap!r}")
+        gap, slide = (parts + ["0"])[:2]
+        predictor.wall_snap = wall_snap_settings(train, max_gap=float(gap), slide=float(slide))
     summary: dict = {
         "checkpoint": args.checkpoint or "checkpoints/objects.pt",
         "checkpoint_sha256": predictor.sha256,

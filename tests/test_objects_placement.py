@@ -156,20 +156,15 @@ def test_fit_decoded_snaps_only_the_wall_categories():
     assert [p[1] for p in plain] == [d[1] for d in decoded]
 
 
-def test_fit_decoded_moves_neighbours_with_a_snapped_object():
+def test_fit_decoded_snaps_the_largest_object_first():
     room = Room(id="r", label="bedroom", polygon=[(0, 0), (4, 0), (4, 4), (0, 4)])
     decoded = [
         ("nightstand", (3.47, 1.2, 0.3), (0.5, 0.4, 0.5), 0.0),  # 0.02 m east of the bed
         ("double_bed", (2.4, 1.6, 0.5), (1.6, 2.0, 1.0), 0.0),  # 0.6 m off the south wall
     ]
-    alone = {"categories": ["double_bed", "nightstand"], "max_gap": 1.2}
-    together = {**alone, "follow": 0.15}
-    stand_a, bed_a = fit_decoded(room, decoded, wall_snap=alone)
-    stand, bed = fit_decoded(room, decoded, wall_snap=together)
-    for b in (bed, bed_a):  # the larger object first: the bed's back on the south wall
-        assert b[1][:2] == (pytest.approx(2.4), pytest.approx(1.01))
-    # alone: the nightstand turns to the east wall, its own nearest
-    assert stand_a[3] == pytest.approx(math.pi / 2) and stand_a[1][0] == pytest.approx(3.79)
-    # together: it moves with the bed, then onto the bed's wall, still beside the bed
-    assert stand[1][:2] == (pytest.approx(3.47), pytest.approx(0.21))
-    assert stand[3] == pytest.approx(0.0)
+    snap = {"categories": ["double_bed", "nightstand"], "max_gap": 1.2}
+    stand, bed = fit_decoded(room, decoded, wall_snap=snap)
+    # the larger object first: the bed's back on the south wall
+    assert bed[1][:2] == (pytest.approx(2.4), pytest.approx(1.01))
+    # then the nightstand, on its own nearest wall (east), turned to face into the room
+    assert stand[3] == pytest.approx(math.pi / 2) and stand[1][0] == pytest.approx(3.79)

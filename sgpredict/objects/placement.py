@@ -197,9 +197,6 @@ SNAP_MAX_GAP = 3.0
 QUARTER_TURN_COST = 0.3
 #: Default largest slide (m) along the wall when the snapped spot is taken.
 SNAP_SLIDE = 0.5
-#: Default distance (m) within which unsnapped neighbours move with a snapped object (0: none;
-#: 0.15 m made no difference on the validation split).
-SNAP_FOLLOW = 0.0
 #: Largest share of the smaller footprint a snapped object may share with another object.
 SNAP_OVERLAP = 0.05
 
@@ -230,19 +227,14 @@ def wall_categories(scenes, share: float = WALL_SHARE) -> list[str]:
     return sorted(k for k, v in near.items() if v and float(np.mean(v)) >= share)
 
 
-def wall_snap_settings(
-    scenes, max_gap: float = SNAP_MAX_GAP, slide: float = SNAP_SLIDE, follow: float = SNAP_FOLLOW
-) -> dict:
+def wall_snap_settings(scenes, max_gap: float = SNAP_MAX_GAP, slide: float = SNAP_SLIDE) -> dict:
     """The ``wall_snap`` sampling setting of an object-layer checkpoint: the categories of
-    :func:`wall_categories` of ``scenes`` (the training split), the largest gap closed, the
-    largest slide along the wall (:func:`snap_to_wall`) and the distance within which
-    neighbours move with a snapped object
-    (:func:`sgpredict.objects.predictor.fit_decoded_pairs`)."""
+    :func:`wall_categories` of ``scenes`` (the training split), the largest gap closed and the
+    largest slide along the wall (:func:`snap_to_wall`)."""
     return {
         "categories": wall_categories(scenes),
         "max_gap": float(max_gap),
         "slide": float(slide),
-        "follow": float(follow),
     }
 
 

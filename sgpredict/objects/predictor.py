@@ -10,7 +10,6 @@ rooms of a scene are denoised in one batch.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -30,10 +29,8 @@ from .encoding import (
 from .guidance import ObjectGuidance, room_polygons
 from .model import ObjectLayoutDiffusion, ObjectModelConfig
 from .placement import (
-    INSIDE_TOLERANCE,
     RAW_METADATA_KEY,
     SNAP_MAX_GAP,
-    SNAP_OVERLAP,
     corner_offsets,
     merge_raw_records,
     place_inside,
@@ -327,12 +324,11 @@ def fit_decoded_pairs(
     """(raw, cleaned) for each decoded (label, position, size, yaw) object of ``room``;
     cleaned is None for an object the clean-up dropped (it fits nowhere in the room).
 
-    ``wall_snap`` (``{"categories": [...], "max_gap": m, "slide": m, "follow": m}``): then
-    each kept object of those categories within ``max_gap`` of a wall is moved back onto it,
-    facing into the room, and up to ``slide`` along it where its spot is taken
-    (:func:`~sgpredict.objects.placement.snap_to_wall`), its neighbours within ``follow``
-    moving with it, unless that would run it into another object of the room (``observed``
-    ones included) or out of the room."""
+    ``wall_snap`` (``{"categories": [...], "max_gap": m, "slide": m}``): then each kept object
+    of those categories within ``max_gap`` of a wall is moved back onto it, facing into the
+    room, and up to ``slide`` along it where its spot is taken
+    (:func:`~sgpredict.objects.placement.snap_to_wall`), unless that would run it into another
+    object of the room (``observed`` ones included) or out of the room."""
     poly = shapely.Polygon(room.polygon)
     if not poly.is_valid:
         poly = shapely.make_valid(poly)
@@ -353,79 +349,30 @@ def fit_decoded_pairs(
 
 
 def _snap_pairs(poly, pairs: list, wall_snap: dict, observed) -> list:
-    """The wall-snapping pass of :func:`fit_decoded_pairs`.
-
-    Objects are snapped largest footprint first. With ``wall_snap["follow"]`` > 0, the
-    predicted objects within that distance (m) of a snapped object's footprint that are not
-    snapped yet (a bed's nightstands, a desk's chair) move with it by the same translation,
-    when the snap keeps its footprint (no quarter turn) and each of them stays inside the room
-    and clear of the other objects; otherwise the object snaps alone."""
+    """The wall-snapping pass of :func:`fit_decoded_pairs`: objects are snapped one by one,
+    largest footprint first, each clear of the others as they stand."""
     cats = set(wall_snap["categories"])
     max_gap = float(wall_snap.get("max_gap", SNAP_MAX_GAP))
     slide = float(wall_snap.get("slide", 0.0))
-    follow = float(wall_snap.get("follow", 0.0))
 
     def foot(position, size, yaw) -> shapely.Polygon:
         return shapely.Polygon(corner_offsets(size, yaw) + np.asarray(position[:2]))
-
-    def clear(f: shapely.Polygon, obstacles: list) -> bool:
-        if f.difference(poly).area > INSIDE_TOLERANCE * f.area:
-            return False
-        return not any(
-            f.intersection(g).area > SNAP_OVERLAP * min(f.area, g.area)
-            for g in obstacles
-            if g.area > 0
-        )
 
     fixed = [foot(o.position, o.size, o.yaw) for o in observed if o.label != "ceiling_lamp"]
     feet = [
         None if p is None or p[0] == "ceiling_lamp" else foot(p[1], p[2], p[3]) for _, p in pairs
     ]
     out = list(pairs)
-    done = [False] * len(pairs)
     order = sorted(range(len(pairs)), key=lambda j: -(feet[j].area if feet[j] else 0.0))
     for k in order:
         raw, placed = out[k]
         if placed is None or placed[0] not in cats:
             continue
         label, position, size, yaw = placed
-        group = []
-        if follow > 0:
-            group = [
-                j
-                for j in range(len(pairs))
-                if j != k and not done[j] and feet[j] is not None
-                and feet[j].distance(feet[k]) <= follow
-            ]  # fmt: skip
-        snapped = None
-        if group:
-            others = fixed + [
-                f for j, f in enumerate(feet) if j != k and j not in group and f is not None
-            ]
-            snapped = snap_to_wall(poly, position, size, yaw, others, max_gap, slide)
-            moved = {}
-            if snapped is not None and abs(math.sin(snapped[1] - yaw)) < 0.5:
-                dx, dy = snapped[0][0] - position[0], snapped[0][1] - position[1]
-                for j in group:
-                    lj, pj, sj, yj = out[j][1]
-                    pos = (pj[0] + dx, pj[1] + dy, pj[2])
-                    fj = foot(pos, sj, yj)
-                    if not clear(fj, [*others, foot(snapped[0], size, snapped[1])]):
-                        break
-                    moved[j] = (pos, fj)
-            if snapped is None or len(moved) < len(group):
-                snapped = None  # the group does not move as one: the object alone
-            else:
-                for j, (pos, fj) in moved.items():
-                    lj, _, sj, yj = out[j][1]
-                    out[j] = (out[j][0], (lj, pos, sj, yj))
-                    feet[j] = fj
-        if snapped is None:
-            others = fixed + [f for j, f in enumerate(feet) if j != k and f is not None]
-            snapped = snap_to_wall(poly, position, size, yaw, others, max_gap, slide)
+        others = fixed + [f for j, f in enumerate(feet) if j != k and f is not None]
+        snapped = snap_to_wall(poly, position, size, yaw, others, max_gap, slide)
         if snapped is None:
             continue
         out[k] = (raw, (label, snapped[0], size, snapped[1]))
         feet[k] = foot(snapped[0], size, snapped[1])
-        done[k] = True
     return out
