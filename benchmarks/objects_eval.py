@@ -25,7 +25,9 @@ sampling settings (the count prior of :mod:`sgpredict.objects.counts`, the place
 {checkpoint,off,GAP[:SLIDE]}`` overrides the clean-up's wall snapping (snap within GAP metres
 of a wall, sliding up to SLIDE metres along it where the spot is taken; the categories that
 stand against a wall fitted on the training split by
-:func:`sgpredict.objects.placement.wall_snap_settings`).
+:func:`sgpredict.objects.placement.wall_snap_settings`). ``--centre-snap {checkpoint,off,DISTANCE}``
+likewise overrides centre snapping (the lamp nearest a room's centroid hung at it when within
+DISTANCE metres; categories by :func:`sgpredict.objects.placement.centre_snap_settings`).
 
 Run: .venv/bin/python benchmarks/objects_eval.py --checkpoint checkpoints/objects.pt
      --data data/synth --front3d ../shared/data/3dfront --out runs/objects_eval
@@ -44,7 +46,7 @@ import torch
 from sgpredict.io.json import dumps_scene, load_scenes
 from sgpredict.objects.baseline import FrequencyBaseline
 from sgpredict.objects.counts import CountPrior
-from sgpredict.objects.placement import wall_snap_settings
+from sgpredict.objects.placement import centre_snap_settings, wall_snap_settings
 from sgpredict.objects.predictor import ObjectPredictor
 from sgpredict.schema import SceneGraph
 
@@ -103,6 +105,12 @@ def main() -> None:
         help="checkpoint, off, or GAP[:SLIDE]: the largest gap (m) closed and the largest "
         "slide along the wall (m); categories fitted on the training split",
     )
+    parser.add_argument(
+        "--centre-snap",
+        default="checkpoint",
+        help="checkpoint, off, or DISTANCE: the largest distance (m) from the room's centroid "
+        "that centre snapping closes; categories fitted on the training split",
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -127,6 +135,10 @@ def main() -> None:
             raise SystemExit(f"--wall-snap: GAP[:SLIDE], got {args.wall_snap!r}")
         gap, slide = (parts + ["0"])[:2]
         predictor.wall_snap = wall_snap_settings(train, max_gap=float(gap), slide=float(slide))
+    if args.centre_snap == "off":
+        predictor.centre_snap = None
+    elif args.centre_snap != "checkpoint":
+        predictor.centre_snap = centre_snap_settings(train, max_distance=float(args.centre_snap))
     summary: dict = {
         "checkpoint": args.checkpoint or "checkpoints/objects.pt",
         "checkpoint_sha256": predictor.sha256,
@@ -136,6 +148,7 @@ def main() -> None:
         "count_prior": predictor.count_prior is not None,
         "guidance": predictor.guidance,
         "wall_snap": predictor.wall_snap,
+        "centre_snap": predictor.centre_snap,
         "raw": args.raw,
         "sets": {},
     }

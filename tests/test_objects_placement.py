@@ -168,3 +168,60 @@ def test_fit_decoded_snaps_the_largest_object_first():
     assert bed[1][:2] == (pytest.approx(2.4), pytest.approx(1.01))
     # then the nightstand, on its own nearest wall (east), turned to face into the room
     assert stand[3] == pytest.approx(math.pi / 2) and stand[1][0] == pytest.approx(3.79)
+
+
+# ------------------------------------------------------------------ centre snapping
+
+
+def test_centre_categories_are_those_hanging_at_the_centroid():
+    from sgpredict.objects.placement import centre_categories
+    from sgpredict.schema import SceneGraph, SceneObject
+
+    def obj(i, label, x, y):
+        return SceneObject(
+            id=f"O{i}", room="R0", label=label, position=(x, y, 2.4), size=(0.5, 0.5, 0.3)
+        )
+
+    scene = SceneGraph(
+        rooms=[Room(id="R0", label="bedroom", polygon=[(0, 0), (4, 0), (4, 2), (0, 2)])],
+        objects=[
+            obj(0, "ceiling_lamp", 2.0, 1.0),  # at the centroid
+            obj(1, "ceiling_lamp", 2.02, 1.01),
+            obj(2, "ceiling_lamp", 3.0, 1.0),  # one of three off it: still two thirds
+            obj(3, "dining_table", 2.0, 1.0),  # one of two at the centre: half
+            obj(4, "dining_table", 1.0, 1.0),
+            obj(5, "wardrobe", 0.5, 0.3),
+        ],
+    )
+    assert centre_categories([scene]) == ["ceiling_lamp", "dining_table"]
+    assert centre_categories([scene], share=0.6) == ["ceiling_lamp"]
+
+
+def test_centre_snapping_moves_the_nearest_object_of_the_category_only():
+    room = Room(id="r", label="bedroom", polygon=[(0, 0), (4, 0), (4, 4), (0, 4)])
+    decoded = [
+        ("ceiling_lamp", (2.6, 2.3, 2.4), (0.5, 0.5, 0.3), 0.0),  # 0.67 m off the centre
+        ("ceiling_lamp", (1.0, 3.0, 2.4), (0.5, 0.5, 0.3), 0.0),  # farther: stays
+        ("wardrobe", (2.3, 2.1, 1.0), (1.2, 0.6, 2.0), 0.0),  # not a centre category
+    ]
+    snap = {"categories": ["ceiling_lamp"], "max_distance": 1.0}
+    near, far, wardrobe = fit_decoded(room, decoded, centre_snap=snap)
+    assert near[1] == (pytest.approx(2.0), pytest.approx(2.0), 2.4)  # height kept
+    assert far[1] == decoded[1][1] and wardrobe[1] == decoded[2][1]
+    # beyond max_distance nothing moves
+    tight = fit_decoded(room, decoded, centre_snap={**snap, "max_distance": 0.5})
+    assert [o[1] for o in tight] == [d[1] for d in decoded]
+
+
+def test_centre_snapping_skips_a_centre_already_taken():
+    from sgpredict.objects.placement import snap_to_centre
+
+    room = shapely.Polygon([(0, 0), (4, 0), (4, 4), (0, 4)])
+    lamp = ("ceiling_lamp", (2.5, 2.0, 2.4), (0.5, 0.5, 0.3), 0.0)
+    snap = {"categories": ["ceiling_lamp"], "max_distance": 1.0}
+    assert snap_to_centre(room, [lamp], snap)[0][1] == (2.0, 2.0, 2.4)
+    taken = [("ceiling_lamp", (2.01, 2.0, 2.4))]  # an observed lamp hangs there
+    assert snap_to_centre(room, [lamp], snap, taken) == [lamp]
+    # a room whose centroid lies outside it (a U shape) has no centre to snap to
+    u = shapely.Polygon([(0, 0), (3, 0), (3, 3), (2, 3), (2, 1), (1, 1), (1, 3), (0, 3)])
+    assert snap_to_centre(u, [lamp], snap) == [lamp]

@@ -176,7 +176,7 @@ def test_wall_snap_puts_predicted_objects_against_walls_and_keeps_raw_poses():
         assert pose(ra) == pose(rb)
 
 
-def test_checkpoint_wall_snap_setting_is_read(tmp_path):
+def test_checkpoint_snapping_settings_are_read(tmp_path):
     from sgpredict.checkpoints import save_checkpoint
 
     pred = _tiny_predictor()
@@ -185,10 +185,13 @@ def test_checkpoint_wall_snap_setting_is_read(tmp_path):
         "model": pred.model.cfg.to_dict(),
         "bounds": pred.bounds.to_dict(),
         "wall_snap": {"categories": ["wardrobe"], "max_gap": 0.5, "slide": 0.0},
+        "centre_snap": {"categories": ["ceiling_lamp"], "max_distance": 1.0},
     }
     save_checkpoint(tmp_path / "o.pt", pred.model.state_dict(), config, {})
     loaded = ObjectPredictor.from_checkpoint(tmp_path / "o.pt")
     assert loaded.wall_snap == {"categories": ["wardrobe"], "max_gap": 0.5, "slide": 0.0}
-    del config["wall_snap"]
+    assert loaded.centre_snap == {"categories": ["ceiling_lamp"], "max_distance": 1.0}
+    del config["wall_snap"], config["centre_snap"]
     save_checkpoint(tmp_path / "o.pt", pred.model.state_dict(), config, {})
-    assert ObjectPredictor.from_checkpoint(tmp_path / "o.pt").wall_snap is None
+    bare = ObjectPredictor.from_checkpoint(tmp_path / "o.pt")
+    assert bare.wall_snap is None and bare.centre_snap is None

@@ -16,7 +16,11 @@ of them slightly rotated or poking through a wall. For every *predicted* object 
    stands against a wall in the training data (:func:`wall_categories`) is moved with its back
    onto the nearest wall, facing into the room (:func:`snap_to_wall`), when that wall is within
    ``max_gap`` and the new pose fits; the synthetic generator puts every object of those
-   categories against a wall, the network leaves many of them standing off it.
+   categories against a wall, the network leaves many of them standing off it;
+4. centre snapping (with the predictor's ``centre_snap`` setting): of the predicted objects of
+   a category that hangs at the room's centroid in the training data (:func:`centre_categories`:
+   ceiling lamps), the one nearest the centroid is moved onto it when it lies within
+   ``max_distance`` and no object of its category is there yet.
 
 Observed objects are never touched. Everything is deterministic (no randomness).
 """
@@ -314,3 +318,76 @@ def snap_to_wall(
                 continue
             return (float(new[0]), float(new[1]), float(position[2])), new_yaw
     return None
+
+
+# ---------------------------------------------------------------------------------------------
+# Centre snapping
+
+#: Distance (m) from the room polygon's centroid up to which an object counts as at the centre.
+AT_CENTRE = 0.05
+#: Share of a category's training objects at the centre from which the category is snapped.
+CENTRE_SHARE = 0.5
+#: Default largest distance (m) from the centroid that centre snapping closes.
+CENTRE_MAX_DISTANCE = 1.0
+
+
+def centre_categories(scenes, share: float = CENTRE_SHARE) -> list[str]:
+    """Object categories of which at least ``share`` of the objects in ``scenes`` (the training
+    split) stand within :data:`AT_CENTRE` of their room polygon's centroid (in the floor plane),
+    sorted."""
+    near: dict[str, list[bool]] = {}
+    for scene in scenes:
+        rooms = scene.room_by_id()
+        centres: dict[str, shapely.Point] = {}
+        for obj in scene.objects:
+            room = rooms.get(obj.room)
+            if room is None:
+                continue
+            c = centres.get(room.id)
+            if c is None:
+                c = centres[room.id] = shapely.Polygon(room.polygon).centroid
+            d = math.hypot(obj.position[0] - c.x, obj.position[1] - c.y)
+            near.setdefault(obj.label, []).append(d <= AT_CENTRE)
+    return sorted(k for k, v in near.items() if v and float(np.mean(v)) >= share)
+
+
+def centre_snap_settings(scenes, max_distance: float = CENTRE_MAX_DISTANCE) -> dict:
+    """The ``centre_snap`` sampling setting of an object-layer checkpoint: the categories of
+    :func:`centre_categories` of ``scenes`` (the training split) and the largest distance from
+    the centroid that snapping closes."""
+    return {"categories": centre_categories(scenes), "max_distance": float(max_distance)}
+
+
+def snap_to_centre(
+    room: shapely.Geometry, objects: list, centre_snap: dict, taken: list = ()
+) -> list:
+    """``objects`` (label, position, size, yaw, or None), with, per category of
+    ``centre_snap["categories"]``, the object nearest the centroid of ``room`` moved onto it
+    when it lies within ``centre_snap["max_distance"]``, its footprint fits in the room and no
+    object of ``taken`` (label, position) of that category already stands at the centre."""
+    c = room.centroid
+    if room.is_empty or not room.contains(c):
+        return list(objects)
+    max_distance = float(centre_snap.get("max_distance", CENTRE_MAX_DISTANCE))
+    out = list(objects)
+    for cat in centre_snap.get("categories", ()):
+        if any(
+            label == cat and math.hypot(pos[0] - c.x, pos[1] - c.y) <= AT_CENTRE
+            for label, pos in taken
+        ):
+            continue
+        best, best_d = None, max_distance
+        for k, obj in enumerate(out):
+            if obj is None or obj[0] != cat:
+                continue
+            d = math.hypot(obj[1][0] - c.x, obj[1][1] - c.y)
+            if d <= best_d:
+                best, best_d = k, d
+        if best is None:
+            continue
+        label, position, size, yaw = out[best]
+        foot = shapely.Polygon(corner_offsets(size, yaw) + np.array([c.x, c.y]))
+        if foot.difference(room).area > INSIDE_TOLERANCE * foot.area:
+            continue
+        out[best] = (label, (float(c.x), float(c.y), float(position[2])), size, yaw)
+    return out

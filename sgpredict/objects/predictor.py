@@ -35,6 +35,7 @@ from .placement import (
     merge_raw_records,
     place_inside,
     raw_record,
+    snap_to_centre,
     snap_to_wall,
     wall_direction,
 )
@@ -88,6 +89,12 @@ class ObjectPredictor:
         #: of one are moved back onto it, facing into the room. None = no snapping. Read from
         #: the checkpoint's ``wall_snap`` when it has one.
         self.wall_snap: dict | None = None
+        #: Centre snapping in the clean-up (``{"categories": [...], "max_distance": m}``): per
+        #: category that hangs at the room's centroid in the training data
+        #: (:func:`~sgpredict.objects.placement.centre_categories`), the predicted object
+        #: nearest it is moved onto it. None = no centre snapping. Read from the checkpoint's
+        #: ``centre_snap`` when it has one.
+        self.centre_snap: dict | None = None
         self.model = model.to(self.device).eval()
         self.bounds = bounds
         self.meta: dict = {}  # provenance recorded in the checkpoint (data, steps, losses)
@@ -137,6 +144,8 @@ class ObjectPredictor:
         predictor.guidance = dict(guidance) if guidance else None
         snap = config.get("wall_snap")
         predictor.wall_snap = dict(snap) if snap else None
+        centre = config.get("centre_snap")
+        predictor.centre_snap = dict(centre) if centre else None
         return predictor
 
     # ----------------------------------------------------------------- prediction
@@ -245,7 +254,7 @@ class ObjectPredictor:
             )
             if self.fit_to_room:
                 observed = chunk[b][2]
-                pairs = fit_decoded_pairs(room, decoded, self.wall_snap, observed)
+                pairs = fit_decoded_pairs(room, decoded, self.wall_snap, observed, self.centre_snap)
                 pairs = clear_of_observed(pairs, observed)
             else:
                 pairs = [(d, d) for d in decoded]
@@ -312,14 +321,20 @@ def clear_of_observed(pairs: list, observed: list[SceneObject]) -> list:
     return out
 
 
-def fit_decoded(room, decoded: list, wall_snap: dict | None = None) -> list:
+def fit_decoded(
+    room, decoded: list, wall_snap: dict | None = None, centre_snap: dict | None = None
+) -> list:
     """Decoded (label, position, size, yaw) objects of ``room`` after placement clean-up."""
-    pairs = fit_decoded_pairs(room, decoded, wall_snap=wall_snap)
+    pairs = fit_decoded_pairs(room, decoded, wall_snap=wall_snap, centre_snap=centre_snap)
     return [placed for _, placed in pairs if placed is not None]
 
 
 def fit_decoded_pairs(
-    room, decoded: list, wall_snap: dict | None = None, observed: list[SceneObject] = ()
+    room,
+    decoded: list,
+    wall_snap: dict | None = None,
+    observed: list[SceneObject] = (),
+    centre_snap: dict | None = None,
 ) -> list:
     """(raw, cleaned) for each decoded (label, position, size, yaw) object of ``room``;
     cleaned is None for an object the clean-up dropped (it fits nowhere in the room).
@@ -328,7 +343,11 @@ def fit_decoded_pairs(
     of those categories within ``max_gap`` of a wall is moved back onto it, facing into the
     room, and up to ``slide`` along it where its spot is taken
     (:func:`~sgpredict.objects.placement.snap_to_wall`), unless that would run it into another
-    object of the room (``observed`` ones included) or out of the room."""
+    object of the room (``observed`` ones included) or out of the room.
+
+    ``centre_snap`` (``{"categories": [...], "max_distance": m}``): then per category the kept
+    object nearest the room's centroid is moved onto it
+    (:func:`~sgpredict.objects.placement.snap_to_centre`)."""
     poly = shapely.Polygon(room.polygon)
     if not poly.is_valid:
         poly = shapely.make_valid(poly)
@@ -345,6 +364,10 @@ def fit_decoded_pairs(
             out.append((raw, (label, placed.position, size, placed.yaw)))
     if wall_snap and wall_snap.get("categories"):
         out = _snap_pairs(poly, out, wall_snap, observed)
+    if centre_snap and centre_snap.get("categories") and isinstance(poly, shapely.Polygon):
+        taken = [(o.label, o.position) for o in observed]
+        moved = snap_to_centre(poly, [placed for _, placed in out], centre_snap, taken)
+        out = [(raw, placed) for (raw, _), placed in zip(out, moved, strict=True)]
     return out
 
 

@@ -28,7 +28,7 @@ from .dataset import ObjectRoomDataset
 from .encoding import EncodedRoom, ObjectBounds, augment_batch, collate
 from .guidance import DEFAULT_OBJECT_GUIDANCE
 from .model import ObjectLayoutDiffusion, ObjectModelConfig
-from .placement import wall_snap_settings
+from .placement import centre_snap_settings, wall_snap_settings
 from .predictor import CHECKPOINT_KIND
 
 MODEL_FILE = "objects.pt"
@@ -210,6 +210,7 @@ def train_objects(
             "count_prior": CountPrior.fit(train_scenes).to_dict(),
             "guidance": dict(DEFAULT_OBJECT_GUIDANCE),
             "wall_snap": wall_snap_settings(train_scenes),
+            "centre_snap": centre_snap_settings(train_scenes),
         }
         meta = {
             "data": str(folder),
