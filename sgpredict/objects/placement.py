@@ -359,7 +359,7 @@ def centre_snap_settings(scenes, max_distance: float = CENTRE_MAX_DISTANCE) -> d
 
 
 def snap_to_centre(
-    room: shapely.Geometry, objects: list, centre_snap: dict, taken: list = ()
+    room: shapely.Geometry, objects: list, centre_snap: dict, taken: list | tuple = ()
 ) -> list:
     """``objects`` (label, position, size, yaw, or None), with, per category of
     ``centre_snap["categories"]``, the object nearest the centroid of ``room`` moved onto it
