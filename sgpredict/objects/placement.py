@@ -216,19 +216,30 @@ def wall_categories(scenes, share: float = WALL_SHARE) -> list[str]:
     split) stand against a wall (floor footprint within :data:`AGAINST_WALL` of it), sorted.
     Ceiling lamps are never counted (they hang free of the walls)."""
     near: dict[str, list[bool]] = {}
-    for scene in scenes:
-        rooms = scene.room_by_id()
-        polys: dict[str, shapely.Geometry] = {}
-        for obj in scene.objects:
-            room = rooms.get(obj.room)
-            if room is None or obj.label == "ceiling_lamp":
-                continue
-            poly = polys.get(room.id)
-            if poly is None:
-                poly = polys[room.id] = shapely.Polygon(room.polygon)
+    for obj, poly in _objects_in_rooms(scenes):
+        if obj.label != "ceiling_lamp":
             gap = wall_gap(poly, obj.position, obj.size, obj.yaw)
             near.setdefault(obj.label, []).append(gap <= AGAINST_WALL)
-    return sorted(k for k, v in near.items() if v and float(np.mean(v)) >= share)
+    return _common_categories(near, share)
+
+
+def _objects_in_rooms(scenes):
+    """(object, shapely polygon of its room) for every object of ``scenes`` in a known room."""
+    for scene in scenes:
+        rooms = scene.room_by_id()
+        polys: dict[str, shapely.Polygon] = {}
+        for obj in scene.objects:
+            room = rooms.get(obj.room)
+            if room is None:
+                continue
+            if room.id not in polys:
+                polys[room.id] = shapely.Polygon(room.polygon)
+            yield obj, polys[room.id]
+
+
+def _common_categories(hits: dict[str, list[bool]], share: float) -> list[str]:
+    """The categories of which at least ``share`` of the objects are hits, sorted."""
+    return sorted(k for k, v in hits.items() if v and float(np.mean(v)) >= share)
 
 
 def wall_snap_settings(scenes, max_gap: float = SNAP_MAX_GAP, slide: float = SNAP_SLIDE) -> dict:
@@ -336,19 +347,11 @@ def centre_categories(scenes, share: float = CENTRE_SHARE) -> list[str]:
     split) stand within :data:`AT_CENTRE` of their room polygon's centroid (in the floor plane),
     sorted."""
     near: dict[str, list[bool]] = {}
-    for scene in scenes:
-        rooms = scene.room_by_id()
-        centres: dict[str, shapely.Point] = {}
-        for obj in scene.objects:
-            room = rooms.get(obj.room)
-            if room is None:
-                continue
-            c = centres.get(room.id)
-            if c is None:
-                c = centres[room.id] = shapely.Polygon(room.polygon).centroid
-            d = math.hypot(obj.position[0] - c.x, obj.position[1] - c.y)
-            near.setdefault(obj.label, []).append(d <= AT_CENTRE)
-    return sorted(k for k, v in near.items() if v and float(np.mean(v)) >= share)
+    for obj, poly in _objects_in_rooms(scenes):
+        c = poly.centroid
+        d = math.hypot(obj.position[0] - c.x, obj.position[1] - c.y)
+        near.setdefault(obj.label, []).append(d <= AT_CENTRE)
+    return _common_categories(near, share)
 
 
 def centre_snap_settings(scenes, max_distance: float = CENTRE_MAX_DISTANCE) -> dict:
