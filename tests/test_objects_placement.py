@@ -121,22 +121,29 @@ def test_snap_to_wall_leaves_far_objects_and_respects_obstacles():
     assert x == pytest.approx(4 - 0.25 - 0.01) and y == pytest.approx(2.0)
 
 
-def test_wall_categories_are_those_standing_against_walls():
-    from sgpredict.objects.placement import wall_categories
+def _one_room_scene(polygon, objects, z: float = 0.4, size=(0.6, 0.4, 0.8)):
+    """A scene of one bedroom ``polygon`` holding ``objects`` (label, x, y) at height ``z``."""
     from sgpredict.schema import SceneGraph, SceneObject
 
-    def obj(i, label, x, y):
-        return SceneObject(
-            id=f"O{i}", room="R0", label=label, position=(x, y, 0.4), size=(0.6, 0.4, 0.8)
-        )
-
-    scene = SceneGraph(
-        rooms=[Room(id="R0", label="bedroom", polygon=[(0, 0), (4, 0), (4, 4), (0, 4)])],
+    return SceneGraph(
+        rooms=[Room(id="R0", label="bedroom", polygon=polygon)],
         objects=[
-            obj(0, "wardrobe", 1.0, 0.21),  # back 0.01 m off the south wall
-            obj(1, "wardrobe", 3.0, 0.23),
-            obj(2, "dining_table", 2.0, 2.0),  # free-standing
-            obj(3, "ceiling_lamp", 2.0, 0.21),  # never counted
+            SceneObject(id=f"O{i}", room="R0", label=label, position=(x, y, z), size=size)
+            for i, (label, x, y) in enumerate(objects)
+        ],
+    )
+
+
+def test_wall_categories_are_those_standing_against_walls():
+    from sgpredict.objects.placement import wall_categories
+
+    scene = _one_room_scene(
+        [(0, 0), (4, 0), (4, 4), (0, 4)],
+        [
+            ("wardrobe", 1.0, 0.21),  # back 0.01 m off the south wall
+            ("wardrobe", 3.0, 0.23),
+            ("dining_table", 2.0, 2.0),  # free-standing
+            ("ceiling_lamp", 2.0, 0.21),  # never counted
         ],
     )
     assert wall_categories([scene]) == ["wardrobe"]
@@ -175,23 +182,19 @@ def test_fit_decoded_snaps_the_largest_object_first():
 
 def test_centre_categories_are_those_hanging_at_the_centroid():
     from sgpredict.objects.placement import centre_categories
-    from sgpredict.schema import SceneGraph, SceneObject
 
-    def obj(i, label, x, y):
-        return SceneObject(
-            id=f"O{i}", room="R0", label=label, position=(x, y, 2.4), size=(0.5, 0.5, 0.3)
-        )
-
-    scene = SceneGraph(
-        rooms=[Room(id="R0", label="bedroom", polygon=[(0, 0), (4, 0), (4, 2), (0, 2)])],
-        objects=[
-            obj(0, "ceiling_lamp", 2.0, 1.0),  # at the centroid
-            obj(1, "ceiling_lamp", 2.02, 1.01),
-            obj(2, "ceiling_lamp", 3.0, 1.0),  # one of three off it: still two thirds
-            obj(3, "dining_table", 2.0, 1.0),  # one of two at the centre: half
-            obj(4, "dining_table", 1.0, 1.0),
-            obj(5, "wardrobe", 0.5, 0.3),
+    scene = _one_room_scene(
+        [(0, 0), (4, 0), (4, 2), (0, 2)],
+        [
+            ("ceiling_lamp", 2.0, 1.0),  # at the centroid
+            ("ceiling_lamp", 2.02, 1.01),
+            ("ceiling_lamp", 3.0, 1.0),  # one of three off it: still two thirds
+            ("dining_table", 2.0, 1.0),  # one of two at the centre: half
+            ("dining_table", 1.0, 1.0),
+            ("wardrobe", 0.5, 0.3),
         ],
+        z=2.4,
+        size=(0.5, 0.5, 0.3),
     )
     assert centre_categories([scene]) == ["ceiling_lamp", "dining_table"]
     assert centre_categories([scene], share=0.6) == ["ceiling_lamp"]
