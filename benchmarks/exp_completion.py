@@ -92,6 +92,8 @@ def run_method(
     guidance: bool | None = None,
     candidates: int = 1,
     conditioning: str | None = None,
+    rho_steps: int | None = None,
+    pin_partial_centres: bool | None = None,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
@@ -108,6 +110,10 @@ def run_method(
         )
         for m in set(manhattan.values()) or {True}
     }
+    if method == "diffusion":  # ablations of the partial-room conditioning
+        for completer in completers.values():
+            completer.rooms.rho_steps_override = rho_steps
+            completer.rooms.pin_partial_centres = pin_partial_centres
     failures, times = [], []
     files = sorted(partial_dir.glob("*.json"))
     if method == "diffusion":
@@ -212,6 +218,15 @@ def main() -> None:
     )
     parser.add_argument("--candidates", type=int, default=1,
                         help="diffusion: best-of-K completion (Completer.candidates)")  # fmt: skip
+    parser.add_argument("--rho-steps", type=int, default=None,
+                        help="diffusion: union steps of the 1,000-step chain (default: the "
+                        "conditioning's, 100 observation / 10 zero-shot)")  # fmt: skip
+    parser.add_argument("--pin-partial-centres", action="store_true", default=None,
+                        help="diffusion: pin partial rooms' centres to their seen part "
+                        "(default: only under zero-shot)")  # fmt: skip
+    parser.add_argument("--no-partial-shift", action="store_true",
+                        help="ablation: a decoded partial room is not shifted onto its seen "
+                        "part before the union")  # fmt: skip
     guide = parser.add_mutually_exclusive_group()
     guide.add_argument(
         "--guide", dest="guide", action="store_true", default=None,
@@ -242,6 +257,10 @@ def main() -> None:
         print(consistency(rows))
         return
     torch.set_num_threads(args.threads)
+    if args.no_partial_shift:  # the union operator and the decoder call it through the module
+        import sgpredict.rooms.conditioning as conditioning
+
+        conditioning.shift_to_contain = lambda polygon, seen: np.asarray(polygon, float)
     folder = args.out / args.setting
     folder.mkdir(parents=True, exist_ok=True)
     manhattan: dict[str, bool] = {}
@@ -273,6 +292,8 @@ def main() -> None:
             args.guide,
             args.candidates,
             args.conditioning,
+            args.rho_steps,
+            args.pin_partial_centres,
         )
         print(
             f"{method}: {runs[method]['completed']} completed, "

@@ -12,7 +12,7 @@ from sgpredict.checkpoints import bundled_checkpoint_dir
 from sgpredict.errors import InputError
 from sgpredict.io.files import sha256_file
 from sgpredict.rooms.checkpoint import save_room_checkpoint
-from sgpredict.rooms.conditioning import resolve_conditioning
+from sgpredict.rooms.conditioning import Condition, resolve_conditioning
 from sgpredict.rooms.model import RoomDiffusion
 from sgpredict.rooms.predictor import RoomPredictor
 from sgpredict.rooms.variants import get_variant
@@ -80,6 +80,26 @@ def test_conditional_checkpoint_completes_both_ways_and_keeps_observed_rooms(tmp
     assert seen[0].batch_size == 2 and seen[1].batch_size == 2
     assert seen[0].nodes.abs().sum() > 0
     assert outputs["observation"] != outputs["zero-shot"]  # the observation changes the sample
+
+
+def test_partial_centres_are_pinned_under_zero_shot_only(tmp_path):
+    pred = _predictor(tmp_path, observation=True)
+    prep = pred._prepare(partial_scene())
+    partial = torch.tensor([s == "partial" for s in prep.status])
+    for how, pinned, rho in (("zero-shot", True, 10), ("observation", False, 100)):
+        pred.set_conditioning(how)
+        cond = pred.condition_of(prep, 2)
+        assert cond.pin_partial_centres is pinned and pred.rho_steps == rho
+        state = pred.model.prior(2, torch.Generator().manual_seed(0), "cpu")
+        state.geometry = torch.full_like(state.geometry, 7.0)
+        mixed = cond.mix(pred.model, state, -1, pred.model.processes(4), None, final_steps=False)
+        centres = mixed.geometry[:, partial, :2]
+        want = cond.geometry0[:, partial, :2] if pinned else torch.full_like(centres, 7.0)
+        assert torch.equal(centres, want)  # -1: the clean level, no noise
+        assert (mixed.geometry[:, partial, 2:] == 7.0).all()  # shape codes: never pinned
+    assert Condition.concat([cond, cond]).pin_partial_centres is False
+    override = RoomPredictor(pred.model, pred.codec, rho_steps=30)
+    assert override.rho_steps == 30
 
 
 def test_unconditional_checkpoint_defaults_to_zero_shot_and_refuses_observation(tmp_path):

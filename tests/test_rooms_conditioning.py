@@ -128,10 +128,19 @@ def test_covering_union_always_contains_the_seen_part():
     out = Polygon(covering_union(far, seen))
     assert out.contains(Polygon(seen).buffer(-1e-6))
     assert out.area > 4.0
-    overlapping = [(1, 1), (5, 1), (5, 3), (1, 3)]
-    out = Polygon(covering_union(overlapping, seen))
-    assert abs(out.area - (4 + 8 - 1)) < 1e-6
     assert Polygon(covering_union(None, seen)).equals(Polygon(seen))
+
+
+def test_covering_union_shifts_a_decoded_rectangle_onto_the_seen_part():
+    seen = [(0, 0), (2, 0), (2, 2), (0, 2)]
+    # 4 x 2, misplaced by (1, 1): shifted back, not grown into an L-shape
+    out = Polygon(covering_union([(1, 1), (5, 1), (5, 3), (1, 3)], seen))
+    assert abs(out.area - 8.0) < 1e-6
+    assert out.equals(Polygon([(0, 0), (4, 0), (4, 2), (0, 2)]))
+    # narrower than the seen part along x: centred on it there, the union covers the rest
+    out = Polygon(covering_union([(5, 0.5), (6, 0.5), (6, 1.5), (5, 1.5)], seen))
+    assert out.contains(Polygon(seen).buffer(-1e-6))
+    assert abs(out.area - 4.0) < 1e-6
 
 
 def test_known_edge_mask_rules():

@@ -5,6 +5,9 @@ with the network's belief in each. The raw decoding of the paper stops there; ev
 is ours (``benchmarks/cleanup_ablation.py`` measures each). A step is a small frozen settings
 dataclass; calling it on a :class:`Layout` runs the named function of the same step:
 
+0. :class:`ClosedInput` (:func:`closed_input`): a completion whose input rooms are all fully
+   observed has no frontier to grow from, so a new room stays only where the observed
+   building leaves space for it;
 1. :class:`BeliefFilter` (:func:`filter_beliefs`): sampled connections the network does not
    believe in are dropped;
 2. :class:`Align` (:func:`align`): walls of new rooms that nearly coincide with another room's
@@ -70,6 +73,7 @@ from .connectivity import (
 __all__ = [
     "Layout",
     "Step",
+    "ClosedInput",
     "BeliefFilter",
     "Align",
     "Separate",
@@ -113,6 +117,7 @@ class Layout:
     shapely geometry; None in generation). ``input_pairs``: the slot pairs of the input's
     connections, in input order. ``joined``: slot pairs :class:`Connect` added;
     ``added``: slot pairs :class:`JoinGraph` added; ``dropped``: rooms removed, with why.
+    ``closed``: a completion whose input rooms are all fully observed (no partial room).
     """
 
     polygons: list[np.ndarray]
@@ -128,6 +133,7 @@ class Layout:
     joined: list[tuple[int, int]] = field(default_factory=list)
     added: list[tuple[int, int]] = field(default_factory=list)
     dropped: list[dict] = field(default_factory=list)
+    closed: bool = False
 
     def new_rooms(self) -> list[int]:
         """Positions of the new rooms in :attr:`polygons`."""
@@ -164,6 +170,40 @@ class Step(Protocol):
 
 
 # ---------------------------------------------------------------------- the steps
+@dataclass(frozen=True)
+class ClosedInput:
+    """On a closed completion (:attr:`Layout.closed`: every input room fully observed), drop
+    each new room of which less than ``min_inside`` of the area, as decoded, lies in the free
+    part of the observed space's bounding box (its notches and enclosed holes). A building
+    seen whole gets no rooms around it; one with a room left out still gets a room in the gap.
+    Other layouts are left alone. On fully observed validation scenes the default takes the new
+    rooms per input from 0.39 to 0.01; with one room left out, from 0.98 to 0.45."""
+
+    min_inside: float = 0.2
+    name: ClassVar[str] = "closed-input"
+
+    def __call__(self, layout: Layout) -> None:
+        closed_input(layout, self)
+
+
+def closed_input(layout: Layout, settings: ClosedInput) -> None:
+    if not layout.closed or layout.observed is None or layout.observed.is_empty:
+        return
+    free = shapely.box(*layout.observed.bounds).difference(layout.observed)
+    keep = []
+    for i, fixed in enumerate(layout.fixed):
+        if not fixed:
+            room = to_shapely(layout.polygons[i]).buffer(0)
+            area = float(room.area)
+            if area <= 0 or float(room.intersection(free).area) < settings.min_inside * area:
+                layout.dropped.append(
+                    {"slot": layout.slots[i], "label": layout.labels[i], "reason": "closed input"}
+                )
+                continue
+        keep.append(i)
+    layout.keep(keep)
+
+
 @dataclass(frozen=True)
 class BeliefFilter:
     """Drop sampled connections whose belief is under ``min_belief`` (0 keeps every one).
@@ -460,6 +500,7 @@ def join_graph(layout: Layout, settings: JoinGraph) -> None:
 PRESETS: dict[str, tuple[Step, ...]] = {
     "raw": (Clip(observed=True, each_other=False),),
     "completion": (
+        ClosedInput(),
         BeliefFilter(),
         Separate(),
         Connect(),

@@ -9,7 +9,8 @@ known part re-noised to the current level (discrete parts by replacement only, n
 ``m`` marks what is known and ``m'`` the partially explored rooms. Concretely:
 
 * observed (fully explored) rooms: label, centre and shape code are known (``m``);
-* partial rooms: during most steps only the centre is conditioned (the centre of the seen part);
+* partial rooms: during most steps only the centre is conditioned (the centre of the seen part;
+  the paper's, :attr:`Condition.pin_partial_centres`; observation conditioning leaves it free);
   in the last :attr:`Condition.rho_steps` steps of the 1,000-step chain (the noise levels of
   training timesteps below ``rho_steps * T / 1000``; with a respaced chain, the steps that fall
   in that range, at least the final one) their whole geometry is replaced by ``rho``:
@@ -50,6 +51,11 @@ from .model import GraphState, RoomDiffusion, labels_to_continuous
 
 #: The paper applies rho in the last 10 denoising steps.
 DEFAULT_RHO_STEPS = 10
+
+#: Observation conditioning (ours) applies rho in the last 100 steps of the 1,000-step chain
+#: (the last 5 of 50 respaced steps), so that the network redraws the rest of the layout around
+#: the completed partial rooms (masked validation inputs: FID 18.1 with 10, 17.6 with 100).
+OBSERVATION_RHO_STEPS = 100
 
 #: How a completion is conditioned on its input: ``zero-shot`` (the paper's replacement of the
 #: known parts at every reverse step, any model) or ``observation`` (a conditional model is
@@ -101,6 +107,12 @@ class Condition:
     edges0: Tensor  # (B, P) int64 {0, 1}
     rho: Callable[[Tensor, Tensor], Tensor] | None = None
     rho_steps: int = DEFAULT_RHO_STEPS
+    #: Replace partial rooms' centres by the seen part's outside the rho steps (the paper's).
+    #: Observation conditioning (ours) leaves them to the network, which is told the seen
+    #: outline: a partly seen room's centre is not its seen part's, and pinning it there grows
+    #: the completed room around the seen part (masked validation inputs: FID 20.3 pinned,
+    #: 18.1 free).
+    pin_partial_centres: bool = True
 
     @staticmethod
     def concat(conditions: list[Condition]) -> Condition:
@@ -129,6 +141,7 @@ class Condition:
             edges0=cat("edges0"),
             rho=rho,
             rho_steps=first.rho_steps,
+            pin_partial_centres=first.pin_partial_centres,
         )
 
     def clean_state(self, model: RoomDiffusion) -> GraphState:
@@ -161,9 +174,11 @@ class Condition:
             out.labels = torch.where(lab_m, known.labels, out.labels)
         else:
             out.labels = torch.where(lab_m[..., None], known.labels, out.labels)
-        # Geometry (B, N, G): observed rooms completely; partial rooms by their centre only.
+        # Geometry (B, N, G): observed rooms completely; partial rooms by their centre only
+        # (when pinned).
         geo_m = self.known_rooms.to(dev)[..., None].expand_as(out.geometry).clone()
-        geo_m[..., :2] |= self.partial_rooms.to(dev)[..., None]
+        if self.pin_partial_centres:
+            geo_m[..., :2] |= self.partial_rooms.to(dev)[..., None]
         if final_steps and self.rho is not None and bool(self.partial_rooms.any()):
             geo_m[..., :2] &= ~self.partial_rooms.to(dev)[..., None]
             out.geometry = torch.where(geo_m, known.geometry, out.geometry)
@@ -177,12 +192,34 @@ class Condition:
         return out
 
 
+def shift_to_contain(polygon: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """``polygon`` (V, 2) translated the least so that its bounding box contains the bounding
+    box of ``seen`` on each axis where it is wide enough (centred on ``seen`` where it is not).
+
+    A partly seen room is a real room cut by the edge of what was seen, so its completed shape
+    should contain the seen part; shifting a decoded rectangle onto it keeps it a rectangle,
+    where a union with a misplaced one would grow an L-shape.
+    """
+    p = np.asarray(polygon, dtype=np.float64)
+    s = np.asarray(seen, dtype=np.float64)
+    p_lo, p_hi = p.min(axis=0), p.max(axis=0)  # (2,) each
+    s_lo, s_hi = s.min(axis=0), s.max(axis=0)
+    fits = (p_hi - p_lo) >= (s_hi - s_lo)  # (2,) per axis
+    shift = np.where(
+        fits,
+        np.maximum(s_hi - p_hi, 0.0) + np.minimum(s_lo - p_lo, 0.0),
+        0.5 * (s_lo + s_hi) - 0.5 * (p_lo + p_hi),
+    )
+    return p + shift[None, :]
+
+
 def covering_union(polygon: np.ndarray | None, seen: np.ndarray) -> np.ndarray:
     """A single polygon that contains ``seen``: the union of ``polygon`` with it.
 
-    When the two are disjoint (the union falls apart) ``polygon`` is first moved so that its
-    centroid sits on the seen part's; when that still fails, or ``polygon`` is None, the seen
-    polygon itself is returned (cleaned). The result is a (V, 2) CCW array.
+    ``polygon`` is first shifted onto the seen part (:func:`shift_to_contain`); when the union
+    still falls apart, it is moved so that its centroid sits on the seen part's; when that
+    fails too, or ``polygon`` is None, the seen polygon itself is returned (cleaned). The result
+    is a (V, 2) CCW array.
     """
     seen_arr = np.asarray(seen, dtype=np.float64)
     seen_geom = to_shapely(seen_arr).buffer(0)
@@ -190,7 +227,7 @@ def covering_union(polygon: np.ndarray | None, seen: np.ndarray) -> np.ndarray:
     fallback = seen_arr if fallback is None else fallback
     if polygon is None:
         return fallback
-    geom = to_shapely(np.asarray(polygon, dtype=np.float64)).buffer(0)
+    geom = to_shapely(shift_to_contain(polygon, seen_arr)).buffer(0)
     candidates = [geom]
     if not geom.is_empty and geom.area > 0:
         c, sc = geom.centroid, seen_geom.centroid
@@ -295,6 +332,7 @@ class Prepared:
         codec: ShapeCodecLike,
         to_polygon: Callable[[np.ndarray], np.ndarray | None],
         rho_steps: int = DEFAULT_RHO_STEPS,
+        pin_partial_centres: bool = True,
     ) -> Condition:
         """The :class:`Condition` of ``batch`` samples of this scene."""
 
@@ -319,6 +357,7 @@ class Prepared:
             edges0=rep(self.edges0),
             rho=rho,
             rho_steps=rho_steps,
+            pin_partial_centres=pin_partial_centres,
         )
 
 

@@ -206,6 +206,7 @@ class SlotDecoder:
         )
         layout.dropped[:0] = dropped
         layout.observed = observed
+        layout.closed = n_in > 0 and all(prep.status[i] == "observed" for i in range(n_in))
         # (N, N) slot pairs whose edge the input fixes (two observed rooms): never added
         layout.known = symmetric_from_upper(prep.known_edges[None], self.max_rooms)[0].numpy()
         index = {r.id: i for i, r in enumerate(scene.rooms)}

@@ -58,6 +58,7 @@ from .candidates import CandidateCalibration, load_calibration, pick_candidate
 from .checkpoint import DEFAULT_SAMPLING_STEPS, load_room_model
 from .conditioning import (
     DEFAULT_RHO_STEPS,
+    OBSERVATION_RHO_STEPS,
     Condition,
     Prepared,
     conditioning_meta,
@@ -92,7 +93,7 @@ class RoomPredictor:
         manhattan: bool = True,
         default_steps: int = DEFAULT_SAMPLING_STEPS,
         to_polygon: ToPolygon | None = None,
-        rho_steps: int = DEFAULT_RHO_STEPS,
+        rho_steps: int | None = None,
         device: str | torch.device = "cpu",
         info: dict | None = None,
         cleanup: cleanup_steps.Cleanup = DEFAULT_CLEANUP,
@@ -112,7 +113,11 @@ class RoomPredictor:
         self.manhattan = manhattan
         self.default_steps = min(int(default_steps), model.num_steps)
         self.to_polygon = to_polygon or postprocess_to_polygon(manhattan)
-        self.rho_steps = rho_steps
+        #: rho steps of completion (None: the conditioning's own, :attr:`rho_steps`).
+        self.rho_steps_override = rho_steps
+        #: Pin partial rooms' centres to their seen part between the rho steps (None: the
+        #: conditioning's own, :meth:`condition_of`).
+        self.pin_partial_centres: bool | None = None
         self.device = torch.device(device)
         self.info = dict(info or {})
         #: Layout guidance inside the reverse chain (ours, :mod:`sgpredict.rooms.guidance`):
@@ -139,6 +144,26 @@ class RoomPredictor:
             raise InputError(f"cfg_scale must be at least 0, got {cfg_scale}")
         self.conditioning = resolve_conditioning(conditioning, self.model.observation)
         self.cfg_scale = float(cfg_scale)
+
+    @property
+    def rho_steps(self) -> int:
+        """Steps of the 1,000-step chain in which completion applies the union operator rho:
+        the override given to the constructor, else the paper's 10 under ``zero-shot`` and
+        :data:`~sgpredict.rooms.conditioning.OBSERVATION_RHO_STEPS` under ``observation``."""
+        if self.rho_steps_override is not None:
+            return int(self.rho_steps_override)
+        return OBSERVATION_RHO_STEPS if self.conditioning == "observation" else DEFAULT_RHO_STEPS
+
+    def condition_of(self, prepared: Prepared, batch: int) -> Condition:
+        """The :class:`Condition` of ``batch`` completions of a prepared input under this
+        predictor's conditioning: the paper's (partial rooms' centres pinned to their seen part
+        between the rho steps) for ``zero-shot``, free centres for ``observation``, unless
+        :attr:`pin_partial_centres` says otherwise."""
+        pin = self.pin_partial_centres
+        return prepared.condition(
+            batch, self.codec, self.to_polygon, self.rho_steps,
+            pin_partial_centres=self.conditioning != "observation" if pin is None else pin,
+        )  # fmt: skip
 
     def set_cleanup(self, cleanup: cleanup_steps.Cleanup) -> None:
         """Clean up completions and generated layouts with ``cleanup`` (a preset name, a list
@@ -303,7 +328,7 @@ class RoomPredictor:
         results: list[SceneGraph] = []
         for start in range(0, num_samples, batch_size):
             b = min(batch_size, num_samples - start)
-            cond = prepared.condition(b, self.codec, self.to_polygon, self.rho_steps)
+            cond = self.condition_of(prepared, b)
             obs = self._observe([scene], [prepared])
             t0 = time.perf_counter()
             out = self.model.sample(
@@ -345,9 +370,7 @@ class RoomPredictor:
         for start in range(0, len(scenes), batch_size):
             chunk = scenes[start : start + batch_size]
             preps = [self._prepare(sc) for sc in chunk]
-            cond = Condition.concat(
-                [p.condition(1, self.codec, self.to_polygon, self.rho_steps) for p in preps]
-            )
+            cond = Condition.concat([self.condition_of(p, 1) for p in preps])
             obs = self._observe(chunk, preps)
             t0 = time.perf_counter()
             out = self.model.sample(
