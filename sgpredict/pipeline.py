@@ -84,6 +84,11 @@ class Completer:
     #: hypothesis, of which the one with the most compact footprint for its room count is
     #: kept (:func:`sgpredict.rooms.candidates.pick_candidate`); 1 keeps every sample.
     candidates: int = 1
+    #: Diffusion completion of a closed input (every room fully observed, no partial room):
+    #: False keeps new rooms only in the gaps of the observed building (the clean-up's
+    #: :class:`~sgpredict.rooms.cleanup.ClosedInput` step); True grows the building as if it
+    #: had a frontier.
+    grow_closed: bool = False
     #: Seconds spent per stage since the completer was made (``room_network_s``: the room
     #: network's reverse chains; ``rooms_s``/``objects_s``: the layers of batched runs).
     timings: dict[str, float] = field(default_factory=dict, repr=False)
@@ -130,6 +135,10 @@ class Completer:
                     cfg_scale=self.cfg_scale,
                 )
                 predictor.completion_candidates = int(self.candidates)
+                if self.grow_closed:
+                    from .rooms.cleanup import ClosedInput, without
+
+                    predictor.completion_steps = without(predictor.completion_steps, ClosedInput)
                 if self.manhattan is not None and self.manhattan != predictor.manhattan:
                     from .rooms.predictor import postprocess_to_polygon
 

@@ -11,7 +11,9 @@ import torch
 from sgpredict.checkpoints import bundled_checkpoint_dir
 from sgpredict.errors import InputError
 from sgpredict.io.files import sha256_file
+from sgpredict.pipeline import Completer
 from sgpredict.rooms.checkpoint import save_room_checkpoint
+from sgpredict.rooms.cleanup import ClosedInput, find
 from sgpredict.rooms.conditioning import Condition, resolve_conditioning
 from sgpredict.rooms.model import RoomDiffusion
 from sgpredict.rooms.predictor import RoomPredictor
@@ -166,3 +168,31 @@ def test_cli_observation_with_an_unconditional_model_is_a_one_line_error(tmp_pat
     assert res.returncode == 0, res.stderr
     # an unconditional model completes zero-shot, and its metadata stays as it was
     assert "conditioning" not in json.loads(out.read_text())["metadata"]["room_predictor"]
+
+
+@needs_bundled
+def test_grow_closed_lets_a_fully_observed_input_grow(tmp_path):
+    folder = _folder(tmp_path, observation=True)
+    scene = json.loads((EXAMPLES / "apartment_partial.json").read_text())
+    for room in scene["rooms"]:
+        room["status"] = "observed"
+        room.pop("observed_polygon", None)
+    closed = tmp_path / "closed.json"
+    closed.write_text(json.dumps(scene))
+    reasons = {}
+    for flags in ((), ("--grow-closed",)):
+        out = tmp_path / "out.json"
+        res = run_cli_inprocess(
+            "complete", str(closed), "-o", str(out), "--no-objects", "--checkpoints", str(folder),
+            "--seed", "0", *flags,
+        )  # fmt: skip
+        assert res.returncode == 0, res.stderr
+        dropped = json.loads(out.read_text())["metadata"]["room_predictor"]["dropped"]
+        reasons[flags] = [d["reason"] for d in dropped]
+    assert "closed input" in reasons[()]
+    assert "closed input" not in reasons[("--grow-closed",)]
+    steps = Completer(
+        grow_closed=True, with_objects=False, checkpoints=folder
+    ).rooms.completion_steps
+    assert find(steps, ClosedInput) is None
+    assert find(Completer(checkpoints=folder).rooms.completion_steps, ClosedInput) is not None

@@ -80,6 +80,12 @@ def register(app: typer.Typer) -> None:
         cfg_scale: float = typer.Option(
             1.0, "--cfg-scale", help="classifier-free guidance scale of observation conditioning"
         ),
+        grow_closed: bool = typer.Option(
+            False,
+            "--grow-closed",
+            help="diffusion: also add rooms around an input whose rooms are all fully observed "
+            "(by default such a closed input gets new rooms only in the gaps of its building)",
+        ),
         candidates: int = typer.Option(
             1,
             "--candidates",
@@ -152,6 +158,7 @@ def register(app: typer.Typer) -> None:
                 conditioning=conditioning,
                 cfg_scale=cfg_scale,
                 candidates=candidates,
+                grow_closed=grow_closed,
             )
 
         if stream:

@@ -18,7 +18,10 @@ Completion conditioning (:data:`sgpredict.rooms.conditioning.CONDITIONINGS`): ``
 is the paper's replacement of the known parts at every reverse step; ``observation`` (a
 conditional model, ``RoomDiffusion(observation=True)``) also tells the network what is known
 (:func:`sgpredict.rooms.observation.observe_scene`), with classifier-free guidance scale
-``cfg_scale``, and keeps the replacement. The default is ``observation`` for a conditional
+``cfg_scale``, and keeps the replacement, except for a partly seen room's centre, which it
+leaves to the network (zero-shot pins it to the seen part's centre, as the paper does); rho
+runs in the last :data:`~sgpredict.rooms.conditioning.OBSERVATION_RHO_STEPS` steps of the
+1,000-step chain instead of the paper's 10. The default is ``observation`` for a conditional
 checkpoint and ``zero-shot`` for an unconditional one; asking an unconditional model for
 ``observation`` is an :class:`~sgpredict.errors.InputError`. Generation is the same either
 way (no observation: the all-zero "nothing known" one).
