@@ -220,13 +220,16 @@ def main() -> None:
                         help="diffusion: best-of-K completion (Completer.candidates)")  # fmt: skip
     parser.add_argument("--rho-steps", type=int, default=None,
                         help="diffusion: union steps of the 1,000-step chain (default: the "
-                        "conditioning's, 100 observation / 10 zero-shot)")  # fmt: skip
+                        "conditioning's, 200 observation / 10 zero-shot)")  # fmt: skip
     parser.add_argument("--pin-partial-centres", action="store_true", default=None,
                         help="diffusion: pin partial rooms' centres to their seen part "
                         "(default: only under zero-shot)")  # fmt: skip
     parser.add_argument("--no-partial-shift", action="store_true",
                         help="ablation: a decoded partial room is not shifted onto its seen "
                         "part before the union")  # fmt: skip
+    parser.add_argument("--guide-iterations", type=int, default=None,
+                        help="diffusion: gradient steps of layout guidance per reverse step "
+                        "(default: COMPLETION_GUIDANCE's)")  # fmt: skip
     guide = parser.add_mutually_exclusive_group()
     guide.add_argument(
         "--guide", dest="guide", action="store_true", default=None,
@@ -261,6 +264,10 @@ def main() -> None:
         import sgpredict.rooms.conditioning as conditioning
 
         conditioning.shift_to_contain = lambda polygon, seen: np.asarray(polygon, float)
+    if args.guide_iterations is not None:  # read by every completion's use_guidance() call
+        from sgpredict.rooms.guidance import COMPLETION_GUIDANCE
+
+        COMPLETION_GUIDANCE["iterations"] = args.guide_iterations
     folder = args.out / args.setting
     folder.mkdir(parents=True, exist_ok=True)
     manhattan: dict[str, bool] = {}

@@ -349,8 +349,10 @@ class Completer:
 
     def _guide(self, completion: bool) -> None:
         """Layout guidance of the diffusion room predictor for the task at hand."""
+        from .rooms.guidance import COMPLETION_GUIDANCE
+
         on = completion if self.guidance is None else self.guidance
-        self.rooms.use_guidance(on)
+        self.rooms.use_guidance(on, **(COMPLETION_GUIDANCE if completion else {}))
 
     def _finish(self, source: SceneGraph, sample: SceneGraph, index: int, seed: int) -> SceneGraph:
         metadata = dict(sample.metadata)

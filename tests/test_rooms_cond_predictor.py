@@ -88,7 +88,7 @@ def test_partial_centres_are_pinned_under_zero_shot_only(tmp_path):
     pred = _predictor(tmp_path, observation=True)
     prep = pred._prepare(partial_scene())
     partial = torch.tensor([s == "partial" for s in prep.status])
-    for how, pinned, rho in (("zero-shot", True, 10), ("observation", False, 100)):
+    for how, pinned, rho in (("zero-shot", True, 10), ("observation", False, 200)):
         pred.set_conditioning(how)
         cond = pred.condition_of(prep, 2)
         assert cond.pin_partial_centres is pinned and pred.rho_steps == rho

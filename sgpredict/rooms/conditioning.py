@@ -52,10 +52,11 @@ from .model import GraphState, RoomDiffusion, labels_to_continuous
 #: The paper applies rho in the last 10 denoising steps.
 DEFAULT_RHO_STEPS = 10
 
-#: Observation conditioning (ours) applies rho in the last 100 steps of the 1,000-step chain
-#: (the last 5 of 50 respaced steps), so that the network redraws the rest of the layout around
-#: the completed partial rooms (masked validation inputs: FID 18.1 with 10, 17.6 with 100).
-OBSERVATION_RHO_STEPS = 100
+#: Observation conditioning (ours) applies rho in the last 200 steps of the 1,000-step chain
+#: (the last 10 of 50 respaced steps), so that the network redraws the rest of the layout
+#: around the completed partial rooms (the first 192 masked validation inputs: FID 17.8 with
+#: 10, 17.5 with 100, 16.3 with 200; docs/results.md).
+OBSERVATION_RHO_STEPS = 200
 
 #: How a completion is conditioned on its input: ``zero-shot`` (the paper's replacement of the
 #: known parts at every reverse step, any model) or ``observation`` (a conditional model is
@@ -110,8 +111,8 @@ class Condition:
     #: Replace partial rooms' centres by the seen part's outside the rho steps (the paper's).
     #: Observation conditioning (ours) leaves them to the network, which is told the seen
     #: outline: a partly seen room's centre is not its seen part's, and pinning it there grows
-    #: the completed room around the seen part (masked validation inputs: FID 20.3 pinned,
-    #: 18.1 free).
+    #: the completed room around the seen part (masked validation inputs: FID 21.2 pinned,
+    #: 17.8 free, both with rho in the last step).
     pin_partial_centres: bool = True
 
     @staticmethod

@@ -48,6 +48,11 @@ DEFAULT_GUIDANCE: dict[str, float] = {
     "iterations": 10,
 }
 
+#: The settings of completion's guidance: half the gradient steps per reverse step. On the
+#: first 192 masked validation inputs (union steps of the last 10 reverse steps), FID 16.3 with
+#: 10 iterations, 15.2 with 5, 17.5 with 2 and 17.1 with 1.
+COMPLETION_GUIDANCE: dict[str, float] = {**DEFAULT_GUIDANCE, "iterations": 5}
+
 #: Decoder of shape codes: (R, D) codes in the room model's space -> (R, P, 2) room-centred
 #: boundary points in metres.
 DecodeCodes = Callable[[Tensor], Tensor]
