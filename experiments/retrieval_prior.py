@@ -38,6 +38,7 @@ from sgpredict.rooms.encoding import (
     symmetric_from_upper,
     upper_triangle,
 )
+from sgpredict.rooms.guidance import COMPLETION_GUIDANCE
 from sgpredict.rooms.model import GraphState, SampleOutput, labels_to_continuous
 from sgpredict.schema import SceneGraph
 
@@ -174,6 +175,8 @@ def main() -> None:
             shutil.copyfile(src / f.name, d / f.name)
     scenes = [load_scene(f) for f in files]
     retrieval = Completer(method="retrieval", with_objects=False)
+    if args.guide_iterations is not None:
+        COMPLETION_GUIDANCE["iterations"] = args.guide_iterations
     diffusion = Completer(method="diffusion", with_objects=False)
     diffusion._guide(completion=True)
     predictor = diffusion.rooms

@@ -176,8 +176,9 @@ class ClosedInput:
     each new room of which less than ``min_inside`` of the area, as decoded, lies in the free
     part of the observed space's bounding box (its notches and enclosed holes). A building
     seen whole gets no rooms around it; one with a room left out still gets a room in the gap.
-    Other layouts are left alone. On fully observed validation scenes the default takes the new
-    rooms per input from 0.39 to 0.01; with one room left out, from 0.98 to 0.45."""
+    Other layouts are left alone. On 256 fully observed validation scenes the default takes the
+    new rooms per input from 0.40 to 0.01; with one room left out, from 0.98 to 0.47
+    (``benchmarks/closed_inputs.py``)."""
 
     min_inside: float = 0.2
     name: ClassVar[str] = "closed-input"
