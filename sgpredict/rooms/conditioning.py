@@ -54,8 +54,8 @@ DEFAULT_RHO_STEPS = 10
 
 #: Observation conditioning (ours) applies rho in the last 200 steps of the 1,000-step chain
 #: (the last 10 of 50 respaced steps), so that the network redraws the rest of the layout
-#: around the completed partial rooms (the first 192 masked validation inputs: FID 17.8 with
-#: 10, 17.5 with 100, 16.3 with 200; docs/results.md).
+#: around the completed partial rooms (the first 192 masked validation inputs, 10 guidance
+#: iterations: FID 17.8 with 10, 17.5 with 100, 16.3 with 200; docs/results.md).
 OBSERVATION_RHO_STEPS = 200
 
 #: How a completion is conditioned on its input: ``zero-shot`` (the paper's replacement of the
