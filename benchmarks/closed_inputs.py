@@ -33,11 +33,11 @@ from sgpredict.rooms import cleanup
 from sgpredict.schema import SceneGraph
 
 
-def closed_inputs(masked: Path, n: int, kind: str, seed: int) -> list[tuple[SceneGraph, str]]:
-    """(input, hidden room id or "") of the first ``n`` full scenes of ``masked``."""
+def closed_inputs(fulls: list[SceneGraph], kind: str, seed: int) -> list[tuple[SceneGraph, str]]:
+    """(input, hidden room id or "") of each of the full scenes ``fulls``."""
     out = []
-    for k, f in enumerate(sorted((masked / "full").glob("*.json"))[:n]):
-        scene = load_scene(f)
+    for k, full in enumerate(fulls):
+        scene = full.model_copy(deep=True)
         for r in scene.rooms:
             r.status = "observed"
         hidden = ""
@@ -83,7 +83,7 @@ def main() -> None:
     for x in args.min_inside:
         variants[f"min_inside {x}"] = cleanup.replace("completion", cleanup.ClosedInput(x))
     for kind in ("full", "one_hidden"):
-        pairs = closed_inputs(args.masked, args.n, kind, args.seed)
+        pairs = closed_inputs(fulls, kind, args.seed)
         scenes = [scene for scene, _ in pairs]
         for name, steps in variants.items():
             predictor.completion_steps = steps

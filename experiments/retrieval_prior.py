@@ -25,11 +25,13 @@ import shutil
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from sgpredict.io.json import dump_scene, load_scene
 from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
 from sgpredict.pipeline import Completer
+from sgpredict.rooms.conditioning import Condition
 from sgpredict.rooms.encoding import (
     CENTRE_SCALE,
     EMPTY_LABEL,
@@ -41,8 +43,6 @@ from sgpredict.rooms.encoding import (
 from sgpredict.rooms.guidance import COMPLETION_GUIDANCE
 from sgpredict.rooms.model import GraphState, SampleOutput, labels_to_continuous
 from sgpredict.schema import SceneGraph
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 def prior_graph(predictor, prepared, scene: SceneGraph, retrieved: SceneGraph) -> GraphState:
@@ -57,10 +57,7 @@ def prior_graph(predictor, prepared, scene: SceneGraph, retrieved: SceneGraph) -
     rooms = rooms[:n]
     labels = torch.full((1, n), EMPTY_LABEL, dtype=torch.long)
     geometry = torch.zeros(1, n, model.geometry_dim)
-    local = [
-        torch.as_tensor(r.polygon, dtype=torch.float64).numpy() - prepared.origin[None, :]
-        for r in rooms
-    ]
+    local = [np.asarray(r.polygon, dtype=np.float64) - prepared.origin[None, :] for r in rooms]
     codes, centres = predictor.codec.encode_polygons(local)
     geometry[0, : len(rooms), :2] = torch.as_tensor(centres, dtype=torch.float32) / CENTRE_SCALE
     geometry[0, : len(rooms), 2:] = torch.as_tensor(codes, dtype=torch.float32)
@@ -113,8 +110,6 @@ def complete_from_prior(
 ) -> list[SceneGraph]:  # fmt: skip
     """Completions of ``scenes`` redrawn from respaced step ``level`` of their ``priors``
     (None: the priors decoded without any network call)."""
-    from sgpredict.rooms.conditioning import Condition
-
     gen = torch.Generator().manual_seed(seed)
     preps = [predictor._prepare(sc) for sc in scenes]
     init = concat_states(
