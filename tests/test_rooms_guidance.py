@@ -136,8 +136,9 @@ def test_contact_range_pulls_facing_rooms_without_a_connection() -> None:
     assert float(out[0, 2, 0]) * CENTRE_SCALE == pytest.approx(-7.0 + 0.0, abs=1e-4)
 
 
-def test_the_guided_step_is_the_gradient_of_the_public_energy_bit_for_bit() -> None:
-    """The step (pair weights computed once) equals steps on :meth:`energy` recomputing them."""
+def test_the_guided_step_follows_the_autograd_gradient_of_the_public_energy() -> None:
+    """The step (closed-form gradient, pair weights computed once) equals steps on the
+    autograd gradient of :meth:`energy`, which recomputes them."""
     torch.manual_seed(3)
     N = 7
     x0 = box_geometry([tuple(v) for v in torch.randn(N, 2).tolist()], [(3.0, 2.5)] * N)
@@ -159,5 +160,28 @@ def test_the_guided_step_is_the_gradient_of_the_public_energy_bit_for_bit() -> N
                     grad = grad.masked_fill(fix[..., None], 0.0)
                 c = c - 0.5 * grad
         out = guide(x0, occupancy, beliefs, step=0, num_steps=10, fixed=fix)
-        assert torch.equal(out[..., :2], c.detach() / CENTRE_SCALE)
+        torch.testing.assert_close(out[..., :2], c.detach() / CENTRE_SCALE, atol=1e-6, rtol=0)
         assert not torch.equal(out[..., :2], x0[..., :2])  # it moved something
+
+
+@pytest.mark.parametrize("cohesion", [False, True])
+def test_closed_form_gradient_matches_autograd_on_random_layouts(cohesion: bool) -> None:
+    """Random batches of boxes of random sizes, packed so that most pairs overlap or nearly
+    touch: the closed-form gradient equals autograd's of the same energy."""
+    torch.manual_seed(11)
+    B, N = 3, 9
+    guide = LayoutGuidance(CODEC.decode, overlap=0.7, attract=0.6, contact_range=1.0,
+                           gravity=0.2)  # fmt: skip
+    centres = 2.0 * torch.randn(B, N, 2, dtype=torch.float64)
+    half = 0.5 + 2.0 * torch.rand(B, N, 2, dtype=torch.float64)
+    lo, hi = -half, half
+    occupancy = torch.rand(B, N, dtype=torch.float64)
+    belief = symmetric_from_upper(torch.rand(B, N * (N - 1) // 2, dtype=torch.float64), N)
+    fixed = torch.rand(B, N) < 0.3
+    w, upper = guide.pair_weights(occupancy, fixed)
+    c = centres.clone().requires_grad_(True)
+    energy = guide._energy(c, lo, hi, occupancy, belief, w, upper, cohesion)
+    (expected,) = torch.autograd.grad(energy, c)
+    got = guide.gradient(centres, lo, hi, occupancy, belief, w, cohesion)
+    assert float(expected.abs().max()) > 0.1  # the layout has forces to compare
+    torch.testing.assert_close(got, expected, atol=1e-12, rtol=1e-9)

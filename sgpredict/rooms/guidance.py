@@ -169,6 +169,54 @@ class LayoutGuidance:
             e = e + self.gravity * (occ * (centres - mean).pow(2)).sum()
         return e
 
+    def gradient(
+        self,
+        centres: Tensor,
+        lo: Tensor,
+        hi: Tensor,
+        occupancy: Tensor,
+        edge_belief: Tensor,
+        w: Tensor,
+        cohesion: bool,
+    ) -> Tensor:
+        """The gradient (B, N, 2) of :meth:`_energy` with respect to ``centres``, in closed
+        form (the energy is piecewise quadratic in the centres; autograd of the same energy
+        gives the same values, at several times the cost on the small tensors of a layout).
+
+        Both box differences behind d_ij^a move with c_i - c_j, with sign s_ij^a = +1 where
+        hi_i - lo_j is the smaller one and -1 where hi_j - lo_i is (0 at a tie, as autograd's
+        split of the minimum gives). With F_ij^a = dE / dd_ij^a, the gradient on c_i is
+        sum_j s_ij^a F_ij^a - sum_j s_ji^a F_ji^a.
+        """
+        a_lo, a_hi = centres + lo, centres + hi  # (B, N, 2)
+        first = a_hi[:, :, None] - a_lo[:, None, :]  # (B, N, N, 2): hi_i - lo_j
+        second = a_hi[:, None, :] - a_lo[:, :, None]  # (B, N, N, 2): hi_j - lo_i
+        d = torch.minimum(first, second)  # (B, N, N, 2)
+        sign = torch.sign(second - first)  # (B, N, N, 2): dd_ij / dc_i
+        if not cohesion:
+            depth, axis = d.min(dim=-1)  # (B, N, N) each
+            pen = depth.clamp_min(0.0)
+            on_axis = torch.nn.functional.one_hot(axis, 2).to(d.dtype)  # (B, N, N, 2)
+            force = (self.overlap * w * pen)[..., None] * on_axis  # (B, N, N, 2)
+        else:
+            force = torch.zeros_like(d)
+            if self.attract > 0:
+                gap = (-d).clamp_min(0.0)  # (B, N, N, 2)
+                pull = edge_belief
+                if self.contact_range > 0:
+                    narrow = (gap > 0) & (gap < self.contact_range)
+                    facing = (narrow & (d.flip(-1) > 0)).any(dim=-1)  # (B, N, N)
+                    pull = torch.maximum(pull, facing.to(pull.dtype))
+                force = force - (self.attract * pull * w)[..., None] * gap
+        on_c = force * sign  # (B, N, N, 2)
+        grad = on_c.sum(dim=2) - on_c.sum(dim=1)  # (B, N, 2)
+        if cohesion and self.gravity > 0:
+            occ = occupancy[..., None]  # (B, N, 1)
+            total = occ.sum(dim=1, keepdim=True).clamp_min(1e-6)
+            mean = (occ * centres).sum(dim=1, keepdim=True) / total  # (B, 1, 2)
+            grad = grad + 2.0 * self.gravity * occ * (centres - mean)
+        return grad
+
     def __call__(
         self,
         x0: Tensor,
@@ -191,13 +239,10 @@ class LayoutGuidance:
         c = x0[..., :2].detach() * self.centre_scale  # (B, N, 2) metres
         # cohesion first, overlap last: the estimate handed on has the overlaps resolved
         terms = ([True] if self.attract > 0 or self.gravity > 0 else []) + [False]
-        w, upper = self.pair_weights(occ, fixed)  # (B, N, N), (N, N): the same every step
+        w, _ = self.pair_weights(occ, fixed)  # (B, N, N): the same every step
         for _ in range(self.iterations):
             for cohesion in terms:
-                c = c.detach().requires_grad_(True)
-                with torch.enable_grad():
-                    energy = self._energy(c, lo, hi, occ, belief, w, upper, cohesion)
-                    (grad,) = torch.autograd.grad(energy, c)  # (B, N, 2)
+                grad = self.gradient(c, lo, hi, occ, belief, w, cohesion)  # (B, N, 2)
                 if fixed is not None:
                     grad = grad.masked_fill(fixed[..., None], 0.0)
                 # a unit step removes each pair's penetration (or gap) once over: both
