@@ -94,6 +94,8 @@ def run_method(
     conditioning: str | None = None,
     rho_steps: int | None = None,
     pin_partial_centres: bool | None = None,
+    full_union_polygon: bool = False,
+    sample_seed: int = 0,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
@@ -114,6 +116,8 @@ def run_method(
         for completer in completers.values():
             completer.rooms.rho_steps_override = rho_steps
             completer.rooms.pin_partial_centres = pin_partial_centres
+            if full_union_polygon:
+                completer.rooms.union_polygon = completer.rooms.to_polygon
     failures, times = [], []
     files = sorted(partial_dir.glob("*.json"))
     if method == "diffusion":
@@ -127,7 +131,9 @@ def run_method(
                 scenes = [load_scene(f) for f in chunk]
                 t0 = time.perf_counter()
                 try:
-                    results = completers[flag].complete_many(scenes, seed=1000 * b + int(flag))
+                    results = completers[flag].complete_many(
+                        scenes, seed=100_000 * sample_seed + 1000 * b + int(flag)
+                    )
                 except Exception as exc:  # noqa: BLE001 - counted and reported, never hidden
                     failures.extend(f"{f.name}: {exc}" for f in chunk)
                     continue
@@ -141,7 +147,7 @@ def run_method(
         completer = completers[manhattan.get(f.stem, True)]
         t0 = time.perf_counter()
         try:
-            (result,) = completer.complete(scene, num_samples=1, seed=i)
+            (result,) = completer.complete(scene, num_samples=1, seed=100_000 * sample_seed + i)
         except Exception as exc:  # noqa: BLE001 - counted and reported, never hidden
             failures.append(f"{f.name}: {exc}")
             continue
@@ -227,6 +233,12 @@ def main() -> None:
     parser.add_argument("--no-partial-shift", action="store_true",
                         help="ablation: a decoded partial room is not shifted onto its seen "
                         "part before the union")  # fmt: skip
+    parser.add_argument("--sample-seed", type=int, default=0,
+                        help="diffusion: offset of the sampling seeds (another draw of the "
+                        "same setting)")  # fmt: skip
+    parser.add_argument("--full-union-polygon", action="store_true",
+                        help="ablation: the union steps polygonise with the full "
+                        "post-processing (TSP), not the quick one")  # fmt: skip
     parser.add_argument("--guide-iterations", type=int, default=None,
                         help="diffusion: gradient steps of layout guidance per reverse step "
                         "(default: COMPLETION_GUIDANCE's)")  # fmt: skip
@@ -301,6 +313,8 @@ def main() -> None:
             args.conditioning,
             args.rho_steps,
             args.pin_partial_centres,
+            args.full_union_polygon,
+            args.sample_seed,
         )
         print(
             f"{method}: {runs[method]['completed']} completed, "

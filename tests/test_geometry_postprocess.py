@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -176,6 +178,26 @@ def test_recovery_on_generated_truth():
     assert np.median(scores) > 0.98
 
 
+def test_quick_settings_recover_rectangles_and_most_l_shapes():
+    """The angular order is exact on star-shaped rooms: rectangles as well as the full
+    pipeline, L-shapes mostly (an L is star-shaped about its mean unless its arms are thin)."""
+    rng = np.random.default_rng(7)
+    for kind, share in (("rectangle", 1.0), ("L", 0.5)):
+        scores = []
+        for _ in range(20):
+            poly = random_manhattan_polygon(rng, kind)
+            pts, _ = noisy_boundary_points(poly, 128, rng)
+            res = points_to_polygon(pts, settings=PostprocessSettings.quick())
+            assert res.ok and res.diagnostics["tour_solver"] == "angular"
+            scores.append(iou(res.polygon, poly))
+        assert np.mean(np.array(scores) >= 0.95) >= share, kind
+
+
+def test_unknown_order_is_refused():
+    with pytest.raises(ValueError, match="order"):
+        points_to_polygon(RECT, settings=PostprocessSettings(order="spiral"))
+
+
 def test_arbitrary_clouds_never_raise():
     rng = np.random.default_rng(8)
     clouds = [
@@ -187,8 +209,10 @@ def test_arbitrary_clouds_never_raise():
         np.array([[0, 0], [1, 0], [0, 1]], dtype=float),
     ]
     for pts in clouds:
-        for manhattan in (True, False):
-            res = points_to_polygon(pts, manhattan=manhattan)
+        for manhattan, settings in itertools.product(
+            (True, False), (None, PostprocessSettings.quick())
+        ):
+            res = points_to_polygon(pts, manhattan=manhattan, settings=settings)
             if res.ok:
                 assert is_valid_polygon(res.polygon) and signed_area(res.polygon) > 0
             else:

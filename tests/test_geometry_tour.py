@@ -9,6 +9,7 @@ from sgpredict.geometry.sampling import sample_boundary
 from sgpredict.geometry.tour import (
     _distance_matrix,
     _tour_length,
+    angular_tour,
     grid_downsample,
     order_boundary,
     prune_spikes,
@@ -71,3 +72,29 @@ def test_prune_spikes_drops_detours_keeps_corners():
     assert len(out) == len(square)
     np.testing.assert_allclose(out, square)
     assert len(prune_spikes(square)) == len(square)  # corners are not spikes
+
+
+def test_angular_tour_orders_a_star_shaped_boundary_and_zigzags_elsewhere():
+    """The L-shape is star-shaped about its points' mean: the angular order is its boundary.
+    A U-shape is not: the order cuts across its notch (a simple polygon of the wrong shape,
+    much longer than the TSP tour)."""
+    rng = np.random.default_rng(2)
+    pts = sample_boundary(L_SHAPE, 200, rng=rng) + rng.normal(0, 0.03, (200, 2))
+    tour = angular_tour(rng.permutation(pts))
+    assert sorted(tour.order.tolist()) == list(range(len(tour.points)))
+    ring = Polygon(tour.ring)
+    assert ring.is_valid
+    assert abs(ring.area - Polygon(L_SHAPE).area) / Polygon(L_SHAPE).area < 0.05
+    assert tour.solver == "angular" and tour.moves == 0
+    u_shape = np.array([[0, 0], [6, 0], [6, 5], [4, 5], [4, 1], [2, 1], [2, 5], [0, 5]], float)
+    pts = sample_boundary(u_shape, 300, rng=rng)
+    angular, tsp = angular_tour(pts), order_boundary(pts)
+    truth = Polygon(u_shape)
+
+    def iou(ring: np.ndarray) -> float:
+        p = Polygon(ring).buffer(0)
+        return p.intersection(truth).area / p.union(truth).area
+
+    assert iou(tsp.ring) > 0.95
+    assert iou(angular.ring) < 0.8
+    assert angular.length > 2 * tsp.length

@@ -31,7 +31,7 @@ from shapely.geometry import LineString, Polygon
 
 from sgpredict.geometry.manhattan import SOLVERS, ManhattanResult, manhattan_project
 from sgpredict.geometry.polygons import AREA_EPS, clean_polygon, drop_collinear, signed_area
-from sgpredict.geometry.tour import Tour, order_boundary, prune_spikes
+from sgpredict.geometry.tour import Tour, angular_tour, order_boundary, prune_spikes
 
 __all__ = [
     "PostprocessSettings",
@@ -46,6 +46,10 @@ __all__ = [
     "prune_spikes",
     "points_to_polygon",
 ]
+
+
+#: The ways :func:`points_to_polygon` orders the boundary (:attr:`PostprocessSettings.order`).
+ORDERS: tuple[str, ...] = ("tour", "angle")
 
 
 @dataclass(frozen=True)
@@ -71,6 +75,9 @@ class PostprocessSettings:
     ``corner_slots``: offer a free vertex on diagonal edges (see :func:`insert_corner_slots`).
     ``max_vertices``: the RDP tolerance grows (x1.5 steps) until at most this many vertices
     remain (room boundaries have far fewer; a filled blob would make the projection slow).
+    ``order``: one of :data:`ORDERS`, ``"tour"`` (the TSP above) or ``"angle"`` (the cells
+    sorted by angle about their mean, :func:`sgpredict.geometry.tour.angular_tour`: exact for
+    star-shaped boundaries; see :meth:`quick`).
     """
 
     outlier_radius: float = 0.5
@@ -89,6 +96,16 @@ class PostprocessSettings:
     max_outlier_radius: float = 1.5
     prune_spikes: bool = True
     max_vertices: int = 48
+    order: str = "tour"
+
+    @classmethod
+    def quick(cls) -> PostprocessSettings:
+        """The stages without the TSP: the boundary ordered by angle and no spike pruning.
+        The union steps of completion polygonise every partly seen room at each of several
+        reverse steps, where the re-encoded shape only steers the next network call; on the
+        decoded rooms of those steps (first 16 masked validation inputs) the result has IoU
+        0.990 with the full pipeline's at 40 % of its time."""
+        return cls(order="angle", prune_spikes=False)
 
     @classmethod
     def paper(cls) -> PostprocessSettings:
@@ -366,11 +383,14 @@ def points_to_polygon(
     ``manhattan=False`` (real scans: Matterport3D, Hydra) stops after simplification.
     Never raises for bad points: returns ``ok=False`` with ``reason``. An unexpected error
     inside a stage (a solver or library failure) is also returned as a failure whose reason
-    names the stage and the error. Raises ValueError only for an unknown solver name.
+    names the stage and the error. Raises ValueError only for an unknown solver or order
+    name.
     """
     s = settings or PostprocessSettings()
     if s.manhattan_solver not in SOLVERS:
         raise ValueError(f"unknown Manhattan solver {s.manhattan_solver!r}; choose from {SOLVERS}")
+    if s.order not in ORDERS:
+        raise ValueError(f"unknown boundary order {s.order!r}; choose from {ORDERS}")
     t_all = _now()
     diag: dict[str, Any] = {"manhattan": manhattan, "solver": None, "time_ms": {}, "cpu_ms": {}}
     try:
@@ -431,13 +451,16 @@ def _stages(
     # 2. Ordering.
     t = _now()
     try:
-        tour: Tour = order_boundary(
-            kept,
-            grid=s.grid,
-            or_opt_moves=s.or_opt,
-            first_solution=s.first_solution,
-            tangent_weight=s.tangent_weight,
-        )
+        if s.order == "angle":
+            tour: Tour = angular_tour(kept, grid=s.grid)
+        else:
+            tour = order_boundary(
+                kept,
+                grid=s.grid,
+                or_opt_moves=s.or_opt,
+                first_solution=s.first_solution,
+                tangent_weight=s.tangent_weight,
+            )
     except ValueError as e:
         _lap(diag, "order", t)
         return finish(None, f"cannot order the boundary: {e}")

@@ -67,6 +67,28 @@ def grid_downsample(points: np.ndarray, grid: float) -> np.ndarray:
     return sums / count[:, None]  # (C, 2)
 
 
+def angular_tour(points: np.ndarray, grid: float = 0.2) -> Tour:
+    """The boundary points (N, 2), downsampled to ``grid``, ordered by their angle about the
+    mean point: a tour in O(N log N) without a solver. It is the boundary's order where the
+    boundary is star-shaped about that point (rectangles, most L-shapes); elsewhere it cuts
+    across the part hidden from it (a simple polygon, of the wrong shape). Raises ValueError
+    when fewer than 3 distinct cells remain."""
+    t0 = time.perf_counter()
+    pts = grid_downsample(points, grid)  # (T, 2)
+    if len(pts) < 3:
+        raise ValueError(f"only {len(pts)} distinct point(s) after downsampling to {grid} m")
+    rel = pts - pts.mean(axis=0)  # (T, 2)
+    order = np.argsort(np.arctan2(rel[:, 1], rel[:, 0]), kind="stable")  # (T,)
+    return Tour(
+        points=pts,
+        order=order,
+        length=_tour_length(_distance_matrix(pts), order),
+        moves=0,
+        solver="angular",
+        time_ms={"first": (time.perf_counter() - t0) * 1e3},
+    )
+
+
 def _distance_matrix(points: np.ndarray) -> np.ndarray:
     pts = np.asarray(points, dtype=np.float64)  # (T, 2)
     diff = pts[:, None, :] - pts[None, :, :]  # (T, T, 2)

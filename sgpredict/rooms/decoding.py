@@ -23,6 +23,7 @@ import numpy as np
 import shapely
 
 from ..geometry.polygons import clean_polygon, to_shapely
+from ..geometry.postprocess import PostprocessSettings, points_to_polygon
 from ..schema import Connection, Room, SceneGraph
 from . import cleanup
 from .conditioning import Prepared, covering_union
@@ -39,14 +40,18 @@ from .model import SampleOutput
 ToPolygon = Callable[[np.ndarray], np.ndarray | None]
 
 
-def postprocess_to_polygon(manhattan: bool) -> ToPolygon:
-    """The project's post-processing (``geometry.postprocess.points_to_polygon``) as a function
-    of a decoded point cloud (P, 2) returning a polygon (V, 2) or None when it fails."""
-    from ..geometry.postprocess import points_to_polygon
+def postprocess_to_polygon(
+    manhattan: bool, settings: PostprocessSettings | None = None
+) -> ToPolygon:
+    """The project's post-processing (``geometry.postprocess.points_to_polygon``, with
+    ``settings`` or the defaults) as a function of a decoded point cloud (P, 2) returning a
+    polygon (V, 2) or None when it fails."""
 
     def convert(points: np.ndarray) -> np.ndarray | None:
         try:
-            result = points_to_polygon(np.asarray(points, dtype=np.float64), manhattan=manhattan)
+            result = points_to_polygon(
+                np.asarray(points, dtype=np.float64), manhattan=manhattan, settings=settings
+            )
         except (ValueError, RuntimeError):
             return None
         if not getattr(result, "ok", False) or result.polygon is None:

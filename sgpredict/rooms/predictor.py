@@ -54,6 +54,7 @@ import torch
 
 from ..checkpoints import verify_file
 from ..errors import InputError
+from ..geometry.postprocess import PostprocessSettings
 from ..schema import SceneGraph
 from . import cleanup as cleanup_steps
 from .candidates import FILENAME as CALIBRATION_FILENAME
@@ -116,6 +117,15 @@ class RoomPredictor:
         self.manhattan = manhattan
         self.default_steps = min(int(default_steps), model.num_steps)
         self.to_polygon = to_polygon or postprocess_to_polygon(manhattan)
+        #: The polygonisation of the union steps (rho): the quick post-processing
+        #: (:meth:`~sgpredict.geometry.postprocess.PostprocessSettings.quick`), or
+        #: ``to_polygon`` when one is given. The returned rooms always go through
+        #: ``to_polygon``.
+        self.union_polygon = (
+            to_polygon
+            if to_polygon is not None
+            else postprocess_to_polygon(manhattan, PostprocessSettings.quick())
+        )
         #: rho steps of completion (None: the conditioning's own, :attr:`rho_steps`).
         self.rho_steps_override = rho_steps
         #: Pin partial rooms' centres to their seen part between the rho steps (None: the
@@ -164,7 +174,7 @@ class RoomPredictor:
         :attr:`pin_partial_centres` says otherwise."""
         pin = self.pin_partial_centres
         return prepared.condition(
-            batch, self.codec, self.to_polygon, self.rho_steps,
+            batch, self.codec, self.union_polygon, self.rho_steps,
             pin_partial_centres=self.conditioning != "observation" if pin is None else pin,
         )  # fmt: skip
 
