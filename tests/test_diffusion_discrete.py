@@ -187,3 +187,25 @@ def test_oracle_denoiser_samples_categorical_full_and_strided() -> None:
         assert int(x.max()) < 4
         freq = torch.bincount(x.flatten(), minlength=4).float() / x.numel()
         assert torch.allclose(freq, pi, atol=0.025), freq
+
+
+def test_posterior_of_a_shared_step_is_cached_and_equal_to_the_uncached_one() -> None:
+    """Sampling's batches share one step: outside autograd its matrices are computed once and
+    give the same posterior, to the bit, as a batch of mixed steps (never cached)."""
+    d = MaskAndReplaceDiffusion(4, 20)
+    gen = torch.Generator().manual_seed(0)
+    log_p0 = torch.log_softmax(torch.randn(3, 6, 4, generator=gen), dim=-1)
+    xt = torch.randint(0, d.num_states, (3, 6), generator=gen)
+    mixed = torch.tensor([5, 9, 5])
+    with torch.enable_grad():
+        reference = d.posterior_log_probs(log_p0, xt, torch.full((3,), 5))  # autograd on
+    assert not d._posterior_cache
+    with torch.inference_mode():
+        first = d.posterior_log_probs(log_p0, xt, torch.full((3,), 5))
+        assert len(d._posterior_cache) == 1
+        again = d.posterior_log_probs(log_p0, xt, torch.full((3,), 5))
+        mixed_out = d.posterior_log_probs(log_p0, xt, mixed)
+        assert len(d._posterior_cache) == 1  # mixed steps are not cached
+    assert torch.equal(first, reference) and torch.equal(again, reference)
+    assert torch.equal(mixed_out[[0, 2]], reference[[0, 2]])
+    assert not torch.equal(mixed_out[1], reference[1])

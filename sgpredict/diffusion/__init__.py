@@ -10,7 +10,7 @@ Public API::
 See :mod:`sgpredict.diffusion.base` for the shared conventions (t = 0 least noisy).
 """
 
-from .base import NoiseProcess, reverse_timesteps, sample_timesteps
+from .base import NoiseProcess, reverse_chain, reverse_timesteps, sample_timesteps
 from .discrete import AUX_LOSS_WEIGHT, MaskAndReplaceDiffusion
 from .gaussian import GaussianDiffusion, masked_mean
 from .schedules import (
@@ -31,6 +31,7 @@ __all__ = [
     "linear_betas",
     "mask_and_replace_schedule",
     "masked_mean",
+    "reverse_chain",
     "reverse_timesteps",
     "sample_timesteps",
     "spaced_timesteps",

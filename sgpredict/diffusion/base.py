@@ -7,7 +7,8 @@ A noise process knows nothing about networks. Its users (the room and object pre
    ``process.model_timesteps[t]``, and score its output with ``process.training_loss`` (B,);
 2. sampling: start from ``process.sample_prior(shape)`` and for ``t = num_steps - 1 .. 0`` call
    the network and ``process.p_sample``; use ``process.respaced(n)`` for a faster chain of
-   ``n`` network calls that keeps the training-time marginals at the visited steps.
+   ``n`` network calls that keeps the training-time marginals at the visited steps; decorate
+   the sampling method with :func:`reverse_chain`.
 
 Conventions: ``t`` in ``0 .. num_steps - 1``, ``t = 0`` least noisy (``x_1`` in the paper),
 ``num_steps - 1`` noisiest; every sample of a batch may have its own ``t``.
@@ -19,10 +20,16 @@ only what is common; the concrete classes document the rest.
 
 from __future__ import annotations
 
-from typing import Protocol, Self, runtime_checkable
+import dataclasses
+import functools
+from collections.abc import Callable
+from typing import ParamSpec, Protocol, Self, TypeVar, runtime_checkable
 
 import torch
 from torch import Tensor
+
+P = ParamSpec("P")
+R = TypeVar("R")
 
 
 @runtime_checkable
@@ -55,3 +62,31 @@ def sample_timesteps(
 def reverse_timesteps(process: NoiseProcess) -> list[int]:
     """The order in which a reverse chain visits the steps: num_steps - 1, ..., 0."""
     return list(range(process.num_steps - 1, -1, -1))
+
+
+def reverse_chain(fn: Callable[P, R]) -> Callable[P, R]:
+    """Run a sampling method (a reverse chain of many small network calls) in torch's
+    inference mode, which skips autograd's bookkeeping on every op (about a tenth of the time
+    of a completion on a CPU), and hand back ordinary tensors: every tensor of the result (a
+    tensor, a dataclass of tensors, or a tuple of them) is copied out of inference mode, so
+    that callers may edit it in place."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        with torch.inference_mode():
+            out = fn(*args, **kwargs)
+        return _ordinary(out)
+
+    return wrapper
+
+
+def _ordinary(value):
+    """``value`` with each inference-mode tensor in it replaced by an ordinary copy."""
+    if isinstance(value, Tensor):
+        return value.clone() if value.is_inference() else value
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        changes = {f.name: _ordinary(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return dataclasses.replace(value, **changes)
+    if isinstance(value, tuple):
+        return type(value)(_ordinary(v) for v in value)
+    return value

@@ -88,6 +88,9 @@ class MaskAndReplaceDiffusion:
         if model_timesteps is None:
             model_timesteps = torch.arange(num_steps, dtype=torch.long)
         self.model_timesteps = model_timesteps.to(torch.long)
+        #: The log matrices of :meth:`posterior_log_probs` per (step, device, extra dims), for
+        #: batches that share one step outside autograd (sampling calls it every step).
+        self._posterior_cache: dict[tuple, tuple[Tensor, Tensor, Tensor]] = {}
 
     # ----------------------------------------------------------------- transition matrices
     def _cum_probs(self, k: Tensor) -> Tensor:
@@ -172,9 +175,7 @@ class MaskAndReplaceDiffusion:
         """
         extra = xt.dim() - 1
         S = self.num_states
-        log_prev = self._to(self._cum_probs(t), xt, extra)  # (B,1..,K,S): q(x_{t-1}=j|x_0=i)
-        log_cur = self._to(self._cum_probs(t + 1), xt, extra)  # (B,1..,K,S): q(x_t=k|x_0=i)
-        log_step = self._to(self._step_probs(t), xt, extra)  # (B,1..,S,S): q(x_t=k|x_{t-1}=j)
+        log_prev, log_cur, log_step = self._posterior_matrices(t, xt, extra)
         lead = xt.shape
         idx = xt[..., None, None]  # (B, ..., 1, 1)
         # log q(x_t | x_0 = i) for the observed x_t: (B, ..., K)
@@ -189,6 +190,26 @@ class MaskAndReplaceDiffusion:
         log_post = torch.logsumexp(weight + log_prev, dim=-2) + log_xt_prev  # (B, ..., S)
         log_post = log_post - torch.logsumexp(log_post, dim=-1, keepdim=True)
         return log_post.clamp_min(LOG_ZERO)
+
+    def _posterior_matrices(self, t: Tensor, like: Tensor, extra: int) -> tuple[Tensor, ...]:
+        """log q(x_{t-1} | x_0), log q(x_t | x_0) (B, 1.., K, S) and log q(x_t | x_{t-1})
+        (B, 1.., S, S) of steps ``t`` (B,) on like's device. A batch that shares one step,
+        with gradients off, gets the (1, 1.., ., S) matrices of that step, computed once."""
+        tt = t.detach().to("cpu", torch.long)
+
+        def compute(steps: Tensor) -> tuple[Tensor, ...]:
+            return (
+                self._to(self._cum_probs(steps), like, extra),
+                self._to(self._cum_probs(steps + 1), like, extra),
+                self._to(self._step_probs(steps), like, extra),
+            )
+
+        if torch.is_grad_enabled() or len(tt) == 0 or not bool((tt == tt[0]).all()):
+            return compute(tt)
+        key = (int(tt[0]), like.device, extra)
+        if key not in self._posterior_cache:
+            self._posterior_cache[key] = compute(tt[:1])
+        return self._posterior_cache[key]
 
     def model_posterior_log_probs(self, logits_x0: Tensor, xt: Tensor, t: Tensor) -> Tensor:
         """log p_theta(x_{t-1} | x_t) (B, ..., K+1) from the network's x_0 logits (B, ..., K)."""

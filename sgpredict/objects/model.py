@@ -30,6 +30,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
+from ..diffusion.base import reverse_chain
 from ..diffusion.discrete import MaskAndReplaceDiffusion
 from ..diffusion.gaussian import GaussianDiffusion
 from ..models.object_denoiser import ObjectDenoiser, ObjectDenoiserConfig
@@ -133,7 +134,7 @@ class ObjectLayoutDiffusion(nn.Module):
         return self.loss(batch, generator)
 
     # ----------------------------------------------------------------- sampling
-    @torch.no_grad()
+    @reverse_chain
     def sample(
         self,
         boundary: Tensor,

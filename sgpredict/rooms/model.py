@@ -41,6 +41,7 @@ import torch
 from torch import Tensor, nn
 from torch.nn import functional as F
 
+from ..diffusion.base import reverse_chain
 from ..diffusion.discrete import MaskAndReplaceDiffusion
 from ..diffusion.gaussian import TARGETS, GaussianDiffusion, masked_mean
 from ..models.graph_transformer import GraphTransformer, GraphTransformerConfig
@@ -404,7 +405,7 @@ class RoomDiffusion(nn.Module):
         )
         return GraphState(labels, q(clean.geometry), edges)
 
-    @torch.no_grad()
+    @reverse_chain
     def sample(
         self,
         batch_size: int,
