@@ -10,8 +10,10 @@ from sgpredict.geometry.polygons import (
     area,
     clean_polygon,
     drop_collinear,
+    following,
     iou,
     is_valid_polygon,
+    preceding,
     signed_area,
     to_shapely,
     union_polygons,
@@ -88,3 +90,11 @@ def test_drop_collinear_spike():
 def test_to_shapely_shape_error():
     with pytest.raises(ValueError):
         to_shapely(np.zeros((3, 3)))
+
+
+def test_following_and_preceding_are_the_rolls_of_a_ring():
+    rng = np.random.default_rng(0)
+    for shape in [(6, 2), (1, 2), (0, 2), (5,), (4, 3, 2)]:
+        ring = rng.normal(size=shape)
+        assert np.array_equal(following(ring), np.roll(ring, -1, axis=0))
+        assert np.array_equal(preceding(ring), np.roll(ring, 1, axis=0))

@@ -36,11 +36,22 @@ def to_shapely(polygon: PolygonLike) -> BaseGeometry:
     return Polygon(pts)
 
 
+def following(ring: np.ndarray) -> np.ndarray:
+    """Each vertex's successor around a ring (V, ...): ``np.roll(ring, -1, axis=0)``, without
+    its overhead (the post-processing and the clean-up call this thousands of times)."""
+    return np.concatenate((ring[1:], ring[:1]))
+
+
+def preceding(ring: np.ndarray) -> np.ndarray:
+    """Each vertex's predecessor around a ring (V, ...): ``np.roll(ring, 1, axis=0)``."""
+    return np.concatenate((ring[-1:], ring[:-1]))
+
+
 def signed_area(polygon: np.ndarray) -> float:
     """Shoelace signed area of a (V, 2) ring: positive when counter-clockwise."""
     pts = np.asarray(polygon, dtype=np.float64)  # (V, 2)
     x, y = pts[:, 0], pts[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    return 0.5 * float(np.dot(x, following(y)) - np.dot(following(x), y))
 
 
 def _valid(geom: BaseGeometry) -> BaseGeometry:
@@ -65,7 +76,7 @@ def _polygon_parts(geom: BaseGeometry) -> list[Polygon]:
 def polygon_centre(polygon: np.ndarray) -> np.ndarray:
     """Area centroid (2,) of a simple polygon (V, 2) (the vertex mean if the area is ~0)."""
     p = np.asarray(polygon, dtype=np.float64)  # (V, 2)
-    q = np.roll(p, -1, axis=0)
+    q = following(p)
     cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]  # (V,)
     a = cross.sum() / 2.0
     if abs(a) < 1e-12:
@@ -101,14 +112,14 @@ def drop_collinear(ring: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     pts = np.asarray(ring, dtype=np.float64)  # (V, 2)
     while len(pts) >= 2:
         # Consecutive duplicates first (cyclically), one vertex of each pair kept.
-        dup = np.linalg.norm(pts - np.roll(pts, 1, axis=0), axis=1) <= tol  # (V,)
+        dup = np.linalg.norm(pts - preceding(pts), axis=1) <= tol  # (V,)
         if not dup.any() or dup.all():
             break
         pts = pts[~dup]
     changed = True
     while changed and len(pts) >= 3:
         changed = False
-        prev, nxt = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)  # (V, 2) each
+        prev, nxt = preceding(pts), following(pts)  # (V, 2) each
         d1, d2 = pts - prev, nxt - prev  # (V, 2)
         cross = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])  # (V,) = |d2| * distance
         base = np.linalg.norm(d2, axis=1)  # (V,)

@@ -30,7 +30,14 @@ import shapely
 from shapely.geometry import LineString, Polygon
 
 from sgpredict.geometry.manhattan import SOLVERS, ManhattanResult, manhattan_project
-from sgpredict.geometry.polygons import AREA_EPS, clean_polygon, drop_collinear, signed_area
+from sgpredict.geometry.polygons import (
+    AREA_EPS,
+    clean_polygon,
+    drop_collinear,
+    following,
+    preceding,
+    signed_area,
+)
 from sgpredict.geometry.tour import Tour, angular_tour, order_boundary, prune_spikes
 
 __all__ = [
@@ -221,7 +228,7 @@ def simplify(ring: np.ndarray, tolerance: float = 0.5) -> np.ndarray:
         return pts.copy()
     first = _rdp_closed(pts, tolerance)
     if len(first) >= 3:
-        prev, nxt = np.roll(first, 1, axis=0), np.roll(first, -1, axis=0)
+        prev, nxt = preceding(first), following(first)
         a, b = first - prev, nxt - first  # (M, 2) incoming and outgoing edges
         cos = np.einsum("ij,ij->i", a, b) / np.maximum(
             np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-12
@@ -244,7 +251,7 @@ def insert_corner_slots(
     Original vertices have weight 1.
     """
     v = np.asarray(vertices, dtype=np.float64)  # (M, 2)
-    nxt = np.roll(v, -1, axis=0)
+    nxt = following(v)
     d = np.abs(nxt - v)  # (M, 2)
     diagonal = np.minimum(d[:, 0], d[:, 1]) > min_offset  # (M,)
     out, w = [], []
@@ -273,7 +280,7 @@ def refit_walls(
     v = len(poly)
     if v < 4 or len(pts) == 0:
         return poly
-    start, end = poly, np.roll(poly, -1, axis=0)  # (V, 2) wall endpoints
+    start, end = poly, following(poly)  # (V, 2) wall endpoints
     horizontal = np.abs(end[:, 1] - start[:, 1]) <= np.abs(end[:, 0] - start[:, 0])  # (V,)
     # along[w]: coordinate along wall w; across[w]: the wall's constant coordinate.
     along_axis = np.where(horizontal, 0, 1)  # (V,)
@@ -334,7 +341,7 @@ def refit_edges(
     v = len(poly)
     if v < 3 or len(pts) == 0:
         return poly
-    a, b = poly, np.roll(poly, -1, axis=0)  # (V, 2) edge endpoints
+    a, b = poly, following(poly)  # (V, 2) edge endpoints
     d = b - a
     length = np.linalg.norm(d, axis=1)  # (V,)
     u = d / np.maximum(length, 1e-12)[:, None]  # (V, 2) unit directions
