@@ -140,10 +140,7 @@ class Completer:
 
                     predictor.completion_steps = without(predictor.completion_steps, ClosedInput)
                 if self.manhattan is not None and self.manhattan != predictor.manhattan:
-                    from .rooms.predictor import postprocess_to_polygon
-
-                    predictor.manhattan = self.manhattan
-                    predictor.to_polygon = postprocess_to_polygon(self.manhattan)
+                    predictor.set_manhattan(self.manhattan)
                 self._rooms = predictor
             else:
                 from .baselines.retrieval import RetrievalCompleter, RetrievalIndex

@@ -67,7 +67,7 @@ def test_training_with_standardised_codes_round_trips_through_the_checkpoint(tmp
     pred = RoomPredictor.from_checkpoint(out / "model.pt", shape_ae=BoxCodec(4))
     assert isinstance(pred.codec, NormalisedCodec)
     assert pred.model.x0_loss_weight == 0.5
-    pred.to_polygon = box_points_to_polygon
+    pred.to_polygon = pred.union_polygon = box_points_to_polygon
     scenes = pred.generate(2, seed=0)
     assert len(scenes) == 2
     # the known rooms of a completion come back through the normalised codec unchanged

@@ -5,16 +5,19 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 import torch
+from shapely.geometry import Polygon
 
 from sgpredict.checkpoints import bundled_checkpoint_dir
 from sgpredict.errors import InputError
+from sgpredict.geometry.sampling import sample_boundary
 from sgpredict.io.files import sha256_file
 from sgpredict.pipeline import Completer
 from sgpredict.rooms.checkpoint import save_room_checkpoint
 from sgpredict.rooms.cleanup import ClosedInput, find
-from sgpredict.rooms.conditioning import Condition, resolve_conditioning
+from sgpredict.rooms.conditioning import OBSERVATION_STEPS, Condition, resolve_conditioning
 from sgpredict.rooms.model import RoomDiffusion
 from sgpredict.rooms.predictor import RoomPredictor
 from sgpredict.rooms.variants import get_variant
@@ -24,11 +27,13 @@ from .conftest import EXAMPLES, run_cli_inprocess
 from .test_rooms_observation import TINY_NET, partial_scene
 
 
-def _model(observation: bool, latent_dim: int = 4, max_rooms: int = 6) -> RoomDiffusion:
+def _model(
+    observation: bool, latent_dim: int = 4, max_rooms: int = 6, num_steps: int = 20
+) -> RoomDiffusion:
     torch.manual_seed(0)
     model = RoomDiffusion(
         get_variant("disc-label-disc-edge"), latent_dim=latent_dim, max_rooms=max_rooms,
-        num_steps=20, net=TINY_NET, x0_loss_weight=0.5, geometry_target="v",
+        num_steps=num_steps, net=TINY_NET, x0_loss_weight=0.5, geometry_target="v",
         pairwise_geometry=True, observation=observation,
     )  # fmt: skip
     if observation:  # untrained conditional inputs start at zero: make them matter
@@ -42,7 +47,7 @@ def _predictor(tmp_path, observation: bool, **kwargs) -> RoomPredictor:
     path = tmp_path / ("cond.pt" if observation else "uncond.pt")
     save_room_checkpoint(path, _model(observation), default_steps=4)
     pred = RoomPredictor.from_checkpoint(path, shape_ae=BoxCodec(4), **kwargs)
-    pred.to_polygon = box_points_to_polygon
+    pred.to_polygon = pred.union_polygon = box_points_to_polygon
     return pred
 
 
@@ -102,6 +107,44 @@ def test_partial_centres_are_pinned_under_zero_shot_only(tmp_path):
     assert Condition.concat([cond, cond]).pin_partial_centres is False
     override = RoomPredictor(pred.model, pred.codec, rho_steps=30)
     assert override.rho_steps == 30
+
+
+def test_observation_completion_runs_at_most_observation_steps():
+    """Completion under observation conditioning defaults to OBSERVATION_STEPS (at most the
+    model's default); zero-shot completion and generation keep the model's default."""
+    pred = RoomPredictor(_model(True, num_steps=100), BoxCodec(4), default_steps=50,
+                         to_polygon=box_points_to_polygon)  # fmt: skip
+    assert pred.sampling_steps(completion=True) == OBSERVATION_STEPS < 50
+    assert pred.sampling_steps() == 50  # generation
+    assert pred.sampling_steps(7, completion=True) == 7  # asked for
+    pred.default_steps = 4
+    assert pred.sampling_steps(completion=True) == 4
+    pred.set_conditioning("zero-shot")
+    pred.default_steps = 50
+    assert pred.sampling_steps(completion=True) == 50
+    pred.set_conditioning("observation")
+    pred.default_steps = 12
+    (done,) = pred.complete(partial_scene(), seed=1)
+    assert done.metadata["room_predictor"]["steps"] == 12
+
+
+def test_set_manhattan_switches_both_polygonisations():
+    """Non-Manhattan data (real scans) keep diagonal walls in the returned rooms and in the
+    union steps alike."""
+    diamond = np.array([[0.0, -3.0], [3.0, 0.0], [0.0, 3.0], [-3.0, 0.0]])
+    points = sample_boundary(diamond, 256, rng=np.random.default_rng(0))
+    pred = RoomPredictor(_model(True), BoxCodec(4), manhattan=True)
+
+    def axis_aligned(poly) -> bool:
+        edges = np.diff(np.vstack([poly, poly[:1]]), axis=0)
+        return bool(np.all(np.min(np.abs(edges), axis=1) < 1e-6))
+
+    assert axis_aligned(pred.to_polygon(points)) and axis_aligned(pred.union_polygon(points))
+    pred.set_manhattan(False)
+    assert not pred.manhattan
+    for convert in (pred.to_polygon, pred.union_polygon):
+        poly = convert(points)
+        assert not axis_aligned(poly) and Polygon(poly).area == pytest.approx(18.0, rel=0.1)
 
 
 def test_unconditional_checkpoint_defaults_to_zero_shot_and_refuses_observation(tmp_path):

@@ -189,7 +189,9 @@ def test_works_with_the_shape_autoencoder_codec():
     )
     codec = ShapeCodec(ae, num_input_points=32)
     pred = RoomPredictor(tiny_model("disc-label-disc-edge"), codec, default_steps=4)
-    pred.to_polygon = box_points_to_polygon  # keep the test fast: no MIQP on random shapes
+    pred.to_polygon = pred.union_polygon = (
+        box_points_to_polygon  # keep the test fast: no MIQP on random shapes
+    )
     out = pred.complete(partial_scene(), num_samples=1, seed=0)[0]
     by_id = out.room_by_id()
     assert by_id["k"] == partial_scene().rooms[0]

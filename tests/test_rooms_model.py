@@ -99,7 +99,7 @@ def test_checkpoint_round_trip(tmp_path):
     assert model_config(pred.model)["net"] == model_config(model)["net"]
     for k, v in model.state_dict().items():
         assert torch.equal(v, pred.model.state_dict()[k])
-    pred.to_polygon = box_points_to_polygon
+    pred.to_polygon = pred.union_polygon = box_points_to_polygon
     scenes = pred.generate(2, seed=1, steps=3)
     assert len(scenes) == 2
 

@@ -54,7 +54,7 @@ def test_train_rooms_writes_a_loadable_model_and_resumes(tmp_path):
     assert list(out.glob("room_codes_train_*.pt"))  # encoded once, cached
     pred = RoomPredictor.from_checkpoint(out / "model.pt", shape_ae=BoxCodec(4))
     assert pred.default_steps == 5 and pred.model.variant.name == "disc-label-cont-edge"
-    pred.to_polygon = box_points_to_polygon
+    pred.to_polygon = pred.union_polygon = box_points_to_polygon
     assert len(pred.generate(2, seed=0)) == 2
     # Resume to more steps from the saved state, using the cached codes.
     cfg2 = load_config(None, RoomsTrainConfig, TINY + ["train.steps=6"] + [

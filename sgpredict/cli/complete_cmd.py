@@ -46,7 +46,10 @@ def register(app: typer.Typer) -> None:
         seed: int = typer.Option(0, "--seed", help="random seed"),
         method: str = typer.Option("diffusion", "--method", help=f"room layer: {METHOD_NAMES}"),
         steps: int = typer.Option(
-            None, "--steps", help="reverse diffusion steps (default: model's)"
+            None,
+            "--steps",
+            help="reverse diffusion steps of both layers (default: each model's own; "
+            "fewer room steps under observation conditioning)",
         ),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda, ..."),
         checkpoints: Path = typer.Option(None, "--checkpoints", help="folder of checkpoints"),

@@ -63,6 +63,7 @@ from .checkpoint import DEFAULT_SAMPLING_STEPS, load_room_model
 from .conditioning import (
     DEFAULT_RHO_STEPS,
     OBSERVATION_RHO_STEPS,
+    OBSERVATION_STEPS,
     Condition,
     Prepared,
     conditioning_meta,
@@ -114,18 +115,16 @@ class RoomPredictor:
             )
         self.model = model.eval().to(device)
         self.codec = codec
-        self.manhattan = manhattan
         self.default_steps = min(int(default_steps), model.num_steps)
-        self.to_polygon = to_polygon or postprocess_to_polygon(manhattan)
-        #: The polygonisation of the union steps (rho): the quick post-processing
-        #: (:meth:`~sgpredict.geometry.postprocess.PostprocessSettings.quick`), or
-        #: ``to_polygon`` when one is given. The returned rooms always go through
-        #: ``to_polygon``.
-        self.union_polygon = (
-            to_polygon
-            if to_polygon is not None
-            else postprocess_to_polygon(manhattan, PostprocessSettings.quick())
-        )
+        #: The polygonisation of the returned rooms (``to_polygon``, default the project's
+        #: post-processing) and of the union steps (rho; default the quick post-processing,
+        #: :meth:`~sgpredict.geometry.postprocess.PostprocessSettings.quick`): see
+        #: :meth:`set_manhattan`. A ``to_polygon`` given here serves both.
+        self.to_polygon: ToPolygon
+        self.union_polygon: ToPolygon
+        self.set_manhattan(manhattan)
+        if to_polygon is not None:
+            self.to_polygon = self.union_polygon = to_polygon
         #: rho steps of completion (None: the conditioning's own, :attr:`rho_steps`).
         self.rho_steps_override = rho_steps
         #: Pin partial rooms' centres to their seen part between the rho steps (None: the
@@ -148,6 +147,13 @@ class RoomPredictor:
         self.conditioning = "zero-shot"
         self.cfg_scale = 1.0
         self.set_conditioning(conditioning, cfg_scale)
+
+    def set_manhattan(self, manhattan: bool) -> None:
+        """Post-process decoded rooms for Manhattan data (axis-aligned projection) or not: the
+        returned rooms with the full pipeline, the union steps with the quick one."""
+        self.manhattan = manhattan
+        self.to_polygon = postprocess_to_polygon(manhattan)
+        self.union_polygon = postprocess_to_polygon(manhattan, PostprocessSettings.quick())
 
     def set_conditioning(self, conditioning: str | None = None, cfg_scale: float = 1.0) -> None:
         """Complete with ``conditioning`` (``observation``, ``zero-shot``, or None: the
@@ -247,10 +253,13 @@ class RoomPredictor:
         """N: the most rooms a scene may have."""
         return self.model.max_rooms
 
-    def sampling_steps(self, steps: int | None = None) -> int:
-        """The reverse steps of a run: ``steps``, or the model's default (InputError outside
-        1..T)."""
+    def sampling_steps(self, steps: int | None = None, completion: bool = False) -> int:
+        """The reverse steps of a run: ``steps``, or the default: the model's, and for a
+        ``completion`` under observation conditioning at most
+        :data:`~sgpredict.rooms.conditioning.OBSERVATION_STEPS` (InputError outside 1..T)."""
         n = self.default_steps if steps is None else int(steps)
+        if steps is None and completion and self.conditioning == "observation":
+            n = min(n, OBSERVATION_STEPS)
         if not 1 <= n <= self.model.num_steps:
             raise InputError(f"steps must be in 1..{self.model.num_steps}, got {n}")
         return n
@@ -335,7 +344,7 @@ class RoomPredictor:
             return [pick_candidate(tried[i * k_cand : (i + 1) * k_cand], self.calibration)
                     for i in range(num_samples)]  # fmt: skip
         self._check_size([scene])
-        steps = self.sampling_steps(steps)
+        steps = self.sampling_steps(steps, completion=True)
         gen = torch.Generator().manual_seed(int(seed))
         prepared = self._prepare(scene)
         results: list[SceneGraph] = []
@@ -377,7 +386,7 @@ class RoomPredictor:
                     for i in range(len(scenes))]  # fmt: skip
         scenes = list(scenes)
         self._check_size(scenes)
-        steps = self.sampling_steps(steps)
+        steps = self.sampling_steps(steps, completion=True)
         gen = torch.Generator().manual_seed(int(seed))
         results: list[SceneGraph] = []
         for start in range(0, len(scenes), batch_size):
