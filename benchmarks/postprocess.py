@@ -12,6 +12,7 @@ calling thread's CPU time, milliseconds) for 128 and 256 points, and the Manhatt
 
     .venv/bin/python benchmarks/postprocess.py --cases 1000
     .venv/bin/python benchmarks/postprocess.py --cases 1000 --sampling iid
+    .venv/bin/python benchmarks/postprocess.py --cases 1000 --preset quick   # or paper
 """
 
 from __future__ import annotations
@@ -236,13 +237,18 @@ def main() -> None:
     )
     ap.add_argument(
         "--preset",
-        choices=("default", "paper"),
+        choices=("default", "quick", "paper"),
         default="default",
-        help="sgpredict's settings, or the paper's pipeline as written",
+        help="sgpredict's settings, the quick ones of completion's union steps (no TSP, no "
+        "spike pruning), or the paper's pipeline as written",
     )
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = ap.parse_args()
-    settings = PostprocessSettings.paper() if args.preset == "paper" else PostprocessSettings()
+    settings = {
+        "default": PostprocessSettings,
+        "quick": PostprocessSettings.quick,
+        "paper": PostprocessSettings.paper,
+    }[args.preset]()
     if args.rdp_tolerance is not None:
         settings = replace(settings, rdp_tolerance=args.rdp_tolerance)
     out = run(args.cases, args.seed, args.sampling == "stratified", args.miqp_cases, settings)

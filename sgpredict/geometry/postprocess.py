@@ -107,11 +107,15 @@ class PostprocessSettings:
 
     @classmethod
     def quick(cls) -> PostprocessSettings:
-        """The stages without the TSP: the boundary ordered by angle and no spike pruning.
-        The union steps of completion polygonise every partly seen room at each of several
-        reverse steps, where the re-encoded shape only steers the next network call; on the
-        decoded rooms of those steps (first 16 masked validation inputs) the result has IoU
-        0.990 with the full pipeline's at 40 % of its time."""
+        """The stages without the TSP: the boundary ordered by angle about its centroid and no
+        spike pruning. The union steps of completion polygonise every partly seen room at
+        each of several reverse steps, where the re-encoded shape only steers the next
+        network call: completions with it are level with the full pipeline's (docs/results.md,
+        "Reverse steps of a completion"). The angular order is right for boundaries that are
+        star-shaped about their centroid, as a room grown from its seen part mostly is, not
+        for general outlines: on the random U, T and comb rooms of
+        ``benchmarks/postprocess.py --preset quick`` it recovers 47.9 % of the cases, the
+        full pipeline 100 %."""
         return cls(order="angle", prune_spikes=False)
 
     @classmethod
