@@ -37,14 +37,23 @@ def test_two_opt_uncrosses_a_bow_tie():
     assert Polygon(square[order]).is_valid
 
 
-def test_order_boundary_recovers_a_shuffled_l_shape():
-    rng = np.random.default_rng(0)
+def _shuffled_l_shape(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
     pts = sample_boundary(L_SHAPE, 200, rng=rng) + rng.normal(0, 0.03, (200, 2))
-    tour = order_boundary(rng.permutation(pts))
+    return rng.permutation(pts)
+
+
+def _assert_traces_the_l_shape(tour) -> None:
+    """A permutation of the points whose ring is a simple polygon of the L-shape's area."""
     assert sorted(tour.order.tolist()) == list(range(len(tour.points)))
     ring = Polygon(tour.ring)
     assert ring.is_valid
     assert abs(ring.area - Polygon(L_SHAPE).area) / Polygon(L_SHAPE).area < 0.05
+
+
+def test_order_boundary_recovers_a_shuffled_l_shape():
+    tour = order_boundary(_shuffled_l_shape(0))
+    _assert_traces_the_l_shape(tour)
     assert tour.length < 1.1 * Polygon(L_SHAPE).length
     assert tour.solver.startswith("ortools")
 
@@ -78,14 +87,10 @@ def test_angular_tour_orders_a_star_shaped_boundary_and_zigzags_elsewhere():
     """The L-shape is star-shaped about its points' mean: the angular order is its boundary.
     A U-shape is not: the order cuts across its notch (a simple polygon of the wrong shape,
     much longer than the TSP tour)."""
-    rng = np.random.default_rng(2)
-    pts = sample_boundary(L_SHAPE, 200, rng=rng) + rng.normal(0, 0.03, (200, 2))
-    tour = angular_tour(rng.permutation(pts))
-    assert sorted(tour.order.tolist()) == list(range(len(tour.points)))
-    ring = Polygon(tour.ring)
-    assert ring.is_valid
-    assert abs(ring.area - Polygon(L_SHAPE).area) / Polygon(L_SHAPE).area < 0.05
+    tour = angular_tour(_shuffled_l_shape(2))
+    _assert_traces_the_l_shape(tour)
     assert tour.solver == "angular" and tour.moves == 0
+    rng = np.random.default_rng(2)
     u_shape = np.array([[0, 0], [6, 0], [6, 5], [4, 5], [4, 1], [2, 1], [2, 5], [0, 5]], float)
     pts = sample_boundary(u_shape, 300, rng=rng)
     angular, tsp = angular_tour(pts), order_boundary(pts)

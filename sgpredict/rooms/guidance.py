@@ -58,6 +58,19 @@ COMPLETION_GUIDANCE: dict[str, float] = {**DEFAULT_GUIDANCE, "iterations": 5}
 DecodeCodes = Callable[[Tensor], Tensor]
 
 
+def _box_differences(centres: Tensor, lo: Tensor, hi: Tensor) -> tuple[Tensor, Tensor]:
+    """hi_i - lo_j and hi_j - lo_i (B, N, N, 2) of the boxes centres + [lo, hi] (B, N, 2):
+    their minimum is the penetration depth of boxes i and j along each axis."""
+    a_lo, a_hi = centres + lo, centres + hi  # (B, N, 2)
+    return a_hi[:, :, None] - a_lo[:, None, :], a_hi[:, None, :] - a_lo[:, :, None]
+
+
+def _occupied_mean(centres: Tensor, occ: Tensor) -> Tensor:
+    """The mean centre (B, 1, 2) of the occupied slots, ``occ`` (B, N, 1)."""
+    total = occ.sum(dim=1, keepdim=True).clamp_min(1e-6)  # (B, 1, 1)
+    return (occ * centres).sum(dim=1, keepdim=True) / total
+
+
 @dataclass
 class LayoutGuidance:
     """The layout energy's gradient step on the centres of a clean estimate x_0.
@@ -143,31 +156,32 @@ class LayoutGuidance:
         cohesion: bool,
     ) -> Tensor:
         """:meth:`energy` with the pair weights ``w`` (B, N, N) and ``upper`` (N, N) given."""
-        a_lo, a_hi = centres + lo, centres + hi  # (B, N, 2)
         # d[b, i, j, a]: penetration depth of boxes i and j along axis a (< 0: apart by -d)
-        d = torch.minimum(
-            a_hi[:, :, None] - a_lo[:, None, :], a_hi[:, None, :] - a_lo[:, :, None]
-        )  # (B, N, N, 2)
+        d = torch.minimum(*_box_differences(centres, lo, hi))  # (B, N, N, 2)
         pen = d.min(dim=-1).values.clamp_min(0.0)  # (B, N, N)
         if not cohesion:
             return self.overlap * 0.5 * (w * pen.pow(2)).sum()
         e = centres.new_zeros(())
         if self.attract > 0:
             gap = (-d).clamp_min(0.0)  # (B, N, N, 2)
-            pull = edge_belief  # (B, N, N)
-            if self.contact_range > 0:
-                with torch.no_grad():  # facing across a narrow gap: along x with y overlap, ...
-                    narrow = (gap > 0) & (gap < self.contact_range)  # (B, N, N, 2)
-                    facing = (narrow & (d.flip(-1) > 0)).any(dim=-1)  # (B, N, N)
-                pull = torch.maximum(pull, facing.to(pull.dtype))
+            pull = self._pull(d, gap, edge_belief)  # (B, N, N)
             e = e + self.attract * 0.5 * (pull * w * upper * gap.pow(2).sum(dim=-1)).sum()
         if self.gravity > 0:
             occ = occupancy[..., None]  # (B, N, 1)
-            total = occ.sum(dim=1, keepdim=True).clamp_min(1e-6)  # (B, 1, 1)
-            mean = ((occ * centres).sum(dim=1, keepdim=True) / total).detach()  # (B, 1, 2)
+            mean = _occupied_mean(centres, occ).detach()  # (B, 1, 2)
             # a step (0.5 x gradient) moves a room this fraction of the way to the mean
             e = e + self.gravity * (occ * (centres - mean).pow(2)).sum()
         return e
+
+    def _pull(self, d: Tensor, gap: Tensor, edge_belief: Tensor) -> Tensor:
+        """The attraction weight (B, N, N) of each pair: the edge belief, raised to 1 for rooms
+        that face each other across a gap narrower than ``contact_range`` (apart along x while
+        overlapping along y, or the other way round). ``d`` and ``gap`` (B, N, N, 2)."""
+        if self.contact_range <= 0:
+            return edge_belief
+        narrow = (gap > 0) & (gap < self.contact_range)  # (B, N, N, 2)
+        facing = (narrow & (d.flip(-1) > 0)).any(dim=-1)  # (B, N, N)
+        return torch.maximum(edge_belief, facing.to(edge_belief.dtype))
 
     def gradient(
         self,
@@ -188,9 +202,7 @@ class LayoutGuidance:
         split of the minimum gives). With F_ij^a = dE / dd_ij^a, the gradient on c_i is
         sum_j s_ij^a F_ij^a - sum_j s_ji^a F_ji^a.
         """
-        a_lo, a_hi = centres + lo, centres + hi  # (B, N, 2)
-        first = a_hi[:, :, None] - a_lo[:, None, :]  # (B, N, N, 2): hi_i - lo_j
-        second = a_hi[:, None, :] - a_lo[:, :, None]  # (B, N, N, 2): hi_j - lo_i
+        first, second = _box_differences(centres, lo, hi)  # (B, N, N, 2) each
         d = torch.minimum(first, second)  # (B, N, N, 2)
         sign = torch.sign(second - first)  # (B, N, N, 2): dd_ij / dc_i
         if not cohesion:
@@ -202,18 +214,13 @@ class LayoutGuidance:
             force = torch.zeros_like(d)
             if self.attract > 0:
                 gap = (-d).clamp_min(0.0)  # (B, N, N, 2)
-                pull = edge_belief
-                if self.contact_range > 0:
-                    narrow = (gap > 0) & (gap < self.contact_range)
-                    facing = (narrow & (d.flip(-1) > 0)).any(dim=-1)  # (B, N, N)
-                    pull = torch.maximum(pull, facing.to(pull.dtype))
+                pull = self._pull(d, gap, edge_belief)  # (B, N, N)
                 force = force - (self.attract * pull * w)[..., None] * gap
         on_c = force * sign  # (B, N, N, 2)
         grad = on_c.sum(dim=2) - on_c.sum(dim=1)  # (B, N, 2)
         if cohesion and self.gravity > 0:
             occ = occupancy[..., None]  # (B, N, 1)
-            total = occ.sum(dim=1, keepdim=True).clamp_min(1e-6)
-            mean = (occ * centres).sum(dim=1, keepdim=True) / total  # (B, 1, 2)
+            mean = _occupied_mean(centres, occ)  # (B, 1, 2)
             grad = grad + 2.0 * self.gravity * occ * (centres - mean)
         return grad
 
