@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from shapely.geometry import Polygon
 
 from sgpredict.geometry.sampling import sample_boundary
@@ -90,6 +91,7 @@ def test_angular_tour_orders_a_star_shaped_boundary_and_zigzags_elsewhere():
     tour = angular_tour(_shuffled_l_shape(2))
     _assert_traces_the_l_shape(tour)
     assert tour.solver == "angular" and tour.moves == 0
+    assert tour.length == pytest.approx(Polygon(tour.ring).length)
     rng = np.random.default_rng(2)
     u_shape = np.array([[0, 0], [6, 0], [6, 5], [4, 5], [4, 1], [2, 1], [2, 5], [0, 5]], float)
     pts = sample_boundary(u_shape, 300, rng=rng)

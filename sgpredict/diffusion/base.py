@@ -66,10 +66,9 @@ def reverse_timesteps(process: NoiseProcess) -> list[int]:
 
 def reverse_chain(fn: Callable[P, R]) -> Callable[P, R]:
     """Run a sampling method (a reverse chain of many small network calls) in torch's
-    inference mode, which skips autograd's bookkeeping on every op (about a tenth of the time
-    of a completion on a CPU), and hand back ordinary tensors: every tensor of the result (a
-    tensor, a dataclass of tensors, or a tuple of them) is copied out of inference mode, so
-    that callers may edit it in place."""
+    inference mode, which skips autograd's bookkeeping on every op, and hand back ordinary
+    tensors: every tensor of the result (a tensor, a dataclass of tensors, or a tuple of
+    them) is copied out of inference mode, so that callers may edit it in place."""
 
     @functools.wraps(fn)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:

@@ -79,10 +79,11 @@ def angular_tour(points: np.ndarray, grid: float = 0.2) -> Tour:
         raise ValueError(f"only {len(pts)} distinct point(s) after downsampling to {grid} m")
     rel = pts - pts.mean(axis=0)  # (T, 2)
     order = np.argsort(np.arctan2(rel[:, 1], rel[:, 0]), kind="stable")  # (T,)
+    ring = pts[order]  # (T, 2)
     return Tour(
         points=pts,
         order=order,
-        length=_tour_length(_distance_matrix(pts), order),
+        length=float(np.linalg.norm(ring - np.roll(ring, -1, axis=0), axis=1).sum()),
         moves=0,
         solver="angular",
         time_ms={"first": (time.perf_counter() - t0) * 1e3},
