@@ -96,6 +96,7 @@ def run_method(
     pin_partial_centres: bool | None = None,
     full_union_polygon: bool = False,
     sample_seed: int = 0,
+    without_steps: tuple[str, ...] = (),
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
@@ -118,6 +119,13 @@ def run_method(
             completer.rooms.pin_partial_centres = pin_partial_centres
             if full_union_polygon:
                 completer.rooms.union_polygon = completer.rooms.to_polygon
+            kept = completer.rooms.completion_steps
+            unknown = set(without_steps) - {step.name for step in kept}
+            if unknown:
+                raise SystemExit(f"--without: no clean-up step named {sorted(unknown)}")
+            completer.rooms.completion_steps = tuple(
+                step for step in kept if step.name not in without_steps
+            )
     failures, times = [], []
     files = sorted(partial_dir.glob("*.json"))
     if method == "diffusion":
@@ -242,6 +250,18 @@ def main() -> None:
     parser.add_argument("--guide-iterations", type=int, default=None,
                         help="diffusion: gradient steps of layout guidance per reverse step "
                         "(default: COMPLETION_GUIDANCE's)")  # fmt: skip
+    parser.add_argument("--guide-gravity", type=float, default=None,
+                        help="diffusion: pull of layout guidance towards the layout's mean "
+                        "centre, per gradient step (default: COMPLETION_GUIDANCE's)")  # fmt: skip
+    parser.add_argument("--seen-snap", type=float, default=None,
+                        help="diffusion: metres within which a partly seen room's walls move "
+                        "onto its seen part's (default: SEEN_SNAP; 0: off)")  # fmt: skip
+    parser.add_argument("--no-seen-fit", action="store_true",
+                        help="ablation: a decoded partial room is only shifted onto its seen "
+                        "part before the union, not stretched or snapped")  # fmt: skip
+    parser.add_argument("--without", default="",
+                        help="diffusion: comma-separated clean-up steps to leave out of the "
+                        "completion preset (e.g. fill-notches)")  # fmt: skip
     guide = parser.add_mutually_exclusive_group()
     guide.add_argument(
         "--guide", dest="guide", action="store_true", default=None,
@@ -280,6 +300,20 @@ def main() -> None:
         from sgpredict.rooms.guidance import COMPLETION_GUIDANCE
 
         COMPLETION_GUIDANCE["iterations"] = args.guide_iterations
+    if args.no_seen_fit:  # covering_union calls it through the module
+        import sgpredict.rooms.conditioning as conditioning
+
+        conditioning.fit_to_seen = lambda polygon, seen: conditioning.shift_to_contain(
+            polygon, seen
+        )
+    if args.seen_snap is not None:  # read by fit_to_seen at every call
+        import sgpredict.rooms.conditioning as conditioning
+
+        conditioning.SEEN_SNAP = args.seen_snap
+    if args.guide_gravity is not None:
+        from sgpredict.rooms.guidance import COMPLETION_GUIDANCE
+
+        COMPLETION_GUIDANCE["gravity"] = args.guide_gravity
     folder = args.out / args.setting
     folder.mkdir(parents=True, exist_ok=True)
     manhattan: dict[str, bool] = {}
@@ -315,6 +349,7 @@ def main() -> None:
             args.pin_partial_centres,
             args.full_union_polygon,
             args.sample_seed,
+            tuple(n for n in args.without.split(",") if n),
         )
         print(
             f"{method}: {runs[method]['completed']} completed, "

@@ -76,25 +76,32 @@ def test_steps_never_move_fixed_rooms_and_separation_removes_overlap():
 
 
 def test_closed_input_keeps_new_rooms_only_in_the_gaps_of_the_observed_building():
-    # an L-shaped building seen whole: its bounding box (0..8 x 0..6) has a free notch 4..8 x 3..6
-    left, bottom = box(0, 0, 4, 6), box(4, 0, 8, 3)
+    # an L-shaped building of three rooms seen whole: its bounding box (0..8 x 0..6) has a free
+    # notch 4..8 x 3..6
+    left, upper, bottom = box(0, 0, 4, 3), box(0, 3, 4, 6), box(4, 0, 8, 3)
+    whole = [left, upper, bottom]
     in_notch, outside, straddling = box(4, 3, 8, 6), box(9, 0, 12, 3), box(7, 3, 11, 6)
-    lay = layout([left, bottom, in_notch, outside, straddling], fixed=[True, True] + [False] * 3)
-    lay.observed = shapely.union_all([to_shapely(left), to_shapely(bottom)])
+    lay = layout(whole + [in_notch, outside, straddling], fixed=[True] * 3 + [False] * 3)
+    lay.observed = shapely.union_all([to_shapely(p) for p in whole])
     lay.closed = True
     ClosedInput()(lay)
-    assert [to_shapely(p).area for p in lay.polygons[2:]] == [12.0, 12.0]  # notch, 25 % in
+    assert [to_shapely(p).area for p in lay.polygons[3:]] == [12.0, 12.0]  # notch, 25 % in
     assert [d["reason"] for d in lay.dropped] == ["closed input"]
-    assert lay.fixed == [True, True, False, False]
-    strict = layout([left, bottom, straddling], fixed=[True, True, False])
+    assert lay.fixed == [True] * 3 + [False] * 2
+    strict = layout(whole + [straddling], fixed=[True] * 3 + [False])
     strict.observed, strict.closed = lay.observed, True
     ClosedInput(min_inside=0.5)(strict)
-    assert len(strict.polygons) == 2
+    assert len(strict.polygons) == 3
     # a completion with a partly seen room has a frontier: nothing is dropped
-    open_lay = layout([left, bottom, outside], fixed=[True, True, False])
+    open_lay = layout(whole + [outside], fixed=[True] * 3 + [False])
     open_lay.observed = lay.observed
     ClosedInput()(open_lay)
-    assert len(open_lay.polygons) == 3 and open_lay.dropped == []
+    assert len(open_lay.polygons) == 4 and open_lay.dropped == []
+    # one or two whole rooms are a part of a building (no training apartment is so small)
+    pair = layout([left, bottom, outside], fixed=[True, True, False])
+    pair.observed, pair.closed = shapely.union_all([to_shapely(left), to_shapely(bottom)]), True
+    ClosedInput(min_rooms=3)(pair)
+    assert len(pair.polygons) == 3 and pair.dropped == []
     assert type(PRESETS["completion"][0]) is ClosedInput
     assert cleanup.find(PRESETS["generation"], ClosedInput) is None
 

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 from shapely.geometry import Polygon
 
 from sgpredict.errors import InputError
-from sgpredict.rooms.conditioning import covering_union, known_edge_mask, prepare_condition
+from sgpredict.rooms.conditioning import (
+    covering_union,
+    fit_to_seen,
+    known_edge_mask,
+    prepare_condition,
+)
 from sgpredict.rooms.encoding import upper_triangle
 from sgpredict.rooms.predictor import RoomPredictor
 from sgpredict.schema import Connection, Room, SceneGraph, SceneObject, check_scene
@@ -141,6 +147,43 @@ def test_covering_union_shifts_a_decoded_rectangle_onto_the_seen_part():
     out = Polygon(covering_union([(5, 0.5), (6, 0.5), (6, 1.5), (5, 1.5)], seen))
     assert out.contains(Polygon(seen).buffer(-1e-6))
     assert abs(out.area - 4.0) < 1e-6
+
+
+def _same(a: Polygon, b: Polygon) -> bool:
+    return a.symmetric_difference(b).area < 1e-9
+
+
+def test_fit_to_seen_stretches_a_room_narrower_than_its_seen_part():
+    seen = [(0, 0), (3, 0), (3, 2), (0, 2)]
+    # 2.6 m wide (narrower than the 3 m seen) and 4 m tall, far away: shifted, then stretched
+    # along x to the seen part's extent, so the union adds no steps on either side
+    out = Polygon(fit_to_seen(np.array([(5, 5), (7.6, 5), (7.6, 9), (5, 9)], float), seen))
+    assert _same(out, Polygon([(0, 0), (3, 0), (3, 4), (0, 4)]))
+    assert _same(Polygon(covering_union([(5, 5), (7.6, 5), (7.6, 9), (5, 9)], seen)), out)
+
+
+def test_fit_to_seen_snaps_walls_near_the_seen_walls_only():
+    seen = [(0, 0), (3, 0), (3, 2), (0, 2)]
+    decoded = np.array([(-0.2, -0.1), (4.5, -0.1), (4.5, 2.25), (-0.2, 2.25)])
+    out = Polygon(fit_to_seen(decoded, seen))
+    # walls 0.1-0.25 m off the seen walls move onto them; the 1.5 m extension stays
+    assert _same(out, Polygon([(0, 0), (4.5, 0), (4.5, 2), (0, 2)]))
+    # without snapping the decoded rectangle is only shifted (it already holds the seen part)
+    assert _same(Polygon(fit_to_seen(decoded, seen, snap=0)), Polygon(decoded))
+    # a slanted (non-rectilinear) outline is not snapped
+    slanted = np.array([(-0.2, -0.1), (4.5, -0.1), (4.5, 2.25), (-0.2, 2.6)])
+    assert _same(Polygon(fit_to_seen(slanted, seen)), Polygon(slanted))
+
+
+def test_fit_to_seen_keeps_every_union_covering_the_seen_part():
+    rng = np.random.default_rng(0)
+    seen = Polygon([(0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)])  # an L
+    for _ in range(50):
+        lo = rng.uniform(-3, 3, 2)
+        box = np.array([lo, lo + (rng.uniform(0.5, 4), 0), lo + rng.uniform(0.5, 4, 2)])
+        decoded = np.array([box[0], (box[2][0], box[0][1]), box[2], (box[0][0], box[2][1])])
+        out = Polygon(covering_union(decoded, list(seen.exterior.coords)[:-1]))
+        assert out.is_valid and out.contains(seen.buffer(-1e-6))
 
 
 def test_known_edge_mask_rules():

@@ -176,11 +176,14 @@ class ClosedInput:
     each new room of which less than ``min_inside`` of the area, as decoded, lies in the free
     part of the observed space's bounding box (its notches and enclosed holes). A building
     seen whole gets no rooms around it; one with a room left out still gets a room in the gap.
-    Other layouts are left alone. On 256 fully observed validation scenes the default takes the
-    new rooms per input from 0.40 to 0.01; with one room left out, from 0.98 to 0.47
+    Other layouts are left alone, and so is an input of fewer than ``min_rooms`` rooms: no
+    training apartment has fewer than 3, so a view of one or two whole rooms is a part of a
+    building, not all of it. On 256 fully observed validation scenes the default takes the new
+    rooms per input from 0.40 to 0.01; with one room left out, from 0.98 to 0.47
     (``benchmarks/closed_inputs.py``)."""
 
     min_inside: float = 0.2
+    min_rooms: int = 3
     name: ClassVar[str] = "closed-input"
 
     def __call__(self, layout: Layout) -> None:
@@ -189,6 +192,8 @@ class ClosedInput:
 
 def closed_input(layout: Layout, settings: ClosedInput) -> None:
     if not layout.closed or layout.observed is None or layout.observed.is_empty:
+        return
+    if sum(layout.fixed) < settings.min_rooms:
         return
     free = shapely.box(*layout.observed.bounds).difference(layout.observed)
     keep = []

@@ -36,7 +36,7 @@ from shapely.affinity import translate as shapely_translate
 from torch import Tensor
 
 from ..errors import InputError
-from ..geometry.polygons import clean_polygon, to_shapely
+from ..geometry.polygons import clean_polygon, drop_collinear, to_shapely
 from ..schema import SceneGraph
 from .encoding import (
     CENTRE_SCALE,
@@ -223,10 +223,69 @@ def shift_to_contain(polygon: np.ndarray, seen: np.ndarray) -> np.ndarray:
     return p + shift[None, :]
 
 
+#: Metres: a wall of a decoded partial room this close to a wall line of its seen part is moved
+#: onto that line (:func:`fit_to_seen`); 0 turns the snapping off. On the 500 masked validation
+#: inputs (sampling seed 0) FID 13.8 without the fit, 10.5 / 9.1 / 9.4 / 10.5 with 0.3 / 0.5 /
+#: 0.8 / 1.2 m, partial-room IoU 0.517 without, 0.522 / 0.517 / 0.491 / 0.446 (docs/results.md).
+SEEN_SNAP = 0.5
+
+
+def _is_rectilinear(p: np.ndarray) -> bool:
+    d = np.abs(np.roll(p, -1, axis=0) - p)  # (V, 2) edge vectors
+    return bool(np.all(np.minimum(d[:, 0], d[:, 1]) <= 1e-9))
+
+
+def fit_to_seen(polygon: np.ndarray, seen: np.ndarray, snap: float | None = None) -> np.ndarray:
+    """``polygon`` (V, 2) fitted onto the seen part of its room, before their union.
+
+    A partly seen room holds its seen part, and the walls of the seen part are the room's
+    walls except where the view cut it. So: ``polygon`` is shifted onto the seen part
+    (:func:`shift_to_contain`); along an axis where it is narrower than the seen part it is
+    stretched to the seen part's extent (it cannot be narrower than what was seen); and, for a
+    rectilinear polygon, every wall within ``snap`` metres (default :data:`SEEN_SNAP`) of a
+    wall line of the seen part is moved onto it. The union with the seen part then adds no
+    steps of a few decimetres to the room's outline. Falls back to the shifted polygon when
+    the fitted one is not a valid polygon.
+    """
+    snap = SEEN_SNAP if snap is None else float(snap)
+    p = shift_to_contain(polygon, seen)
+    s = np.asarray(seen, dtype=np.float64)
+    p_lo, p_hi = p.min(axis=0), p.max(axis=0)  # (2,) each
+    s_lo, s_hi = s.min(axis=0), s.max(axis=0)
+    narrow = (p_hi - p_lo) < (s_hi - s_lo)  # (2,) shift_to_contain centred these axes
+    scale = np.where(narrow, (s_hi - s_lo) / np.maximum(p_hi - p_lo, 1e-9), 1.0)
+    centre = 0.5 * (p_lo + p_hi)
+    stretched = centre + (p - centre) * scale[None, :]
+    tries = [stretched]
+    if snap > 0 and _is_rectilinear(s) and _is_rectilinear(stretched):
+        snapped = stretched.copy()
+        for axis in (0, 1):
+            lines = np.unique(s[:, axis])  # the seen part's wall lines along this axis
+            gap = np.abs(snapped[:, axis, None] - lines[None, :])  # (V, L)
+            nearest = gap.argmin(axis=1)
+            close = gap[np.arange(len(snapped)), nearest] <= snap
+            snapped[close, axis] = lines[nearest[close]]
+        tries.insert(0, snapped)
+    for cand in tries:
+        ring = _simple_ring(cand)
+        if ring is not None:
+            return ring
+    return p
+
+
+def _simple_ring(points: np.ndarray) -> np.ndarray | None:
+    """``points`` as a clean polygon when, with repeated and collinear vertices dropped, they
+    bound one simple polygon of positive area; else None."""
+    ring = drop_collinear(np.asarray(points, dtype=np.float64))
+    if len(ring) < 3 or not to_shapely(ring).is_valid:
+        return None
+    return clean_polygon(ring)
+
+
 def covering_union(polygon: np.ndarray | None, seen: np.ndarray) -> np.ndarray:
     """A single polygon that contains ``seen``: the union of ``polygon`` with it.
 
-    ``polygon`` is first shifted onto the seen part (:func:`shift_to_contain`); when the union
+    ``polygon`` is first fitted onto the seen part (:func:`fit_to_seen`); when the union
     still falls apart, it is moved so that its centroid sits on the seen part's; when that
     fails too, or ``polygon`` is None, the seen polygon itself is returned (cleaned). The result
     is a (V, 2) CCW array.
@@ -237,7 +296,7 @@ def covering_union(polygon: np.ndarray | None, seen: np.ndarray) -> np.ndarray:
     fallback = seen_arr if fallback is None else fallback
     if polygon is None:
         return fallback
-    geom = to_shapely(shift_to_contain(polygon, seen_arr)).buffer(0)
+    geom = to_shapely(fit_to_seen(polygon, seen_arr)).buffer(0)
     candidates = [geom]
     if not geom.is_empty and geom.area > 0:
         c, sc = geom.centroid, seen_geom.centroid
