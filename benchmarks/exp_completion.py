@@ -20,6 +20,7 @@ Run: .venv/bin/python benchmarks/exp_completion.py synthetic --n 1024
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import shutil
 import sys
@@ -32,6 +33,7 @@ import torch
 from sgpredict.io.json import dump_scene, load_scene
 from sgpredict.metrics.report import EvaluateOptions, evaluate
 from sgpredict.pipeline import Completer
+from sgpredict.rooms.cleanup import ClosedInput
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "data"
@@ -97,6 +99,7 @@ def run_method(
     full_union_polygon: bool = False,
     sample_seed: int = 0,
     without_steps: tuple[str, ...] = (),
+    closed_min_rooms: int | None = None,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
@@ -123,9 +126,15 @@ def run_method(
             unknown = set(without_steps) - {step.name for step in kept}
             if unknown:
                 raise SystemExit(f"--without: no clean-up step named {sorted(unknown)}")
-            completer.rooms.completion_steps = tuple(
-                step for step in kept if step.name not in without_steps
-            )
+            kept = tuple(step for step in kept if step.name not in without_steps)
+            if closed_min_rooms is not None:
+                kept = tuple(
+                    dataclasses.replace(step, min_rooms=closed_min_rooms)
+                    if isinstance(step, ClosedInput)
+                    else step
+                    for step in kept
+                )
+            completer.rooms.completion_steps = kept
     failures, times = [], []
     files = sorted(partial_dir.glob("*.json"))
     if method == "diffusion":
@@ -259,6 +268,9 @@ def main() -> None:
     parser.add_argument("--no-seen-fit", action="store_true",
                         help="ablation: a decoded partial room is only shifted onto its seen "
                         "part before the union, not stretched or snapped")  # fmt: skip
+    parser.add_argument("--closed-min-rooms", type=int, default=None,
+                        help="diffusion: ClosedInput's min_rooms (inputs of fewer rooms are "
+                        "never taken for a whole building; default: the preset's)")  # fmt: skip
     parser.add_argument("--without", default="",
                         help="diffusion: comma-separated clean-up steps to leave out of the "
                         "completion preset (e.g. fill-notches)")  # fmt: skip
@@ -350,6 +362,7 @@ def main() -> None:
             args.full_union_polygon,
             args.sample_seed,
             tuple(n for n in args.without.split(",") if n),
+            args.closed_min_rooms,
         )
         print(
             f"{method}: {runs[method]['completed']} completed, "
