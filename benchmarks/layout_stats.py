@@ -11,8 +11,15 @@ spanning forest has); and how spread out the rooms are: the bounding-box area of
 their nearest other room's centroid (``nearest_m``; scenes of two or more rooms). Means over
 scenes.
 
+With ``--partial DIR`` (the partial inputs of completions, one file of the same name per
+scene) the rooms are also grouped by what the input knew of them (``observed``, ``partial``:
+partly seen, ``new``: not in the input), with per group the mean number of vertices and the
+mean rectangularity (room area over its bounding box's: 1 for a rectangle).
+
 Usage:
     .venv/bin/python benchmarks/layout_stats.py runs/train_ref1024.jsonl runs/q/gen.jsonl
+    .venv/bin/python benchmarks/layout_stats.py runs/c/synthetic/full runs/c/synthetic/diffusion \
+        --partial runs/c/synthetic/partial --n 500
 """
 
 from __future__ import annotations
@@ -20,13 +27,14 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+from pathlib import Path
 
 import numpy as np
 from scipy.sparse.csgraph import connected_components
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
-from sgpredict.io.json import load_scenes
+from sgpredict.io.json import load_scene, load_scenes
 from sgpredict.metrics.graph import adjacency
 
 
@@ -70,14 +78,42 @@ def layout_stats(path: str, n: int) -> dict:
     }
 
 
+def room_shapes(path: str, partial: str, n: int) -> dict:
+    """Rooms per group (observed / partial / new, by the status of the room of the same id in
+    the partial input of the same file name): count, mean vertices, mean rectangularity."""
+    groups: dict[str, list[tuple[int, float]]] = {"observed": [], "partial": [], "new": []}
+    for name, scene in itertools.islice(load_scenes(path), n):
+        known = {r.id: r.status for r in load_scene(Path(partial) / Path(name).name).rooms}
+        for room in scene.rooms:
+            poly = Polygon(room.polygon).buffer(0)
+            x0, y0, x1, y1 = poly.bounds
+            if poly.area <= 0:
+                continue
+            group = known.get(room.id, "new")
+            groups["observed" if group == "observed" else group].append(
+                (len(room.polygon), poly.area / ((x1 - x0) * (y1 - y0)))
+            )
+    return {
+        g: {
+            "rooms": len(v),
+            "vertices": round(float(np.mean([a for a, _ in v])), 2) if v else None,
+            "rectangularity": round(float(np.mean([b for _, b in v])), 3) if v else None,
+        }
+        for g, v in groups.items()
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("files", nargs="+")
     ap.add_argument("--n", type=int, default=300)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--partial", default=None, help="partial inputs: room shapes per group")
     args = ap.parse_args()
     for f in args.files:
         r = layout_stats(f, args.n)
+        if args.partial:
+            r["rooms_by_input"] = room_shapes(f, args.partial, args.n)
         if args.json:
             print(json.dumps(r))
         else:
@@ -88,6 +124,11 @@ def main() -> None:
                 f"{r['connected']}, cyclic {r['cyclic']}, bbox {r['bbox_m2']} m2, radius "
                 f"{r['radius_m']} m, nearest {r['nearest_m']} m"
             )
+            for g, v in r.get("rooms_by_input", {}).items():
+                print(
+                    f"  {g} rooms: {v['rooms']}, vertices {v['vertices']}, rectangularity "
+                    f"{v['rectangularity']}"
+                )
 
 
 if __name__ == "__main__":
