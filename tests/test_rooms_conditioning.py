@@ -170,9 +170,11 @@ def test_fit_to_seen_snaps_walls_near_the_seen_walls_only():
     assert _same(out, Polygon([(0, 0), (4.5, 0), (4.5, 2), (0, 2)]))
     # without snapping the decoded rectangle is only shifted (it already holds the seen part)
     assert _same(Polygon(fit_to_seen(decoded, seen, snap=0)), Polygon(decoded))
-    # a slanted (non-rectilinear) outline is not snapped
+    # a slanted (non-rectilinear) outline is only shifted: neither snapped nor stretched
     slanted = np.array([(-0.2, -0.1), (4.5, -0.1), (4.5, 2.25), (-0.2, 2.6)])
     assert _same(Polygon(fit_to_seen(slanted, seen)), Polygon(slanted))
+    narrow_slanted = np.array([(0.5, -0.1), (2.5, -0.1), (2.5, 2.25), (0.5, 2.6)])
+    assert _same(Polygon(fit_to_seen(narrow_slanted, seen)), Polygon(narrow_slanted))
 
 
 def test_fit_to_seen_keeps_every_union_covering_the_seen_part():

@@ -239,17 +239,20 @@ def fit_to_seen(polygon: np.ndarray, seen: np.ndarray, snap: float | None = None
     """``polygon`` (V, 2) fitted onto the seen part of its room, before their union.
 
     A partly seen room holds its seen part, and the walls of the seen part are the room's
-    walls except where the view cut it. So: ``polygon`` is shifted onto the seen part
-    (:func:`shift_to_contain`); along an axis where it is narrower than the seen part it is
-    stretched to the seen part's extent (it cannot be narrower than what was seen); and, for a
-    rectilinear polygon, every wall within ``snap`` metres (default :data:`SEEN_SNAP`) of a
-    wall line of the seen part is moved onto it. The union with the seen part then adds no
-    steps of a few decimetres to the room's outline. Falls back to the shifted polygon when
-    the fitted one is not a valid polygon.
+    walls except where the view cut it. So ``polygon`` is shifted onto the seen part
+    (:func:`shift_to_contain`), and when both outlines are rectilinear (Manhattan rooms) it is
+    also stretched, along an axis where it is narrower than the seen part, to the seen part's
+    extent, and each of its walls within ``snap`` metres (default :data:`SEEN_SNAP`) of a wall
+    line of the seen part is moved onto that line. The union with the seen part then adds no
+    steps of a few decimetres to the room's outline. Other outlines (real scans, whose seen
+    part is a free-space blob) are only shifted; so is a fitted outline that is not one simple
+    polygon.
     """
     snap = SEEN_SNAP if snap is None else float(snap)
     p = shift_to_contain(polygon, seen)
     s = np.asarray(seen, dtype=np.float64)
+    if not (_is_rectilinear(s) and _is_rectilinear(p)):
+        return p
     p_lo, p_hi = p.min(axis=0), p.max(axis=0)  # (2,) each
     s_lo, s_hi = s.min(axis=0), s.max(axis=0)
     narrow = (p_hi - p_lo) < (s_hi - s_lo)  # (2,) shift_to_contain centred these axes
@@ -257,7 +260,7 @@ def fit_to_seen(polygon: np.ndarray, seen: np.ndarray, snap: float | None = None
     centre = 0.5 * (p_lo + p_hi)
     stretched = centre + (p - centre) * scale[None, :]
     tries = [stretched]
-    if snap > 0 and _is_rectilinear(s) and _is_rectilinear(stretched):
+    if snap > 0:
         snapped = stretched.copy()
         for axis in (0, 1):
             lines = np.unique(s[:, axis])  # the seen part's wall lines along this axis
