@@ -14,10 +14,12 @@ from sgpredict.rooms.cleanup import (
     BeliefFilter,
     Clip,
     ClosedInput,
+    Compact,
     FillNotches,
     JoinGraph,
     Layout,
     Separate,
+    without,
 )
 
 
@@ -131,3 +133,20 @@ def test_presets_and_compositions():
         cleanup.resolve("tidy")
     with pytest.raises(InputError, match="not a clean-up step"):
         cleanup.resolve([object()])
+
+
+def test_completion_aligns_new_walls_with_the_observed_rooms_before_clipping():
+    # a new room whose walls stand 0.15-0.2 m off the observed rooms' wall lines: aligned first,
+    # it is clipped to a clean rectangle (unaligned, the clean-up leaves it a 0.2 m strip under
+    # the observed rooms)
+    whole = [box(0, 0, 4, 4), box(0, 4, 4, 6)]
+    new = box(3.85, -0.2, 7, 4.2)
+    names = [s.name for s in PRESETS["completion"]]
+    assert names.index("align") == names.index("clip") - 1
+    lay = layout(whole + [new], fixed=[True, True, False])
+    lay.observed = shapely.union_all([to_shapely(p) for p in whole])
+    cleanup.run(without(PRESETS["completion"], Separate, Compact), lay)
+    assert all(np.array_equal(a, b) for a, b in zip(lay.polygons[:2], whole, strict=True))
+    moved = to_shapely(lay.polygons[2])
+    assert moved.symmetric_difference(shapely.box(4, 0, 7, 6)).area < 1e-9  # notch filled too
+    assert overlap(lay.polygons) == pytest.approx(0.0, abs=1e-9)

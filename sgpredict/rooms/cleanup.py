@@ -28,7 +28,11 @@ dataclass; calling it on a :class:`Layout` runs the named function of the same s
    generation from the maximum-belief spanning forest of the sampled connections).
 
 :data:`PRESETS` names the step lists the product uses: ``raw`` (the paper's decoding; only the
-observed space of a completion is kept free), ``completion`` and ``generation``. The two
+observed space of a completion is kept free), ``completion`` and ``generation``. In
+``completion`` the new rooms' walls are also aligned with their neighbours' before clipping
+(the walls of the observed rooms and completed partial rooms are the anchors: on 500 masked
+validation inputs FID 8.8 -> 8.0, KID 4.2 -> 3.3; docs/results.md); in generation alignment
+does not help sampled layouts under the clean-up. Otherwise the two presets
 differ in the room graph only: ``generation`` first reduces the sampled connections to their
 maximum-belief spanning forest and joins pieces through shared walls first (in completion
 that made the degree distribution further from the truth on masked validation scenes, while
@@ -512,6 +516,7 @@ PRESETS: dict[str, tuple[Step, ...]] = {
         Connect(),
         Compact(),
         Separate(),
+        Align(),
         Clip(),
         SnapWalls(),
         FillNotches(),
