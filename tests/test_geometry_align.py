@@ -94,7 +94,8 @@ def test_predictor_aligns_the_walls_of_decoded_rooms() -> None:
         default_steps=8,
     )
     pred.set_cleanup("raw")
-    assert not any(isinstance(s, Align) for p in PRESETS.values() for s in p)  # not a default
+    # generation's preset has no alignment (completion's has: tests/test_rooms_cleanup.py)
+    assert not any(isinstance(s, Align) for s in PRESETS["generation"])
     before = [[np.asarray(r.polygon) for r in s.rooms] for s in pred.generate(6, seed=3)]
     pred.set_cleanup([Align(), *PRESETS["raw"]])
     after = [[np.asarray(r.polygon) for r in s.rooms] for s in pred.generate(6, seed=3)]
