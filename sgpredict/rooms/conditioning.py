@@ -36,7 +36,7 @@ from shapely.affinity import translate as shapely_translate
 from torch import Tensor
 
 from ..errors import InputError
-from ..geometry.polygons import clean_polygon, drop_collinear, to_shapely
+from ..geometry.polygons import clean_polygon, drop_collinear, following, to_shapely
 from ..schema import SceneGraph
 from .encoding import (
     CENTRE_SCALE,
@@ -231,7 +231,7 @@ SEEN_SNAP = 0.5
 
 
 def _is_rectilinear(p: np.ndarray) -> bool:
-    d = np.abs(np.roll(p, -1, axis=0) - p)  # (V, 2) edge vectors
+    d = np.abs(following(p) - p)  # (V, 2) edge vectors
     return bool(np.all(np.minimum(d[:, 0], d[:, 1]) <= 1e-9))
 
 
