@@ -33,7 +33,9 @@ import torch
 from sgpredict.io.json import dump_scene, load_scene
 from sgpredict.metrics.report import EvaluateOptions, evaluate
 from sgpredict.pipeline import Completer
-from sgpredict.rooms.cleanup import ClosedInput
+from sgpredict.rooms import cleanup
+from sgpredict.rooms import conditioning as rooms_conditioning
+from sgpredict.rooms.guidance import COMPLETION_GUIDANCE
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "data"
@@ -127,13 +129,10 @@ def run_method(
             if unknown:
                 raise SystemExit(f"--without: no clean-up step named {sorted(unknown)}")
             kept = tuple(step for step in kept if step.name not in without_steps)
-            if closed_min_rooms is not None:
-                kept = tuple(
-                    dataclasses.replace(step, min_rooms=closed_min_rooms)
-                    if isinstance(step, ClosedInput)
-                    else step
-                    for step in kept
-                )
+            closed = cleanup.find(kept, cleanup.ClosedInput)
+            if closed_min_rooms is not None and closed is not None:
+                closed = dataclasses.replace(closed, min_rooms=closed_min_rooms)
+                kept = cleanup.replace(kept, closed)
             completer.rooms.completion_steps = kept
     failures, times = [], []
     files = sorted(partial_dir.glob("*.json"))
@@ -304,27 +303,18 @@ def main() -> None:
         print(consistency(rows))
         return
     torch.set_num_threads(args.threads)
+    # ablations of module-level settings, read at every call
     if args.no_partial_shift:  # the union operator and the decoder call it through the module
-        import sgpredict.rooms.conditioning as conditioning
-
-        conditioning.shift_to_contain = lambda polygon, seen: np.asarray(polygon, float)
+        rooms_conditioning.shift_to_contain = lambda polygon, seen: np.asarray(polygon, float)
     if args.guide_iterations is not None:  # read by every completion's use_guidance() call
-        from sgpredict.rooms.guidance import COMPLETION_GUIDANCE
-
         COMPLETION_GUIDANCE["iterations"] = args.guide_iterations
     if args.no_seen_fit:  # covering_union calls it through the module
-        import sgpredict.rooms.conditioning as conditioning
-
-        conditioning.fit_to_seen = lambda polygon, seen: conditioning.shift_to_contain(
+        rooms_conditioning.fit_to_seen = lambda polygon, seen: rooms_conditioning.shift_to_contain(
             polygon, seen
         )
     if args.seen_snap is not None:  # read by fit_to_seen at every call
-        import sgpredict.rooms.conditioning as conditioning
-
-        conditioning.SEEN_SNAP = args.seen_snap
+        rooms_conditioning.SEEN_SNAP = args.seen_snap
     if args.guide_gravity is not None:
-        from sgpredict.rooms.guidance import COMPLETION_GUIDANCE
-
         COMPLETION_GUIDANCE["gravity"] = args.guide_gravity
     folder = args.out / args.setting
     folder.mkdir(parents=True, exist_ok=True)

@@ -89,8 +89,7 @@ def room_shapes(path: str, partial: str, n: int) -> dict:
             x0, y0, x1, y1 = poly.bounds
             if poly.area <= 0:
                 continue
-            group = known.get(room.id, "new")
-            groups["observed" if group == "observed" else group].append(
+            groups.setdefault(known.get(room.id, "new"), []).append(
                 (len(room.polygon), poly.area / ((x1 - x0) * (y1 - y0)))
             )
     return {
