@@ -141,6 +141,9 @@ def main() -> None:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--no-fid", action="store_true")
     parser.add_argument("--no-guide", action="store_true", help="without layout guidance")
+    parser.add_argument("--guide-iterations", type=int, default=None,
+                        help="gradient steps of layout guidance per reverse step "
+                        "(default: COMPLETION_GUIDANCE's)")  # fmt: skip
     parser.add_argument(
         "--pin-partial-centres",
         action="store_true",
