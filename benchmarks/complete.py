@@ -1,7 +1,8 @@
 """Latency and throughput of `sgpredict complete` (rooms, objects and post-processing).
 
 Completes N partial scenes of the masked synthetic test split one at a time, as a user would
-(one scene per call, K = 1), and prints per-scene latency (p50, p95, max) and the throughput.
+(one scene per call, K = 1 unless ``--candidates``), and prints per-scene latency (p50, p95,
+max) and the throughput.
 
 Run: .venv/bin/python benchmarks/complete.py --n 1024 [--method diffusion] [--threads 2]
 (needs data/synth/test_masked from `sgpredict data mask`, and the bundled checkpoints)
@@ -29,6 +30,9 @@ def main() -> None:
     parser.add_argument("--method", default="diffusion", choices=["diffusion", "retrieval"])
     parser.add_argument("--no-objects", action="store_true")
     parser.add_argument("--steps", type=int, default=None)
+    parser.add_argument(
+        "--candidates", type=int, default=1, help="diffusion: best-of-K (complete --candidates)"
+    )
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--checkpoints", type=Path, default=None)
     args = parser.parse_args()
@@ -41,6 +45,7 @@ def main() -> None:
         checkpoints=args.checkpoints,
         with_objects=not args.no_objects,
         steps=args.steps,
+        candidates=args.candidates,
     )
     t_load = time.perf_counter()
     completer.rooms  # noqa: B018  load the models before timing
@@ -62,7 +67,7 @@ def main() -> None:
     p = lambda q: latencies[min(len(latencies) - 1, int(q * len(latencies)))]  # noqa: E731
     print(
         f"method={args.method} objects={not args.no_objects} steps={args.steps or 'default'} "
-        f"threads={args.threads} scenes={len(files)}"
+        f"candidates={args.candidates} threads={args.threads} scenes={len(files)}"
     )
     print(
         f"latency per scene: p50 {statistics.median(latencies):.3f} s, p95 {p(0.95):.3f} s, "

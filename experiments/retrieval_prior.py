@@ -7,7 +7,8 @@ model's clean graph G_0 in the input's frame, noised to respaced step ``--level`
 observation and the replacement as in plain completion; the result is decoded with the
 completion clean-up. Level ``decode`` decodes G_0 itself, without any network call (what the
 decoder and the clean-up alone make of a retrieved layout); level 0 is one network step at the
-lowest noise level; ``--steps`` - 1 starts from almost pure noise.
+lowest noise level; ``--steps`` - 1 starts from almost pure noise; level ``prior`` evaluates
+the retrieval completions as they are.
 
 Completions go to ``OUT/level_S/`` (one file per input) and are evaluated against the full
 scenes with ``evaluate --partial --truth``, as ``benchmarks/exp_completion.py`` does.
@@ -135,7 +136,8 @@ def main() -> None:
     parser.add_argument("--masked", type=Path, required=True)
     parser.add_argument("--n", type=int, default=192)
     parser.add_argument("--levels", default="decode,0,2,4",
-                        help="respaced steps to start from; decode: no network call")  # fmt: skip
+                        help="respaced steps to start from; decode: no network call; prior: "
+                        "retrieval's completions as they are")  # fmt: skip
     parser.add_argument("--steps", type=int, default=50)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, required=True)
@@ -195,18 +197,23 @@ def main() -> None:
     options = EvaluateOptions(fid=not args.no_fid, seed=0)
     results = {}
     for name in args.levels.split(","):
-        level = None if name == "decode" else int(name)
+        level = None if name in ("decode", "prior") else int(name)
         gen_dir = args.out / f"level_{name}"
         shutil.rmtree(gen_dir, ignore_errors=True)
         gen_dir.mkdir(parents=True)
         t0 = time.perf_counter()
-        for b, start in enumerate(range(0, len(scenes), 64)):
-            chunk = slice(start, start + 64)
-            done = complete_from_prior(
-                predictor, scenes[chunk], priors[chunk], level, args.steps, 1000 * b + args.seed
-            )
-            for f, sc in zip(files[chunk], done, strict=True):
-                dump_scene(sc, gen_dir / f.name)
+        if name == "prior":  # the retrieval completions themselves
+            done = list(priors)
+        else:
+            done = []
+            for b, start in enumerate(range(0, len(scenes), 64)):
+                chunk = slice(start, start + 64)
+                done += complete_from_prior(
+                    predictor, scenes[chunk], priors[chunk], level, args.steps,
+                    1000 * b + args.seed,
+                )  # fmt: skip
+        for f, sc in zip(files, done, strict=True):
+            dump_scene(sc, gen_dir / f.name)
         secs = time.perf_counter() - t0
         report = evaluate(
             str(full_dir), str(gen_dir), options, partial_path=str(partial_dir),
