@@ -15,6 +15,9 @@ truth). No rule looks at the full scenes:
   with the other candidates' (a minimum-Bayes-risk choice for footprint IoU);
 * ``label-consensus``: the same with the IoU taken per room category, summed over categories.
 
+The two consensus rules need at least 3 candidates (with 2 both agree equally) and are skipped
+for smaller k.
+
 ``--k`` evaluates the rules on the first k candidates only (several values: one row each).
 
 Usage:
@@ -137,7 +140,7 @@ def main() -> None:
     results = {}
     for k in (int(x) for x in args.k.split(",")):
         for rule in args.rules.split(","):
-            if k == 1 and rule != "first":
+            if (k == 1 and rule != "first") or (k < 3 and rule.endswith("consensus")):
                 continue
             gen_dir = args.out / f"k{k}_{rule}"
             gen_dir.mkdir(parents=True, exist_ok=True)
