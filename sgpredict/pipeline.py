@@ -80,10 +80,11 @@ class Completer:
     #: guidance scale of observation conditioning (1: the conditional output alone).
     conditioning: str | None = None
     cfg_scale: float = 1.0
-    #: Diffusion completion, best-of-K: room layouts sampled and cleaned up per returned
-    #: hypothesis, of which the one with the most compact footprint for its room count is
-    #: kept (:func:`sgpredict.rooms.candidates.pick_candidate`); 1 keeps every sample.
-    candidates: int = 1
+    #: Diffusion completion, best-of-K: room layouts sampled per returned hypothesis, of which
+    #: the one with the median room count is decoded and kept
+    #: (:func:`sgpredict.rooms.candidates.median_count_candidate`); 1 keeps every sample; None
+    #: the predictor's default (:data:`sgpredict.rooms.candidates.COMPLETION_CANDIDATES`).
+    candidates: int | None = None
     #: Diffusion completion of a closed input (every room fully observed, no partial room):
     #: False keeps new rooms only in the gaps of the observed building (the clean-up's
     #: :class:`~sgpredict.rooms.cleanup.ClosedInput` step); True grows the building as if it
@@ -98,7 +99,7 @@ class Completer:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise InputError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
-        if int(self.candidates) < 1:
+        if self.candidates is not None and int(self.candidates) < 1:
             raise InputError(f"--candidates must be at least 1, got {self.candidates}")
 
     def _set_threads(self) -> None:
@@ -134,7 +135,8 @@ class Completer:
                     conditioning=self.conditioning,
                     cfg_scale=self.cfg_scale,
                 )
-                predictor.completion_candidates = int(self.candidates)
+                if self.candidates is not None:
+                    predictor.completion_candidates = int(self.candidates)
                 if self.grow_closed:
                     from .rooms.cleanup import ClosedInput, without
 

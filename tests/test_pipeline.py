@@ -11,6 +11,7 @@ from sgpredict.checkpoints import bundled_checkpoint_dir
 from sgpredict.errors import InputError
 from sgpredict.io.json import load_scene
 from sgpredict.pipeline import Completer
+from sgpredict.rooms.candidates import COMPLETION_CANDIDATES
 from sgpredict.rooms.cleanup import PRESETS
 from sgpredict.schema import Room, SceneGraph, check_scene
 
@@ -238,9 +239,7 @@ def test_best_of_k_generation_keeps_the_most_compact_candidate():
         completer.generate(1, seed=0, candidates=0)
 
 
-def test_best_of_k_completion_keeps_the_observation_and_the_most_compact_candidate(partial):
-    from sgpredict.geometry.footprint import footprint_compactness
-
+def test_best_of_k_completion_keeps_the_observation_and_the_median_room_count(partial):
     completer = Completer(steps=5, with_objects=False, candidates=3)
     for scenes in (completer.complete(partial, num_samples=2, seed=1),
                    completer.complete_many([partial, partial], seed=1)):  # fmt: skip
@@ -248,18 +247,20 @@ def test_best_of_k_completion_keeps_the_observation_and_the_most_compact_candida
         for s in scenes:
             assert check_scene(s) == []
             info = s.metadata["room_predictor"]["candidates"]
-            assert info["count"] == 3
-            rank = [(info["score"][j], info["compactness"][j], -j) for j in range(3)]
-            assert info["chosen"] == max(range(3), key=rank.__getitem__)
-            polys = [r.polygon for r in s.rooms]
-            chosen = info["compactness"][info["chosen"]]
-            assert footprint_compactness(polys) == pytest.approx(chosen, abs=1e-4)
+            assert info["count"] == 3 and info["rule"] == "median_room_count"
+            counts = info["rooms"]
+            assert len(counts) == 3 and all(c >= len(partial.rooms) for c in counts)
+            assert counts[info["chosen"]] == sorted(counts)[1]
+            # the kept sample is the one decoded (decoding may only drop slots, never add)
+            assert len(s.rooms) <= counts[info["chosen"]]
             by_id = {r.id: r for r in s.rooms}
             for room in partial.rooms:  # the input is kept whichever candidate wins
                 if room.status == "observed":
                     assert by_id[room.id].polygon == room.polygon
-    one = Completer(steps=5, with_objects=False).complete(partial, num_samples=1, seed=1)[0]
+    one = Completer(steps=5, with_objects=False, candidates=1).complete(partial, seed=1)[0]
     assert "candidates" not in one.metadata["room_predictor"]
+    default = Completer(steps=5, with_objects=False).complete(partial, seed=1)[0]
+    assert default.metadata["room_predictor"]["candidates"]["count"] == COMPLETION_CANDIDATES
     with pytest.raises(InputError, match="candidates"):
         Completer(candidates=0)
 

@@ -1,4 +1,5 @@
-"""Best-of-K generation: count-neutral scores of candidate layouts and their calibration file."""
+"""Best-of-K: count-neutral scores of generated candidate layouts and their calibration file;
+the median-room-count choice of completion."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from sgpredict.rooms.candidates import (
     build_calibration,
     candidate_scores,
     load_calibration,
+    median_count_candidate,
 )
 
 SHA = "ab" * 32
@@ -72,3 +74,13 @@ def test_calibration_file_round_trip_and_clear_errors(tmp_path):
         load_calibration(tmp_path / "missing.json")
     with pytest.raises(InputError, match="calibration samples"):
         build_calibration([layout(2, 0.0)], SHA, candidates=4, made_by="test")
+
+
+def test_median_count_candidate_keeps_the_first_sample_of_the_median_count():
+    assert median_count_candidate([5]) == 0
+    assert median_count_candidate([8, 6, 11]) == 0
+    assert median_count_candidate([7, 8, 7]) == 0
+    assert median_count_candidate([5, 8, 8]) == 1
+    assert median_count_candidate([9, 4, 6, 7]) == 2  # lower median of an even count
+    with pytest.raises(ValueError):
+        median_count_candidate([])

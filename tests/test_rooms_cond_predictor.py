@@ -82,9 +82,11 @@ def test_conditional_checkpoint_completes_both_ways_and_keeps_observed_rooms(tmp
             assert meta["conditioning"] == how
             assert ("cfg_scale" in meta) == (how == "observation")
         outputs[how] = [r.polygon for r in done[0].rooms]
-    # observation runs were told the scene (B rows), zero-shot runs nothing
+    # observation runs were told the scene (one row per sample and candidate), zero-shot
+    # runs nothing
+    k = pred.completion_candidates
     assert [o is not None for o in seen] == [True, True, False, False]
-    assert seen[0].batch_size == 2 and seen[1].batch_size == 2
+    assert seen[0].batch_size == 2 * k and seen[1].batch_size == 2 * k
     assert seen[0].nodes.abs().sum() > 0
     assert outputs["observation"] != outputs["zero-shot"]  # the observation changes the sample
 

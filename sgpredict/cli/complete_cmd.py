@@ -89,12 +89,13 @@ def register(app: typer.Typer) -> None:
             help="diffusion: also add rooms around an input whose rooms are all fully observed "
             "(by default such a closed input gets new rooms only in the gaps of its building)",
         ),
-        candidates: int = typer.Option(
-            1,
+        candidates: int | None = typer.Option(
+            None,
             "--candidates",
             min=1,
-            help="diffusion: layouts sampled per hypothesis, the most compact for its room "
-            "count kept (best-of-K)",
+            show_default=False,
+            help="diffusion: layouts sampled per hypothesis, the one of median room count kept "
+            "(best-of-K; default 3; 1: every sample as it comes)",
         ),
         stream: bool = typer.Option(
             False,

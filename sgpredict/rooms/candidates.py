@@ -1,4 +1,6 @@
-"""Best-of-K generation: which of K cleaned-up candidate layouts to keep (ours).
+"""Best-of-K: which of K candidate layouts to keep (ours).
+
+**Generation** keeps the most compact of K cleaned-up candidates, for its room count.
 
 A generated layout the clean-up could not make compact is a poor sample: apartments tile a
 compact footprint (the synthetic ones cover 97 % of their bounding box, the bundled model's
@@ -16,6 +18,14 @@ compared (also count-neutral, but fewer candidates take part).
 
 The calibration is a small JSON file next to the room checkpoint (``rooms_candidates.json``),
 bound to the checkpoint by its SHA-256 and made by ``python -m tools.calibrate_candidates``.
+
+**Completion** keeps the candidate whose room count is the median of the K samples' counts
+(:func:`median_count_candidate`), chosen from the network's samples before any is decoded.
+The room count is what a single sample gets most wrong against the truth: the samples' counts
+are right on average but spread, and the median of K is the choice that minimises the
+expected absolute count error. On masked validation inputs the median of 3 takes the
+absolute room-count error from 1.46 to 1.17 and footprint IoU from 0.387 to 0.398
+(docs/results.md, "Best-of-K completion").
 """
 
 from __future__ import annotations
@@ -33,6 +43,9 @@ from ..schema import SceneGraph
 
 FORMAT = "sgpredict.candidate_calibration"
 FILENAME = "rooms_candidates.json"
+
+#: Candidates sampled per completion by default (the median room count of 3 is kept).
+COMPLETION_CANDIDATES = 3
 
 
 class CandidateCalibration(BaseModel):
@@ -156,3 +169,13 @@ def pick_candidate(
     }
     meta["room_predictor"] = info
     return chosen.model_copy(update={"metadata": meta})
+
+
+def median_count_candidate(room_counts: Sequence[int]) -> int:
+    """Index of the candidate to keep among completions with ``room_counts`` rooms: the first
+    whose count is the median (the lower median for an even number of candidates)."""
+    if not room_counts:
+        raise ValueError("no candidates")
+    counts = np.asarray(room_counts)
+    median = np.sort(counts)[(len(counts) - 1) // 2]
+    return int(np.flatnonzero(counts == median)[0])

@@ -53,7 +53,7 @@ from .model import GraphState, RoomDiffusion, labels_to_continuous
 DEFAULT_RHO_STEPS = 10
 
 #: Observation conditioning (ours) applies rho in the last 200 steps of the 1,000-step chain
-#: (the last fifth of the respaced steps: 6 of a completion's 30), so that the network redraws
+#: (the last fifth of the respaced steps: 4 of a completion's 20), so that the network redraws
 #: the rest of the layout around the completed partial rooms (the first 192 masked validation
 #: inputs, 50 steps, 10 guidance iterations: FID 17.8 with 10, 17.5 with 100, 16.3 with 200;
 #: docs/results.md).
@@ -63,9 +63,9 @@ OBSERVATION_RHO_STEPS = 200
 #: default (generation and zero-shot completion keep the model's default, 50 for the bundled
 #: one). On the 500 masked validation inputs, 20 to 50 steps are level within the spread of two
 #: sampling seeds (FID 12.3-13.9, footprint IoU 0.38-0.40), and 10 steps break the room graph
-#: (degree MMD x0.01 0.54 against 0.02-0.05); 30 keeps three times the knee's steps at three
-#: fifths of the room layer's time (docs/results.md).
-OBSERVATION_STEPS = 30
+#: (degree MMD x0.01 0.54 against 0.02-0.05); 20 keeps twice the knee's steps, so that the
+#: three candidates of a best-of-3 completion cost about what one did at 30 (docs/results.md).
+OBSERVATION_STEPS = 20
 
 #: How a completion is conditioned on its input: ``zero-shot`` (the paper's replacement of the
 #: known parts at every reverse step, any model) or ``observation`` (a conditional model is

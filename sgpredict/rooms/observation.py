@@ -115,6 +115,12 @@ class Observation:
             self.edges.expand(batch, *self.edges.shape[1:]).clone(),
         )
 
+    def repeat_each(self, times: int) -> Observation:
+        """Each scene's row ``times`` times in a row (B * times rows, scene b's at b * times..)."""
+        return Observation(
+            self.nodes.repeat_interleave(times, dim=0), self.edges.repeat_interleave(times, dim=0)
+        )
+
     def to(self, device: torch.device | str) -> Observation:
         return Observation(self.nodes.to(device), self.edges.to(device))
 

@@ -12,7 +12,8 @@ autoencoder. It
 * cleans the layout up with a list of named steps (:mod:`sgpredict.rooms.cleanup`): the
   ``completion`` preset for :meth:`RoomPredictor.complete`, ``generation`` for
   :meth:`RoomPredictor.generate`, or the paper's ``raw`` decoding,
-* in generation keeps the best of K cleaned-up candidates (:mod:`sgpredict.rooms.candidates`).
+* keeps one of K candidates (:mod:`sgpredict.rooms.candidates`): in generation the most
+  compact cleaned-up layout, in completion the sample of median room count.
 
 Completion conditioning (:data:`sgpredict.rooms.conditioning.CONDITIONINGS`): ``zero-shot``
 is the paper's replacement of the known parts at every reverse step; ``observation`` (a
@@ -57,8 +58,14 @@ from ..errors import InputError
 from ..geometry.postprocess import PostprocessSettings
 from ..schema import SceneGraph
 from . import cleanup as cleanup_steps
+from .candidates import (
+    COMPLETION_CANDIDATES,
+    CandidateCalibration,
+    load_calibration,
+    median_count_candidate,
+    pick_candidate,
+)
 from .candidates import FILENAME as CALIBRATION_FILENAME
-from .candidates import CandidateCalibration, load_calibration, pick_candidate
 from .checkpoint import DEFAULT_SAMPLING_STEPS, load_room_model
 from .conditioning import (
     DEFAULT_RHO_STEPS,
@@ -71,7 +78,7 @@ from .conditioning import (
     resolve_conditioning,
 )
 from .decoding import SlotDecoder, ToPolygon, postprocess_to_polygon
-from .encoding import ShapeCodecLike
+from .encoding import EMPTY_LABEL, ShapeCodecLike
 from .guidance import DEFAULT_GUIDANCE, LayoutGuidance
 from .model import RoomDiffusion, SampleOutput
 from .observation import Observation, observe_scene
@@ -138,8 +145,9 @@ class RoomPredictor:
         #: None: the plain chain.
         self.guidance = guidance
         self.candidates = candidates
-        #: Best-of-K for completion: candidates sampled per returned completion (1: none).
-        self.completion_candidates = 1
+        #: Best-of-K for completion: candidates sampled per returned completion, the median
+        #: room count kept (1: none).
+        self.completion_candidates = COMPLETION_CANDIDATES
         self.calibration = calibration
         self.completion_steps: tuple[cleanup_steps.Step, ...] = ()
         self.generation_steps: tuple[cleanup_steps.Step, ...] = ()
@@ -335,33 +343,32 @@ class RoomPredictor:
     ) -> list[SceneGraph]:
         """``num_samples`` completions of the room layer of ``scene`` (see module docstring).
 
-        ``candidates`` (default :attr:`completion_candidates`): completions sampled and
-        cleaned up per returned one, of which the one with the most compact footprint for its
-        room count is kept (:func:`~sgpredict.rooms.candidates.pick_candidate`)."""
+        ``candidates`` K (default :attr:`completion_candidates`): layouts sampled per returned
+        completion, of which the one with the median room count is decoded and returned
+        (:func:`~sgpredict.rooms.candidates.median_count_candidate`); 1 returns every sample
+        as it comes. ``batch_size`` counts network rows, candidates included."""
         k_cand = self._completion_k(candidates)
-        if k_cand > 1:
-            tried = self.complete(scene, num_samples * k_cand, seed, steps, batch_size, 1)
-            return [pick_candidate(tried[i * k_cand : (i + 1) * k_cand], self.calibration)
-                    for i in range(num_samples)]  # fmt: skip
         self._check_size([scene])
         steps = self.sampling_steps(steps, completion=True)
         gen = torch.Generator().manual_seed(int(seed))
         prepared = self._prepare(scene)
+        obs = self._observe([scene], [prepared])
+        per_batch = max(1, batch_size // k_cand)
         results: list[SceneGraph] = []
-        for start in range(0, num_samples, batch_size):
-            b = min(batch_size, num_samples - start)
-            cond = self.condition_of(prepared, b)
-            obs = self._observe([scene], [prepared])
+        for start in range(0, num_samples, per_batch):
+            b = min(per_batch, num_samples - start)
+            rows = b * k_cand  # row i * K + j: candidate j of completion start + i
             t0 = time.perf_counter()
             out = self.model.sample(
-                b, steps=steps, generator=gen, condition=cond, device=self.device,
-                guidance=self.guidance, observation=None if obs is None else obs.repeat(b),
-                cfg_scale=self.cfg_scale,
+                rows, steps=steps, generator=gen, condition=self.condition_of(prepared, rows),
+                device=self.device, guidance=self.guidance,
+                observation=None if obs is None else obs.repeat(rows), cfg_scale=self.cfg_scale,
             )  # fmt: skip
             sample_s = time.perf_counter() - t0
-            for k in range(b):
-                results.append(self._completed(scene, prepared, out, k, steps, seed,
-                                               start + k, sample_s / b))  # fmt: skip
+            for i in range(b):
+                k, chosen = self._choose(out, i, k_cand)
+                results.append(self._completed(scene, prepared, out, k, steps, seed, start + i,
+                                               sample_s / b, chosen))  # fmt: skip
         return results
 
     def complete_many(
@@ -379,29 +386,28 @@ class RoomPredictor:
         see :meth:`complete` (``batch_size`` counts network rows, candidates included).
         """
         k_cand = self._completion_k(candidates)
-        if k_cand > 1:
-            repeated = [sc for sc in scenes for _ in range(k_cand)]  # K rows per scene
-            tried = self.complete_many(repeated, seed, steps, batch_size, 1)
-            return [pick_candidate(tried[i * k_cand : (i + 1) * k_cand], self.calibration)
-                    for i in range(len(scenes))]  # fmt: skip
         scenes = list(scenes)
         self._check_size(scenes)
         steps = self.sampling_steps(steps, completion=True)
         gen = torch.Generator().manual_seed(int(seed))
+        per_batch = max(1, batch_size // k_cand)
         results: list[SceneGraph] = []
-        for start in range(0, len(scenes), batch_size):
-            chunk = scenes[start : start + batch_size]
+        for start in range(0, len(scenes), per_batch):
+            chunk = scenes[start : start + per_batch]
             preps = [self._prepare(sc) for sc in chunk]
-            cond = Condition.concat([self.condition_of(p, 1) for p in preps])
+            cond = Condition.concat([self.condition_of(p, k_cand) for p in preps])
             obs = self._observe(chunk, preps)
             t0 = time.perf_counter()
             out = self.model.sample(
-                len(chunk), steps=steps, generator=gen, condition=cond, device=self.device,
-                guidance=self.guidance, observation=obs, cfg_scale=self.cfg_scale,
+                len(chunk) * k_cand, steps=steps, generator=gen, condition=cond,
+                device=self.device, guidance=self.guidance,
+                observation=None if obs is None else obs.repeat_each(k_cand),
+                cfg_scale=self.cfg_scale,
             )  # fmt: skip
             per = (time.perf_counter() - t0) / len(chunk)
-            for k, (sc, prep) in enumerate(zip(chunk, preps, strict=True)):
-                results.append(self._completed(sc, prep, out, k, steps, seed, 0, per))
+            for i, (sc, prep) in enumerate(zip(chunk, preps, strict=True)):
+                k, chosen = self._choose(out, i, k_cand)
+                results.append(self._completed(sc, prep, out, k, steps, seed, 0, per, chosen))
         return results
 
     # ------------------------------------------------------------------ internals
@@ -410,6 +416,20 @@ class RoomPredictor:
         if k < 1:
             raise InputError(f"candidates must be at least 1, got {k}")
         return k
+
+    @staticmethod
+    def _choose(out: SampleOutput, i: int, k_cand: int) -> tuple[int, dict | None]:
+        """(row of ``out``, how it was chosen) of completion ``i``, whose ``k_cand``
+        candidates are rows i * K .. i * K + K - 1: the median room count of the samples
+        (None: one candidate, nothing to choose)."""
+        if k_cand == 1:
+            return i, None
+        rows = out.labels[i * k_cand : (i + 1) * k_cand]  # (K, N)
+        counts = [int(c) for c in (rows != EMPTY_LABEL).sum(dim=1)]
+        j = median_count_candidate(counts)
+        return i * k_cand + j, {
+            "count": k_cand, "chosen": j, "rule": "median_room_count", "rooms": counts,
+        }  # fmt: skip
 
     def _check_size(self, scenes: list[SceneGraph]) -> None:
         for i, scene in enumerate(scenes):
@@ -437,11 +457,13 @@ class RoomPredictor:
 
     def _completed(
         self, scene, prepared, out: SampleOutput, k: int, steps: int, seed: int, index: int,
-        seconds: float,
+        seconds: float, chosen: dict | None = None,
     ) -> SceneGraph:  # fmt: skip
         decoded = self.decoder().completion(scene, prepared, out, k, self.completion_steps)
         metadata = dict(scene.metadata)
         metadata["room_predictor"] = self._meta(steps, seed, index, decoded.dropped, seconds)
+        if chosen is not None:
+            metadata["room_predictor"]["candidates"] = chosen
         return SceneGraph(
             format=scene.format,
             version=scene.version,
