@@ -1,10 +1,11 @@
 """Latency and throughput of `sgpredict complete` (rooms, objects and post-processing).
 
 Completes N partial scenes of the masked synthetic test split one at a time, as a user would
-(one scene per call, K = 1 unless ``--candidates``), and prints per-scene latency (p50, p95,
-max) and the throughput.
+(one scene per call, with `complete`'s defaults unless flags say otherwise: best of 3
+candidates, one torch thread), and prints per-scene latency (p50, p95, max) and the
+throughput.
 
-Run: .venv/bin/python benchmarks/complete.py --n 1024 [--method diffusion] [--threads 2]
+Run: .venv/bin/python benchmarks/complete.py --n 1024 [--method diffusion] [--candidates K]
 (needs data/synth/test_masked from `sgpredict data mask`, and the bundled checkpoints)
 """
 
@@ -31,12 +32,16 @@ def main() -> None:
     parser.add_argument("--no-objects", action="store_true")
     parser.add_argument("--steps", type=int, default=None)
     parser.add_argument(
-        "--candidates", type=int, default=1, help="diffusion: best-of-K (complete --candidates)"
+        "--candidates",
+        type=int,
+        default=None,
+        help="diffusion: best-of-K (complete --candidates; default the predictor's)",
     )
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument(
+        "--threads", type=int, default=None, help="torch CPU threads (default: complete's, 1)"
+    )
     parser.add_argument("--checkpoints", type=Path, default=None)
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
     files = sorted(args.partial.glob("*.json"))[: args.n]
     if not files:
         raise SystemExit(f"no partial scenes in {args.partial}: run `sgpredict data mask` first")
@@ -46,6 +51,7 @@ def main() -> None:
         with_objects=not args.no_objects,
         steps=args.steps,
         candidates=args.candidates,
+        **({} if args.threads is None else {"threads": args.threads}),
     )
     t_load = time.perf_counter()
     completer.rooms  # noqa: B018  load the models before timing
@@ -67,7 +73,7 @@ def main() -> None:
     p = lambda q: latencies[min(len(latencies) - 1, int(q * len(latencies)))]  # noqa: E731
     print(
         f"method={args.method} objects={not args.no_objects} steps={args.steps or 'default'} "
-        f"candidates={args.candidates} threads={args.threads} scenes={len(files)}"
+        f"candidates={args.candidates} threads={torch.get_num_threads()} scenes={len(files)}"
     )
     print(
         f"latency per scene: p50 {statistics.median(latencies):.3f} s, p95 {p(0.95):.3f} s, "

@@ -94,7 +94,7 @@ def run_method(
     steps: int | None,
     checkpoints: Path | None = None,
     guidance: bool | None = None,
-    candidates: int = 1,
+    candidates: int | None = None,
     conditioning: str | None = None,
     rho_steps: int | None = None,
     pin_partial_centres: bool | None = None,
@@ -102,6 +102,7 @@ def run_method(
     sample_seed: int = 0,
     without_steps: tuple[str, ...] = (),
     closed_min_rooms: int | None = None,
+    cfg_scale: float = 1.0,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
@@ -113,8 +114,9 @@ def run_method(
             manhattan=m,
             checkpoints=checkpoints,
             guidance=guidance if method == "diffusion" else None,
-            candidates=candidates if method == "diffusion" else 1,
+            candidates=candidates if method == "diffusion" else None,
             conditioning=conditioning if method == "diffusion" else None,
+            cfg_scale=cfg_scale if method == "diffusion" else 1.0,
         )
         for m in set(manhattan.values()) or {True}
     }
@@ -238,8 +240,9 @@ def main() -> None:
         default=None,
         help="diffusion: observation or zero-shot (default: the model's)",
     )
-    parser.add_argument("--candidates", type=int, default=1,
-                        help="diffusion: best-of-K completion (Completer.candidates)")  # fmt: skip
+    parser.add_argument("--candidates", type=int, default=None,
+                        help="diffusion: best-of-K completion (Completer.candidates; default "
+                        "the predictor's)")  # fmt: skip
     parser.add_argument("--rho-steps", type=int, default=None,
                         help="diffusion: union steps of the 1,000-step chain (default: the "
                         "conditioning's, 200 observation / 10 zero-shot)")  # fmt: skip
@@ -270,6 +273,9 @@ def main() -> None:
     parser.add_argument("--closed-min-rooms", type=int, default=None,
                         help="diffusion: ClosedInput's min_rooms (inputs of fewer rooms are "
                         "never taken for a whole building; default: the preset's)")  # fmt: skip
+    parser.add_argument("--cfg-scale", type=float, default=1.0,
+                        help="diffusion: classifier-free guidance scale of observation "
+                        "conditioning (1: the conditional output alone)")  # fmt: skip
     parser.add_argument("--without", default="",
                         help="diffusion: comma-separated clean-up steps to leave out of the "
                         "completion preset (e.g. fill-notches)")  # fmt: skip
@@ -353,6 +359,7 @@ def main() -> None:
             args.sample_seed,
             tuple(n for n in args.without.split(",") if n),
             args.closed_min_rooms,
+            args.cfg_scale,
         )
         print(
             f"{method}: {runs[method]['completed']} completed, "

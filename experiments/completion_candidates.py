@@ -13,9 +13,15 @@ truth). No rule looks at the full scenes:
 * ``max-compact``: the plainly most compact footprint;
 * ``consensus``: the candidate whose footprint (union of its rooms) has the largest mean IoU
   with the other candidates' (a minimum-Bayes-risk choice for footprint IoU);
-* ``label-consensus``: the same with the IoU taken per room category, summed over categories.
+* ``label-consensus``: the same with the IoU taken per room category, summed over categories;
+* ``median-count``: among the candidates whose room count is the median of the K counts (the
+  lower median for even K), the ``consensus`` one (a minimum-Bayes-risk choice for the
+  absolute room-count error first, then for footprint IoU);
+* ``median-first``: the first candidate whose room count is that median (the default of
+  ``complete``, which counts the network's non-empty slots instead, before decoding any
+  candidate).
 
-The two consensus rules need at least 3 candidates (with 2 both agree equally) and are skipped
+The consensus rules need at least 3 candidates (with 2 both agree equally) and are skipped
 for smaller k.
 
 ``--k`` evaluates the rules on the first k candidates only (several values: one row each).
@@ -94,6 +100,14 @@ def choose(rule: str, cands: Sequence[SceneGraph], calibration: CandidateCalibra
         return int(np.argmax(_mean_agreement(regions, _iou)))
     if rule == "label-consensus":
         return int(np.argmax(_mean_agreement(cands, _label_iou)))
+    if rule == "median-count":
+        counts = np.array([len(c.rooms) for c in cands])
+        median = np.sort(counts)[(len(counts) - 1) // 2]
+        agreement = _mean_agreement([_region(c) for c in cands], _iou)
+        return int(np.argmax(np.where(counts == median, agreement, -np.inf)))
+    if rule == "median-first":
+        counts = np.array([len(c.rooms) for c in cands])
+        return int(np.flatnonzero(counts == np.sort(counts)[(len(counts) - 1) // 2])[0])
     raise SystemExit(f"unknown rule {rule!r}")
 
 
@@ -105,6 +119,7 @@ def main() -> None:
     ap.add_argument("--k", default="4", help="comma-separated candidate counts to evaluate")
     ap.add_argument("--rules", default="first,compact,max-compact,consensus,label-consensus")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--steps", type=int, default=None, help="reverse steps (default: complete's)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--reuse", action="store_true", help="keep candidates already written")
@@ -114,7 +129,7 @@ def main() -> None:
     K = args.candidates
     cand_dir = args.out / "candidates"
     cand_dir.mkdir(parents=True, exist_ok=True)
-    completer = Completer(method="diffusion", with_objects=False)
+    completer = Completer(method="diffusion", with_objects=False, candidates=1, steps=args.steps)
     per_batch = max(1, 64 // K)
     t0 = time.perf_counter()
     for b, start in enumerate(range(0, len(files), per_batch)):
@@ -140,7 +155,8 @@ def main() -> None:
     results = {}
     for k in (int(x) for x in args.k.split(",")):
         for rule in args.rules.split(","):
-            if (k == 1 and rule != "first") or (k < 3 and rule.endswith("consensus")):
+            needs_three = rule.endswith(("consensus", "median-count", "median-first"))
+            if (k == 1 and rule != "first") or (k < 3 and needs_three):
                 continue
             gen_dir = args.out / f"k{k}_{rule}"
             gen_dir.mkdir(parents=True, exist_ok=True)
