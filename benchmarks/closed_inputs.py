@@ -3,7 +3,7 @@
 A closed input has every room fully observed and no partly seen room, so it has no frontier to
 grow from. For the first ``--n`` scenes of a masked folder (``sgpredict data mask``), this
 completes, with the bundled room model and the completion defaults (room layer only, 64 scenes
-per network batch):
+per call):
 
 * ``full``: each full scene with every room observed (the truth adds no room);
 * ``one_hidden``: each full scene with one room (a seeded draw) and its connections and
@@ -70,6 +70,10 @@ def main() -> None:
     parser.add_argument("--checkpoints", type=Path, default=None)
     parser.add_argument("--min-inside", type=float, action="append", default=[],
                         help="also run ClosedInput(min_inside=X) (repeatable)")  # fmt: skip
+    parser.add_argument("--candidates", type=int, default=None,
+                        help="best-of-K (default: the predictor's)")  # fmt: skip
+    parser.add_argument("--steps", type=int, default=None,
+                        help="reverse steps (default: completion's)")  # fmt: skip
     args = parser.parse_args()
     torch.set_num_threads(1)
     completer = Completer(method="diffusion", with_objects=False, checkpoints=args.checkpoints)
@@ -89,7 +93,10 @@ def main() -> None:
             predictor.completion_steps = steps
             done: list[SceneGraph] = []
             for b, start in enumerate(range(0, len(scenes), 64)):
-                done += predictor.complete_many(scenes[start : start + 64], seed=1000 * b)
+                done += predictor.complete_many(
+                    scenes[start : start + 64], seed=1000 * b, steps=args.steps,
+                    candidates=args.candidates,
+                )  # fmt: skip
             new = [sum(r.id.startswith("pred_") for r in d.rooms) for d in done]
             row = {
                 "inputs": kind,

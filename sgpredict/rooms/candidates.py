@@ -23,9 +23,10 @@ bound to the checkpoint by its SHA-256 and made by ``python -m tools.calibrate_c
 (:func:`median_count_candidate`), chosen from the network's samples before any is decoded.
 The room count is what a single sample gets most wrong against the truth: the samples' counts
 are right on average but spread, and the median of K is the choice that minimises the
-expected absolute count error. On masked validation inputs the median of 3 takes the
-absolute room-count error from 1.46 to 1.17 and footprint IoU from 0.387 to 0.398
-(docs/results.md, "Best-of-K completion").
+expected absolute count error. On the 500 masked validation inputs, 3 candidates at 20
+reverse steps against one sample at 30: absolute room-count error 1.21 against 1.49,
+footprint IoU 0.399 against 0.392; the price is a narrower spread of counts over many inputs
+(KID 3.43 against 3.28; docs/results.md, "Best-of-3 completion").
 """
 
 from __future__ import annotations
