@@ -49,7 +49,7 @@ from sgpredict.geometry.polygons import to_shapely
 from sgpredict.io.json import dump_scene, load_scene
 from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
 from sgpredict.pipeline import Completer
-from sgpredict.rooms.candidates import CandidateCalibration, pick_candidate
+from sgpredict.rooms.candidates import CandidateCalibration, median_count_candidate, pick_candidate
 from sgpredict.schema import SceneGraph
 
 
@@ -106,8 +106,7 @@ def choose(rule: str, cands: Sequence[SceneGraph], calibration: CandidateCalibra
         agreement = _mean_agreement([_region(c) for c in cands], _iou)
         return int(np.argmax(np.where(counts == median, agreement, -np.inf)))
     if rule == "median-first":
-        counts = np.array([len(c.rooms) for c in cands])
-        return int(np.flatnonzero(counts == np.sort(counts)[(len(counts) - 1) // 2])[0])
+        return median_count_candidate([len(c.rooms) for c in cands])
     raise SystemExit(f"unknown rule {rule!r}")
 
 
