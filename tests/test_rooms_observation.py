@@ -398,3 +398,14 @@ def test_training_and_completion_build_the_same_observation(tmp_path):
     assert torch.allclose(test.nodes[0, : len(kept)], nodes[kept], atol=1e-5)
     # and the example's clean geometry is in the same frame as the completion's
     assert torch.allclose(batch["centres"][0, kept], geometry[:, :2].float(), atol=1e-5)
+
+
+def test_repeat_each_keeps_each_scenes_rows_together():
+    """Best-of-K completion lays candidate j of scene b at row b * K + j, so the observation
+    must repeat each scene in place (not tile the batch)."""
+    nodes = torch.arange(2.0)[:, None, None].expand(2, 3, 4)  # scene b: all b
+    edges = torch.arange(2.0)[:, None, None, None].expand(2, 3, 3, 2)
+    rep = Observation(nodes, edges).repeat_each(3)
+    assert rep.batch_size == 6
+    assert rep.nodes[:, 0, 0].tolist() == [0, 0, 0, 1, 1, 1]
+    assert rep.edges[:, 0, 0, 0].tolist() == [0, 0, 0, 1, 1, 1]
