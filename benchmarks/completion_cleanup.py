@@ -6,13 +6,15 @@ the completer's default), once per clean-up in ``--cleanups``. The seed fixes th
 the clean-ups see the same network output:
 
 * ``completion``: the ``completion`` preset;
-* ``completion+fill``: then free regions of the layout's bounding box up to the default notch
-  area given to the new rooms around them (:class:`~sgpredict.rooms.cleanup.FillNotches`);
-* ``completion+fill+forest``: as ``completion+fill``, the sampled connections reduced to their
-  maximum-belief spanning forest before the pieces are joined
-  (:class:`~sgpredict.rooms.cleanup.JoinGraph` with ``break_cycles``; the input's connections
-  are kept), the decoding of the ``generation`` preset;
-* ``generation``: the ``generation`` preset as it is (pieces joined through shared walls first).
+* ``completion+forest``: the sampled connections reduced to their maximum-belief spanning
+  forest before the pieces are joined (:class:`~sgpredict.rooms.cleanup.JoinGraph` with
+  ``break_cycles``; the input's connections are kept), the graph decoding of ``generation``;
+* ``completion+wall-join``: as ``completion+forest``, the pieces joined through rooms that
+  share a wall first (``generation``'s join rule);
+* ``generation``: the ``generation`` preset as it is;
+* ``completion+fillA`` (A = 8, 12, 16, 20, 24, 32, 1000): the ``completion`` preset with free
+  regions of up to A m^2 filled (:class:`~sgpredict.rooms.cleanup.FillNotches`) instead of
+  its own notch area.
 
 Each clean-up's completions are written to ``OUT/NAME/`` (one file per input, the input's
 name) for ``sgpredict evaluate``; one JSON line per clean-up is printed with the mean footprint
@@ -43,6 +45,7 @@ from sgpredict.rooms.cleanup import (
     PRESETS,
     FillNotches,
     JoinGraph,
+    replace,
     without,
 )
 
@@ -51,9 +54,13 @@ from ._common import mean_connected_gap, mean_room_area, share_connected
 _BASE = without("completion", JoinGraph)
 CLEANUPS = {
     "completion": PRESETS["completion"],
-    "completion+fill": (*_BASE, FillNotches(), JoinGraph()),
-    "completion+fill+forest": (*_BASE, FillNotches(), JoinGraph(break_cycles=True)),
-    "generation": (*_BASE, FillNotches(), JoinGraph(GENERATION_JOIN_RULE, break_cycles=True)),
+    "completion+forest": (*_BASE, JoinGraph(break_cycles=True)),
+    "completion+wall-join": (*_BASE, JoinGraph(GENERATION_JOIN_RULE, break_cycles=True)),
+    "generation": PRESETS["generation"],
+    **{
+        f"completion+fill{area}": replace("completion", FillNotches(max_area=float(area)))
+        for area in (8, 12, 16, 20, 24, 32, 1000)
+    },
 }
 
 

@@ -106,6 +106,13 @@ GENERATION_JOIN_RULE = "wall-hubs"
 MIN_CLIPPED_FRACTION = 0.25
 #: Rooms left smaller than this (m^2) by the clipping are dropped.
 MIN_CLIPPED_AREA = 0.5
+#: :attr:`FillNotches.max_area` of completion (m^2): twice generation's. A completion's new
+#: rooms are placed around a fixed input, so they leave larger free regions in its bounding box
+#: (27 m^2 per input on 200 masked validation inputs, the full scenes 3 m^2). On those inputs
+#: FID / KID x0.001 12.2 / 4.8 with generation's 8 m^2, 11.8 / 3.8 with 12, 11.6 / 3.4 with 16,
+#: 11.8 / 3.9 with 20, 12.8 / 5.2 with 32 (larger regions go to rooms that grow past the data's
+#: sizes; ``benchmarks/completion_cleanup.py``).
+COMPLETION_NOTCH_MAX_AREA = 16.0
 
 
 @dataclass
@@ -519,7 +526,7 @@ PRESETS: dict[str, tuple[Step, ...]] = {
         Align(),
         Clip(),
         SnapWalls(),
-        FillNotches(),
+        FillNotches(max_area=COMPLETION_NOTCH_MAX_AREA),
         JoinGraph(),
     ),
     "generation": (
