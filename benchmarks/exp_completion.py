@@ -103,6 +103,7 @@ def run_method(
     without_steps: tuple[str, ...] = (),
     closed_min_rooms: int | None = None,
     cfg_scale: float = 1.0,
+    notch_area: float | None = None,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
@@ -135,6 +136,8 @@ def run_method(
             if closed_min_rooms is not None and closed is not None:
                 closed = dataclasses.replace(closed, min_rooms=closed_min_rooms)
                 kept = cleanup.replace(kept, closed)
+            if notch_area is not None and cleanup.find(kept, cleanup.FillNotches) is not None:
+                kept = cleanup.replace(kept, cleanup.FillNotches(max_area=notch_area))
             completer.rooms.completion_steps = kept
     failures, times = [], []
     files = sorted(partial_dir.glob("*.json"))
@@ -276,6 +279,9 @@ def main() -> None:
     parser.add_argument("--cfg-scale", type=float, default=1.0,
                         help="diffusion: classifier-free guidance scale of observation "
                         "conditioning (1: the conditional output alone)")  # fmt: skip
+    parser.add_argument("--notch-area", type=float, default=None,
+                        help="diffusion: the largest free region (m^2) the completion clean-up "
+                        "fills (default: the preset's, COMPLETION_NOTCH_MAX_AREA)")  # fmt: skip
     parser.add_argument("--without", default="",
                         help="diffusion: comma-separated clean-up steps to leave out of the "
                         "completion preset (e.g. fill-notches)")  # fmt: skip
@@ -360,6 +366,7 @@ def main() -> None:
             tuple(n for n in args.without.split(",") if n),
             args.closed_min_rooms,
             args.cfg_scale,
+            args.notch_area,
         )
         print(
             f"{method}: {runs[method]['completed']} completed, "
