@@ -17,7 +17,9 @@ the clean-ups see the same network output:
   its own notch area.
 
 Each clean-up's completions are written to ``OUT/NAME/`` (one file per input, the input's
-name) for ``sgpredict evaluate``; one JSON line per clean-up is printed with the mean footprint
+name) for ``sgpredict evaluate``, and, when the inputs folder has a ``full`` folder beside it
+(as ``sgpredict data mask`` writes), the inputs and their full scenes to ``OUT/partial/`` and
+``OUT/ref/``; one JSON line per clean-up is printed with the mean footprint
 compactness (union area over bounding-box area; the synthetic apartments average 0.97), the
 share of scenes whose room graph is connected, the mean gap between connected rooms (m) and
 the mean room area (m^2).
@@ -79,6 +81,12 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     files = sorted(iter_scene_files(args.inputs), key=lambda p: p.name)[: args.n]
     scenes = [load_scene(f) for f in files]
+    full = Path(args.inputs).parent / "full"  # the full scenes beside `sgpredict data mask` inputs
+    if full.is_dir():
+        for sub, source in (("ref", full), ("partial", Path(args.inputs))):
+            (Path(args.out) / sub).mkdir(parents=True, exist_ok=True)
+            for f in files:
+                dump_scene(load_scene(source / f.name), Path(args.out) / sub / f.name)
     completer = Completer(
         checkpoints=Path(args.checkpoints) if args.checkpoints else None,
         with_objects=False,
