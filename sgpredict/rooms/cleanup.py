@@ -111,7 +111,8 @@ MIN_CLIPPED_AREA = 0.5
 #: (27 m^2 per input on 200 masked validation inputs, the full scenes 3 m^2). On those inputs
 #: FID / KID x0.001 12.2 / 4.8 with generation's 8 m^2, 11.8 / 3.8 with 12, 11.6 / 3.4 with 16,
 #: 11.8 / 3.9 with 20, 12.8 / 5.2 with 32 (larger regions go to rooms that grow past the data's
-#: sizes; ``benchmarks/completion_cleanup.py``).
+#: sizes; ``benchmarks/completion_cleanup.py``); on all 500, 8.33 / 3.43 with 8 m^2 and
+#: 8.34 / 2.81 with 16, footprint IoU 0.399 / 0.404 (``benchmarks/exp_completion.py``).
 COMPLETION_NOTCH_MAX_AREA = 16.0
 
 
