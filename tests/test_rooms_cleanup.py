@@ -135,6 +135,20 @@ def test_presets_and_compositions():
         cleanup.resolve([object()])
 
 
+def test_completion_fills_larger_notches_than_generation():
+    # an L of two new rooms beside an observed one: the free corner of the bounding box is
+    # 3 x 4 = 12 m^2, above generation's notch area and within completion's
+    observed, a, b = box(0, 0, 4, 4), box(4, 0, 7, 4), box(0, 4, 4, 8)
+    filled = {}
+    for preset in ("completion", "generation"):
+        lay = layout([observed, a, b], fixed=[True, False, False])
+        cleanup.find(PRESETS[preset], FillNotches)(lay)
+        assert np.array_equal(lay.polygons[0], observed)
+        filled[preset] = sum(to_shapely(p).area for p in lay.polygons)
+    assert filled["generation"] == pytest.approx(16 + 12 + 16)
+    assert filled["completion"] == pytest.approx(16 + 12 + 16 + 12)  # the corner given away
+
+
 def test_completion_aligns_new_walls_with_the_observed_rooms_before_clipping():
     # a new room whose walls stand 0.15-0.2 m off the observed rooms' wall lines: aligned first,
     # it is clipped to a clean rectangle (unaligned, the clean-up leaves it a 0.2 m strip under
