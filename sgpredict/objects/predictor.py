@@ -178,6 +178,8 @@ class ObjectPredictor:
         One generator seeded with ``seed`` drives the whole call, so a scene's result depends
         on the other scenes of the call (for one scene this is exactly :meth:`furnish`).
         """
+        if steps is not None and not 1 <= int(steps) <= self.model.cfg.num_steps:
+            raise InputError(f"steps must be in 1..{self.model.cfg.num_steps}, got {steps}")
         outs = [scene.model_copy(deep=True) for scene in scenes]
         targets: list[tuple[int, object, list[SceneObject]]] = []
         for i, out in enumerate(outs):
