@@ -52,7 +52,11 @@ class Completer:
     checkpoints: Path | None = None
     device: str = "cpu"
     with_objects: bool = True
+    #: Reverse diffusion steps of both layers (None: each model's own; a completion under
+    #: observation conditioning runs fewer room steps, ``OBSERVATION_STEPS``).
     steps: int | None = None
+    #: Reverse steps of the object layer alone (None: ``steps``).
+    object_steps: int | None = None
     #: Post-processing of decoded rooms: Manhattan projection (axis-aligned data such as
     #: 3D-FRONT and the synthetic set) or not (real scans); None = the checkpoint's setting.
     manhattan: bool | None = None
@@ -101,6 +105,9 @@ class Completer:
             raise InputError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
         if self.candidates is not None and int(self.candidates) < 1:
             raise InputError(f"--candidates must be at least 1, got {self.candidates}")
+        for flag, value in (("--steps", self.steps), ("--object-steps", self.object_steps)):
+            if value is not None and int(value) < 1:
+                raise InputError(f"{flag} must be at least 1, got {value}")
 
     def _set_threads(self) -> None:
         if self.threads is not None and self.device == "cpu":
@@ -200,7 +207,9 @@ class Completer:
         completed = []
         for i, sample in enumerate(samples):
             if self.with_objects:
-                sample = self.objects.furnish(sample, seed=seed + 7919 * (i + 1), steps=self.steps)
+                sample = self.objects.furnish(
+                    sample, seed=seed + 7919 * (i + 1), steps=self._object_steps
+                )
             completed.append(self._finish(scene, sample, i, seed))
         return completed
 
@@ -224,7 +233,7 @@ class Completer:
             scenes, seed=seed, steps=self.steps, batch_size=batch_size
         )
         if self.with_objects:
-            samples = self.objects.furnish_many(samples, seed=seed + 7919, steps=self.steps)
+            samples = self.objects.furnish_many(samples, seed=seed + 7919, steps=self._object_steps)
         return [self._finish(sc, sample, 0, seed) for sc, sample in zip(scenes, samples,
                                                                         strict=True)]  # fmt: skip
 
@@ -292,7 +301,7 @@ class Completer:
             t1 = time.perf_counter()
             if self.with_objects:
                 samples = self.objects.furnish_many(
-                    samples, seed=chunk_seed + 7919, steps=self.steps
+                    samples, seed=chunk_seed + 7919, steps=self._object_steps
                 )
             t2 = time.perf_counter()
             for (i, k), sample in zip(chunk, samples, strict=True):
@@ -305,6 +314,10 @@ class Completer:
             if progress is not None:
                 progress(len(chunk))
         return results
+
+    @property
+    def _object_steps(self) -> int | None:
+        return self.steps if self.object_steps is None else self.object_steps
 
     def _add_time(self, key: str, seconds: float) -> None:
         self.timings[key] = self.timings.get(key, 0.0) + seconds
@@ -324,7 +337,9 @@ class Completer:
         out = []
         for i, scene in enumerate(scenes):
             if self.with_objects:
-                scene = self.objects.furnish(scene, seed=seed + 7919 * (i + 1), steps=self.steps)
+                scene = self.objects.furnish(
+                    scene, seed=seed + 7919 * (i + 1), steps=self._object_steps
+                )
             out.append(self._finish(SceneGraph(), scene, i, seed))
         return out
 
@@ -334,7 +349,7 @@ class Completer:
         objects, which come back unchanged; nothing is placed on top of them."""
         if not scene.rooms:
             raise InputError("the scene has no rooms to furnish")
-        result = self.objects.furnish(scene, seed=seed, steps=self.steps)
+        result = self.objects.furnish(scene, seed=seed, steps=self._object_steps)
         metadata = dict(result.metadata)
         metadata["furnish"] = {"seed": seed, "objects": "diffusion"}
         result = result.model_copy(update={"metadata": metadata})

@@ -85,6 +85,28 @@ def test_furnish_without_rooms_is_an_input_error(tiny_completer):
         tiny_completer.furnish(SceneGraph(), seed=0)
 
 
+def test_object_steps_set_the_object_layer_alone_and_are_checked(tiny_completer, monkeypatch):
+    from sgpredict.errors import InputError
+
+    scene = toy_scenes(1, seed=5)[0].model_copy(update={"objects": []}, deep=True)
+    seen: list[int | None] = []
+    sample = tiny_completer.objects.model.sample
+    monkeypatch.setattr(
+        tiny_completer.objects.model,
+        "sample",
+        lambda *a, steps=None, **k: seen.append(steps) or sample(*a, steps=steps, **k),
+    )
+    both = Completer(_objects=tiny_completer.objects, steps=4)
+    alone = Completer(_objects=tiny_completer.objects, steps=4, object_steps=2)
+    both.furnish(scene, seed=0)
+    alone.furnish(scene, seed=0)
+    assert seen == [4, 2]
+    with pytest.raises(InputError, match="--object-steps must be at least 1"):
+        Completer(object_steps=0)
+    with pytest.raises(InputError, match=r"steps must be in 1\.\.100, got 0"):
+        tiny_completer.objects.furnish(scene, seed=0, steps=0)  # 0 is not "the default"
+
+
 def test_cli_furnish_bundled_model_stdin_stdout_and_json(tmp_path: Path):
     source = SceneGraph.model_validate_json(EXAMPLE.read_text())
     res = run_cli("furnish", "-", "-o", "-", "--seed", "2", stdin=EXAMPLE.read_bytes())

@@ -51,6 +51,11 @@ def register(app: typer.Typer) -> None:
             help="reverse diffusion steps of both layers (default: each model's own; "
             "fewer room steps under observation conditioning)",
         ),
+        object_steps: int = typer.Option(
+            None,
+            "--object-steps",
+            help="reverse steps of the object layer alone (default: --steps)",
+        ),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda, ..."),
         checkpoints: Path = typer.Option(None, "--checkpoints", help="folder of checkpoints"),
         source_format: str = typer.Option("auto", "--from", help=f"input format: {FORMAT_NAMES}"),
@@ -155,6 +160,7 @@ def register(app: typer.Typer) -> None:
                 device=device,
                 with_objects=not no_objects,
                 steps=steps,
+                object_steps=object_steps,
                 manhattan=manhattan_value,
                 raw=raw,
                 guidance=guide,

@@ -22,7 +22,12 @@ def register(app: typer.Typer) -> None:
         output: Path = typer.Option(..., "-o", "--output", help="output folder (or a .jsonl file)"),
         count: int = typer.Option(16, "-n", "--num", help="number of scenes"),
         seed: int = typer.Option(0, "--seed", help="random seed"),
-        steps: int = typer.Option(None, "--steps", help="reverse diffusion steps"),
+        steps: int = typer.Option(None, "--steps", help="reverse diffusion steps of both layers"),
+        object_steps: int = typer.Option(
+            None,
+            "--object-steps",
+            help="reverse steps of the object layer alone (default: --steps)",
+        ),
         batch_size: int = typer.Option(64, "--batch-size", help="scenes per batch"),
         device: str = typer.Option("cpu", "--device"),
         checkpoints: Path = typer.Option(None, "--checkpoints", help="folder of checkpoints"),
@@ -54,6 +59,7 @@ def register(app: typer.Typer) -> None:
             device=device,
             with_objects=not no_objects,
             steps=steps,
+            object_steps=object_steps,
             raw=raw,
             guidance=guide,
         )
