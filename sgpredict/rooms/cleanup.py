@@ -32,9 +32,9 @@ observed space of a completion is kept free), ``completion`` and ``generation``.
 ``completion`` the new rooms' walls are also aligned with their neighbours' before clipping
 (the walls of the observed rooms and completed partial rooms are the anchors: on 500 masked
 validation inputs FID 8.8 -> 8.0, KID 4.2 -> 3.3; docs/results.md); in generation alignment
-does not help sampled layouts under the clean-up, and ``completion`` fills larger free
-regions (up to :data:`COMPLETION_NOTCH_MAX_AREA`; generation's 8 m^2 leaves the gaps that new
-rooms placed around a fixed input open). Otherwise the two presets differ in the room graph
+does not help sampled layouts under the clean-up, and ``completion`` fills free regions of
+up to :data:`COMPLETION_NOTCH_MAX_AREA` (new rooms placed around a fixed input leave larger
+gaps than generation's 8 m^2 closes). Otherwise the two presets differ in the room graph
 only: ``generation`` first reduces the sampled connections to their
 maximum-belief spanning forest and joins pieces through shared walls first (in completion
 that made the degree distribution further from the truth on masked validation scenes, while
