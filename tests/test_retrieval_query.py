@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import shapely
 from shapely.geometry import Polygon
 
 from sgpredict.baselines.retrieval import RetrievalCompleter, RetrievalIndex, _rotate
@@ -86,6 +87,37 @@ def test_retrieval_index_round_trip(tmp_path, apartment):
     (tmp_path / "bad.gz").write_bytes(b"not gzip")
     with pytest.raises(InputError, match="not a gzipped retrieval index"):
         RetrievalIndex.load(tmp_path / "bad.gz")
+
+
+def test_retrieval_index_names_the_bad_entry(tmp_path):
+    import gzip
+
+    good = '{"rooms":[["a","kitchen",[[0,0],[2,0],[2,2],[0,2]]]],"edges":[]}'
+    for line, why in (
+        ('{"rooms":[["a","kitchen",[[0,0],[2,0]]]],"edges":[]}', "at least 3"),
+        ('{"rooms":[["a","hangar",[[0,0],[2,0],[2,2]]]],"edges":[]}', "unknown room label"),
+        ('{"rooms":[["a","kitchen",[[0,0],[2,0],[2,1e999]]]],"edges":[]}', "finite"),
+        ('{"edges":[]}', "bad retrieval index entry"),
+    ):
+        path = tmp_path / "index.jsonl.gz"
+        path.write_bytes(gzip.compress(f"{good}\n{line}\n".encode()))
+        with pytest.raises(InputError, match=rf"index.jsonl.gz:2: .*{why}"):
+            RetrievalIndex.load(path)
+
+
+def test_reference_footprint_is_the_aligned_training_scene_with_the_input(apartment, partial):
+    shift = np.array([3.0, -2.0])
+    index = RetrievalIndex([moved(apartment, 1, shift)])
+    footprint = RetrievalCompleter(index).reference_footprint(partial)
+    truth = shapely.union_all([Polygon(r.polygon) for r in apartment.rooms])
+    seen = shapely.union_all([Polygon(r.polygon) for r in partial.rooms])
+    assert footprint.intersection(seen).area == pytest.approx(seen.area)
+    # the retrieved scene, rotated and shifted back onto the input, is the true building
+    assert footprint.intersection(truth).area / footprint.union(truth).area > 0.95
+    nothing_seen = partial.model_copy(
+        update={"rooms": [r.model_copy(update={"status": "predicted"}) for r in partial.rooms]}
+    )
+    assert RetrievalCompleter(index).reference_footprint(nothing_seen) is None
 
 
 def test_sample_paths():

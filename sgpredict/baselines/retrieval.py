@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import shapely
 from shapely.geometry import Polygon
+from shapely.geometry.base import BaseGeometry
 
 from ..errors import InputError
 from ..geometry.polygons import clean_polygon, hole_free_piece, union_polygons
@@ -58,23 +59,22 @@ class RetrievalIndex:
     def __init__(self, scenes: Iterable[SceneGraph]) -> None:
         self.entries: list[_IndexedScene] = []
         for scene in scenes:
-            rooms = tuple(
-                (r.id, r.label, np.asarray(r.polygon, dtype=np.float64))
-                for r in scene.rooms
-                if r.label is not None
+            entry = _entry(
+                [(r.id, r.label, r.polygon) for r in scene.rooms if r.label is not None],
+                [(e.source, e.target) for e in scene.connections],
             )
-            if not rooms:
-                continue
-            counts = np.zeros(len(ROOM_LABELS))
-            for _, label, _ in rooms:
-                counts[ROOM_LABELS.index(label)] += 1
-            ids = {rid for rid, _, _ in rooms}
-            edges = tuple(
-                (e.source, e.target)
-                for e in scene.connections
-                if e.source in ids and e.target in ids
-            )
-            self.entries.append(_IndexedScene(rooms, edges, counts))
+            if entry is not None:
+                self.entries.append(entry)
+        self._finish()
+
+    @classmethod
+    def _from_entries(cls, entries: list[_IndexedScene]) -> RetrievalIndex:
+        index = cls.__new__(cls)
+        index.entries = entries
+        index._finish()
+        return index
+
+    def _finish(self) -> None:
         if not self.entries:
             raise InputError("retrieval index: no training scene with labelled rooms")
         self.label_counts = np.stack([e.label_counts for e in self.entries])  # (S, 17)
@@ -114,21 +114,49 @@ class RetrievalIndex:
             text = gzip.decompress(path.read_bytes()).decode()
         except (OSError, EOFError) as exc:
             raise InputError(f"{path}: not a gzipped retrieval index ({exc})") from exc
-        scenes = []
+        # Entries are checked here rather than built as SceneGraphs: the index is read on
+        # every completion that selects by footprint, and the schema would take seconds.
+        entries = []
         for lineno, line in enumerate(text.splitlines(), start=1):
             if not line.strip():
                 continue
             try:
                 raw = json.loads(line)
-                rooms = [
-                    Room(id=rid, label=label, polygon=[tuple(p) for p in poly])
-                    for rid, label, poly in raw["rooms"]
-                ]
-                connections = [Connection(source=a, target=b) for a, b in raw["edges"]]
+                rooms = []
+                for rid, label, poly in raw["rooms"]:
+                    if label not in ROOM_LABELS:
+                        raise ValueError(f"unknown room label {label!r}")
+                    rooms.append((str(rid), label, poly))
+                entry = _entry(rooms, [(str(a), str(b)) for a, b in raw["edges"]])
             except (ValueError, KeyError, TypeError) as exc:
                 raise InputError(f"{path}:{lineno}: bad retrieval index entry ({exc})") from exc
-            scenes.append(SceneGraph(rooms=rooms, connections=connections))
-        return cls(scenes)
+            if entry is not None:
+                entries.append(entry)
+        return cls._from_entries(entries)
+
+
+def _entry(
+    rooms: Sequence[tuple[str, str, Sequence[Sequence[float]]]], edges: Sequence[tuple[str, str]]
+) -> _IndexedScene | None:
+    """An index entry from (id, label, polygon) rooms and (source, target) connections
+    (those between listed rooms kept); None without rooms. ValueError for a polygon that is
+    not at least 3 finite (x, y) points."""
+    kept = []
+    for rid, label, poly in rooms:
+        points = np.asarray(poly, dtype=np.float64)
+        if points.ndim != 2 or points.shape[0] < 3 or points.shape[1] != 2:
+            raise ValueError(f"room {rid!r}: a polygon needs at least 3 (x, y) points")
+        if not np.isfinite(points).all():
+            raise ValueError(f"room {rid!r}: polygon coordinates must be finite")
+        kept.append((rid, label, points))
+    if not kept:
+        return None
+    counts = np.zeros(len(ROOM_LABELS))
+    for _, label, _ in kept:
+        counts[ROOM_LABELS.index(label)] += 1
+    ids = {rid for rid, _, _ in kept}
+    pairs = tuple((a, b) for a, b in edges if a in ids and b in ids)
+    return _IndexedScene(tuple(kept), pairs, counts)
 
 
 def _rotate(points: np.ndarray, k: int) -> np.ndarray:
@@ -250,6 +278,23 @@ class RetrievalCompleter:
                         )
         ranked = sorted(best_per_entry.values(), key=lambda h: (-h.score, h.entry))
         return ranked[:top]
+
+    def reference_footprint(self, scene: SceneGraph) -> BaseGeometry | None:
+        """The footprint of the best-aligned training scene together with the rooms of
+        ``scene`` (metres, the scene's frame): the building a completion of ``scene`` should
+        cover, for choosing among sampled completions
+        (:class:`sgpredict.rooms.candidates.FootprintReference`). None when the scene has
+        no observed or partial room or no training scene aligns."""
+        if not any(r.status in ("observed", "partial") for r in scene.rooms):
+            return None
+        hyps = self.rank(scene, top=1)
+        if not hyps:
+            return None
+        hyp = hyps[0]
+        entry = self.index.entries[hyp.entry]
+        polys = [_rotate(poly, hyp.rotation) + hyp.offset for _, _, poly in entry.rooms]
+        polys += [np.asarray(r.polygon, dtype=np.float64) for r in scene.rooms]
+        return shapely.make_valid(shapely.union_all([Polygon(p) for p in polys]))
 
     # -- composition -----------------------------------------------------------------------
     def _compose(self, scene: SceneGraph, hyp: _Hypothesis) -> SceneGraph:
