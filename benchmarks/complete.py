@@ -1,11 +1,12 @@
 """Latency and throughput of `sgpredict complete` (rooms, objects and post-processing).
 
 Completes N partial scenes of the masked synthetic test split one at a time, as a user would
-(one scene per call, with `complete`'s defaults unless flags say otherwise: best of 3
-candidates, one torch thread), and prints per-scene latency (p50, p95, max) and the
-throughput.
+(one scene per call, with `complete`'s defaults unless flags say otherwise: best of 4
+candidates chosen by footprint, one torch thread), and prints per-scene latency (p50, p95,
+max) and the throughput.
 
 Run: .venv/bin/python benchmarks/complete.py --n 1024 [--method diffusion] [--candidates K]
+[--selection footprint|count]
 (needs data/synth/test_masked from `sgpredict data mask`, and the bundled checkpoints)
 """
 
@@ -38,6 +39,12 @@ def main() -> None:
         help="diffusion: best-of-K (complete --candidates; default the predictor's)",
     )
     parser.add_argument(
+        "--selection",
+        default=None,
+        choices=["footprint", "count"],
+        help="diffusion: which candidate is kept (complete --selection; default footprint)",
+    )
+    parser.add_argument(
         "--threads", type=int, default=None, help="torch CPU threads (default: complete's, 1)"
     )
     parser.add_argument("--checkpoints", type=Path, default=None)
@@ -51,6 +58,7 @@ def main() -> None:
         with_objects=not args.no_objects,
         steps=args.steps,
         candidates=args.candidates,
+        selection=args.selection if args.method == "diffusion" else None,
         **({} if args.threads is None else {"threads": args.threads}),
     )
     t_load = time.perf_counter()
@@ -73,7 +81,8 @@ def main() -> None:
     p = lambda q: latencies[min(len(latencies) - 1, int(q * len(latencies)))]  # noqa: E731
     print(
         f"method={args.method} objects={not args.no_objects} steps={args.steps or 'default'} "
-        f"candidates={args.candidates} threads={torch.get_num_threads()} scenes={len(files)}"
+        f"candidates={args.candidates} selection={args.selection} "
+        f"threads={torch.get_num_threads()} scenes={len(files)}"
     )
     print(
         f"latency per scene: p50 {statistics.median(latencies):.3f} s, p95 {p(0.95):.3f} s, "

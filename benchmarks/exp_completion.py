@@ -104,6 +104,7 @@ def run_method(
     closed_min_rooms: int | None = None,
     cfg_scale: float = 1.0,
     notch_area: float | None = None,
+    selection: str | None = None,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
@@ -116,6 +117,7 @@ def run_method(
             checkpoints=checkpoints,
             guidance=guidance if method == "diffusion" else None,
             candidates=candidates if method == "diffusion" else None,
+            selection=selection if method == "diffusion" else None,
             conditioning=conditioning if method == "diffusion" else None,
             cfg_scale=cfg_scale if method == "diffusion" else 1.0,
         )
@@ -243,6 +245,13 @@ def main() -> None:
         default=None,
         help="diffusion: observation or zero-shot (default: the model's)",
     )
+    parser.add_argument(
+        "--selection",
+        default=None,
+        choices=["footprint", "count"],
+        help="diffusion: which candidate is kept (Completer.selection; default: "
+        "footprint with the checkpoint folder's retrieval index)",
+    )
     parser.add_argument("--candidates", type=int, default=None,
                         help="diffusion: best-of-K completion (Completer.candidates; default "
                         "the predictor's)")  # fmt: skip
@@ -367,6 +376,7 @@ def main() -> None:
             args.closed_min_rooms,
             args.cfg_scale,
             args.notch_area,
+            args.selection,
         )
         print(
             f"{method}: {runs[method]['completed']} completed, "

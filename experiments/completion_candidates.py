@@ -5,7 +5,7 @@ completion (``Completer(method="diffusion")``, room layer only, K rows per input
 batch), writes every candidate to ``OUT/candidates/NAME__cJ.json``, then keeps one candidate
 per input by each rule of ``--rules`` and evaluates the kept set against the full scenes with
 ``evaluate --partial --truth`` (FID and KID, the other paper metrics, accuracy against the
-truth). No rule looks at the full scenes:
+truth). The rules:
 
 * ``first``: candidate 0 (what K = 1 gives, with these seeds);
 * ``compact``: the shipped best-of-K rule (:func:`sgpredict.rooms.candidates.pick_candidate`,
@@ -17,12 +17,19 @@ truth). No rule looks at the full scenes:
 * ``median-count``: among the candidates whose room count is the median of the K counts (the
   lower median for even K), the ``consensus`` one (a minimum-Bayes-risk choice for the
   absolute room-count error first, then for footprint IoU);
-* ``median-first``: the first candidate whose room count is that median (the default of
-  ``complete``, which counts the network's non-empty slots instead, before decoding any
-  candidate).
+* ``median-first``: the first candidate whose room count is that median (``complete
+  --selection count``, which counts the network's non-empty slots instead, before decoding
+  any candidate);
+* ``reference``: among the candidates within one room of that median, the one whose
+  footprint has the largest IoU with the reference footprint of the input (the training
+  layout that best fits its observed rooms, aligned to them: the retrieval index of the
+  checkpoint folder). The default of ``complete`` makes this choice from a footprint
+  estimated before decoding;
+* ``oracle``: the candidate whose footprint has the largest IoU with the true building. It
+  looks at the full scene: an upper bound of what any rule could keep, not a rule.
 
 The consensus rules need at least 3 candidates (with 2 both agree equally) and are skipped
-for smaller k.
+for smaller k. Apart from ``oracle`` no rule looks at the full scenes.
 
 ``--k`` evaluates the rules on the first k candidates only (several values: one row each).
 
@@ -49,7 +56,12 @@ from sgpredict.geometry.polygons import to_shapely
 from sgpredict.io.json import dump_scene, load_scene
 from sgpredict.metrics.report import EvaluateOptions, evaluate, table_values
 from sgpredict.pipeline import Completer
-from sgpredict.rooms.candidates import CandidateCalibration, median_count_candidate, pick_candidate
+from sgpredict.rooms.candidates import (
+    CandidateCalibration,
+    footprint_agreement_candidate,
+    median_count_candidate,
+    pick_candidate,
+)
 from sgpredict.schema import SceneGraph
 
 
@@ -85,8 +97,15 @@ def _mean_agreement(cands: Sequence[SceneGraph], agree: Callable) -> np.ndarray:
     return (m.sum(axis=1) - 1.0) / max(k - 1, 1)
 
 
-def choose(rule: str, cands: Sequence[SceneGraph], calibration: CandidateCalibration | None) -> int:
-    """Index of the candidate ``rule`` keeps."""
+def choose(
+    rule: str,
+    cands: Sequence[SceneGraph],
+    calibration: CandidateCalibration | None,
+    reference=None,
+    truth: SceneGraph | None = None,
+) -> int:
+    """Index of the candidate ``rule`` keeps (``reference``: the input's reference footprint;
+    ``truth``: its full scene, for ``oracle`` only)."""
     if rule == "first" or len(cands) == 1:
         return 0
     if rule == "compact":
@@ -107,6 +126,17 @@ def choose(rule: str, cands: Sequence[SceneGraph], calibration: CandidateCalibra
         return int(np.argmax(np.where(counts == median, agreement, -np.inf)))
     if rule == "median-first":
         return median_count_candidate([len(c.rooms) for c in cands])
+    if rule == "reference":
+        if reference is None:
+            return median_count_candidate([len(c.rooms) for c in cands])
+        j, _ = footprint_agreement_candidate(
+            [_region(c) for c in cands], reference, [len(c.rooms) for c in cands]
+        )
+        return j
+    if rule == "oracle":
+        assert truth is not None
+        true_region = _region(truth)
+        return int(np.argmax([_iou(_region(c), true_region) for c in cands]))
     raise SystemExit(f"unknown rule {rule!r}")
 
 
@@ -150,11 +180,12 @@ def main() -> None:
             if not link.exists():
                 os.symlink((src / f.name).resolve(), link)
     calibration = completer.rooms.calibration
+    references: dict = {}  # input -> its reference footprint (computed once)
     options = EvaluateOptions(fid=True, seed=0)
     results = {}
     for k in (int(x) for x in args.k.split(",")):
         for rule in args.rules.split(","):
-            needs_three = rule.endswith(("consensus", "median-count", "median-first"))
+            needs_three = rule.endswith(("consensus", "median-count", "median-first", "reference"))
             if (k == 1 and rule != "first") or (k < 3 and needs_three):
                 continue
             gen_dir = args.out / f"k{k}_{rule}"
@@ -162,7 +193,14 @@ def main() -> None:
             counts = []
             for f in files:
                 cands = [load_scene(cand_dir / f"{f.stem}__c{j}.json") for j in range(k)]
-                j = choose(rule, cands, calibration)
+                reference = truth = None
+                if rule == "reference":
+                    reference = references.setdefault(
+                        f.stem, completer.rooms.reference.reference_footprint(load_scene(f))
+                    )
+                if rule == "oracle":
+                    truth = load_scene(full_dir / f.name)
+                j = choose(rule, cands, calibration, reference, truth)
                 counts.append(len(cands[j].rooms))
                 target = gen_dir / f.name
                 if target.is_symlink() or target.exists():

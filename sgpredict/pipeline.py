@@ -38,6 +38,12 @@ METHODS: tuple[str, ...] = ("diffusion", "retrieval")
 #: Per-run timings that predictors record in their metadata, kept out of the output files:
 #: metadata key -> key of :attr:`Completer.timings` (summed over the completed scenes).
 TIMING_KEYS = {"sampling_seconds_per_scene": "room_network_s"}
+#: The retrieval index of a checkpoint folder (the retrieval baseline; the reference footprint
+#: of the diffusion completion's ``footprint`` selection).
+RETRIEVAL_INDEX = "retrieval_index.jsonl.gz"
+#: Training scenes the reference of the ``footprint`` selection aligns to each input (the
+#: retrieval baseline's own is 120; fewer keep a completion fast).
+REFERENCE_RETRIEVAL_CANDIDATES = 20
 
 
 @dataclass
@@ -85,10 +91,16 @@ class Completer:
     conditioning: str | None = None
     cfg_scale: float = 1.0
     #: Diffusion completion, best-of-K: room layouts sampled per returned hypothesis, of which
-    #: the one with the median room count is decoded and kept
-    #: (:func:`sgpredict.rooms.candidates.median_count_candidate`); 1 keeps every sample; None
-    #: the predictor's default (:data:`sgpredict.rooms.candidates.COMPLETION_CANDIDATES`).
+    #: one is decoded and kept; 1 keeps every sample; None the selection rule's default
+    #: (:data:`~sgpredict.rooms.candidates.FOOTPRINT_CANDIDATES`,
+    #: :data:`~sgpredict.rooms.candidates.COMPLETION_CANDIDATES`).
     candidates: int | None = None
+    #: Which candidate a diffusion completion keeps (:data:`sgpredict.rooms.candidates.
+    #: SELECTIONS`): ``footprint``, the one whose footprint agrees best with the nearest
+    #: training layout aligned to the observed rooms (the folder's retrieval index); ``count``,
+    #: the median room count. None: ``footprint`` when the checkpoint folder has a retrieval
+    #: index, else ``count``.
+    selection: str | None = None
     #: Diffusion completion of a closed input (every room fully observed, no partial room):
     #: False keeps new rooms only in the gaps of the observed building (the clean-up's
     #: :class:`~sgpredict.rooms.cleanup.ClosedInput` step); True grows the building as if it
@@ -103,6 +115,13 @@ class Completer:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise InputError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+        if self.selection is not None:
+            from .rooms.candidates import SELECTIONS  # (imports torch: only when one is named)
+
+            if self.selection not in SELECTIONS:
+                raise InputError(
+                    f"unknown selection {self.selection!r}; choose one of {', '.join(SELECTIONS)}"
+                )
         if self.candidates is not None and int(self.candidates) < 1:
             raise InputError(f"--candidates must be at least 1, got {self.candidates}")
         for flag, value in (("--steps", self.steps), ("--object-steps", self.object_steps)):
@@ -144,6 +163,19 @@ class Completer:
                 )
                 if self.candidates is not None:
                     predictor.completion_candidates = int(self.candidates)
+                index = folder / RETRIEVAL_INDEX
+                if self.selection == "footprint" and not index.is_file():
+                    raise InputError(
+                        f"{folder}: no {RETRIEVAL_INDEX} for the footprint selection; "
+                        "use --selection count"
+                    )
+                if self.selection != "count" and index.is_file():
+                    from .baselines.retrieval import RetrievalCompleter, RetrievalIndex
+
+                    predictor.reference = RetrievalCompleter(
+                        RetrievalIndex.load(index), max_candidates=REFERENCE_RETRIEVAL_CANDIDATES
+                    )
+                predictor.selection = "count" if self.selection == "count" else "footprint"
                 if self.grow_closed:
                     from .rooms.cleanup import ClosedInput, without
 
@@ -154,9 +186,7 @@ class Completer:
             else:
                 from .baselines.retrieval import RetrievalCompleter, RetrievalIndex
 
-                self._rooms = RetrievalCompleter(
-                    RetrievalIndex.load(folder / "retrieval_index.jsonl.gz")
-                )
+                self._rooms = RetrievalCompleter(RetrievalIndex.load(folder / RETRIEVAL_INDEX))
         return self._rooms
 
     @property

@@ -40,6 +40,11 @@ CASES = {
         ["complete", PARTIAL, "-k", "2", "--seed", "1", "--steps", "3", "--no-objects"],
         "out.jsonl",
     ),
+    "complete_diffusion_count": (
+        ["complete", PARTIAL, "-k", "2", "--seed", "1", "--steps", "3", "--no-objects",
+         "--selection", "count"],
+        "out.jsonl",
+    ),  # fmt: skip
     "complete_diffusion_raw": (
         ["complete", PARTIAL, "--seed", "2", "--steps", "3", "--no-objects", "--raw"],
         "out.json",

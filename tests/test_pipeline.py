@@ -11,7 +11,7 @@ from sgpredict.checkpoints import bundled_checkpoint_dir
 from sgpredict.errors import InputError
 from sgpredict.io.json import load_scene
 from sgpredict.pipeline import Completer
-from sgpredict.rooms.candidates import COMPLETION_CANDIDATES
+from sgpredict.rooms.candidates import COMPLETION_CANDIDATES, FOOTPRINT_CANDIDATES
 from sgpredict.rooms.cleanup import PRESETS
 from sgpredict.schema import Room, SceneGraph, check_scene
 
@@ -240,7 +240,7 @@ def test_best_of_k_generation_keeps_the_most_compact_candidate():
 
 
 def test_best_of_k_completion_keeps_the_observation_and_the_median_room_count(partial):
-    completer = Completer(steps=5, with_objects=False, candidates=3)
+    completer = Completer(steps=5, with_objects=False, candidates=3, selection="count")
     for scenes in (completer.complete(partial, num_samples=2, seed=1),
                    completer.complete_many([partial, partial], seed=1)):  # fmt: skip
         assert len(scenes) == 2
@@ -259,10 +259,33 @@ def test_best_of_k_completion_keeps_the_observation_and_the_median_room_count(pa
                     assert by_id[room.id].polygon == room.polygon
     one = Completer(steps=5, with_objects=False, candidates=1).complete(partial, seed=1)[0]
     assert "candidates" not in one.metadata["room_predictor"]
-    default = Completer(steps=5, with_objects=False).complete(partial, seed=1)[0]
-    assert default.metadata["room_predictor"]["candidates"]["count"] == COMPLETION_CANDIDATES
+    count = Completer(steps=5, with_objects=False, selection="count").complete(partial, seed=1)
+    assert count[0].metadata["room_predictor"]["candidates"]["count"] == COMPLETION_CANDIDATES
     with pytest.raises(InputError, match="candidates"):
         Completer(candidates=0)
+
+
+def test_default_completion_selects_by_agreement_with_the_retrieved_footprint(partial, tmp_path):
+    """With the bundled retrieval index the candidate kept is the one whose footprint agrees
+    best with the aligned training layout; a folder without an index falls back to the count
+    rule, or says so when the footprint rule is asked for."""
+    completer = Completer(steps=5, with_objects=False)
+    done = completer.complete(partial, seed=1)[0]
+    info = done.metadata["room_predictor"]["candidates"]
+    assert info["rule"] == "footprint_agreement" and info["count"] == FOOTPRINT_CANDIDATES
+    assert len(info["agreement"]) == FOOTPRINT_CANDIDATES
+    assert all(0.0 <= a <= 1.0 for a in info["agreement"])
+    assert check_scene(done) == []
+    bare = tmp_path / "ck"
+    bare.mkdir()
+    for name in ("rooms.pt", "shape_ae.pt", "rooms_candidates.json"):
+        (bare / name).symlink_to(bundled_checkpoint_dir() / name)
+    fallback = Completer(steps=5, with_objects=False, checkpoints=bare).complete(partial, seed=1)
+    assert fallback[0].metadata["room_predictor"]["candidates"]["rule"] == "median_room_count"
+    with pytest.raises(InputError, match="no retrieval_index.jsonl.gz .* --selection count"):
+        _ = Completer(steps=5, with_objects=False, checkpoints=bare, selection="footprint").rooms
+    with pytest.raises(InputError, match="unknown selection 'best'"):
+        Completer(selection="best")
 
 
 def test_cli_generate_candidates(tmp_path):
@@ -306,4 +329,12 @@ def test_cli_complete_candidates(tmp_path):
     bad = run_cli_inprocess("complete", str(EXAMPLES / "apartment_partial.json"), "-o",
                             str(tmp_path / "x.json"), "--candidates", "0")  # fmt: skip
     assert bad.returncode != 0 and "--candidates" in bad.stderr
+    assert "Traceback" not in bad.stderr and not (tmp_path / "x.json").exists()
+    r = run_cli_inprocess("complete", str(EXAMPLES / "apartment_partial.json"), "-o", str(out),
+                          "--steps", "4", "--no-objects", "--selection", "count")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert '"median_room_count"' in out.read_text()
+    bad = run_cli_inprocess("complete", str(EXAMPLES / "apartment_partial.json"), "-o",
+                            str(tmp_path / "x.json"), "--selection", "best")  # fmt: skip
+    assert bad.returncode != 0 and "unknown selection 'best'" in bad.stderr
     assert "Traceback" not in bad.stderr and not (tmp_path / "x.json").exists()

@@ -1,16 +1,18 @@
 """Best-of-K: count-neutral scores of generated candidate layouts and their calibration file;
-the median-room-count choice of completion."""
+the footprint-agreement and median-room-count choices of completion."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import shapely
 
 from sgpredict.errors import InputError
 from sgpredict.rooms.candidates import (
     CandidateCalibration,
     build_calibration,
     candidate_scores,
+    footprint_agreement_candidate,
     load_calibration,
     median_count_candidate,
 )
@@ -84,3 +86,27 @@ def test_median_count_candidate_keeps_the_first_sample_of_the_median_count():
     assert median_count_candidate([9, 4, 6, 7]) == 2  # lower median of an even count
     with pytest.raises(ValueError):
         median_count_candidate([])
+
+
+def test_footprint_agreement_keeps_the_candidate_that_overlaps_the_reference_most():
+    reference = shapely.box(0, 0, 10, 6)
+    estimates = [
+        shapely.box(0, 0, 4, 6),  # inside, a third of it: IoU 0.4
+        shapely.box(-2, 0, 12, 6),  # covers it and more: IoU 60 / 84
+        shapely.box(0, 0, 10, 6),  # the reference itself
+        shapely.box(20, 20, 30, 26),  # elsewhere
+    ]
+    j, agreement = footprint_agreement_candidate(estimates, reference)
+    assert j == 2
+    assert agreement == pytest.approx([0.4, 60 / 84, 1.0, 0.0])
+    # ties keep the first; an empty estimate agrees with nothing
+    j, _ = footprint_agreement_candidate([shapely.box(0, 0, 5, 6)] * 2, reference)
+    assert j == 0
+    assert footprint_agreement_candidate([shapely.Polygon()], reference)[1] == [0.0]
+    with pytest.raises(ValueError, match="no candidates"):
+        footprint_agreement_candidate([], reference)
+    # with room counts, a candidate more than one room from the median count never wins
+    j, _ = footprint_agreement_candidate(estimates, reference, room_counts=[5, 6, 9, 6])
+    assert j == 1
+    j, _ = footprint_agreement_candidate(estimates, reference, room_counts=[5, 6, 7, 6])
+    assert j == 2

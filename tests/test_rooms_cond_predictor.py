@@ -15,6 +15,7 @@ from sgpredict.errors import InputError
 from sgpredict.geometry.sampling import sample_boundary
 from sgpredict.io.files import sha256_file
 from sgpredict.pipeline import Completer
+from sgpredict.rooms.candidates import COMPLETION_CANDIDATES, FOOTPRINT_CANDIDATES
 from sgpredict.rooms.checkpoint import save_room_checkpoint
 from sgpredict.rooms.cleanup import ClosedInput, find
 from sgpredict.rooms.conditioning import OBSERVATION_STEPS, Condition, resolve_conditioning
@@ -84,7 +85,8 @@ def test_conditional_checkpoint_completes_both_ways_and_keeps_observed_rooms(tmp
         outputs[how] = [r.polygon for r in done[0].rooms]
     # observation runs were told the scene (one row per sample and candidate), zero-shot
     # runs nothing
-    k = pred.completion_candidates
+    k = pred._completion_k(None)  # the default K of its rule (count: no reference)
+    assert k == COMPLETION_CANDIDATES
     assert [o is not None for o in seen] == [True, True, False, False]
     assert seen[0].batch_size == 2 * k and seen[1].batch_size == 2 * k
     assert seen[0].nodes.abs().sum() > 0
@@ -241,3 +243,59 @@ def test_grow_closed_lets_a_fully_observed_input_grow(tmp_path):
     ).rooms.completion_steps
     assert find(steps, ClosedInput) is None
     assert find(Completer(checkpoints=folder).rooms.completion_steps, ClosedInput) is not None
+
+
+class _Reference:
+    """A fixed reference footprint (or none), counting its calls."""
+
+    def __init__(self, footprint) -> None:
+        self.footprint = footprint
+        self.calls = 0
+
+    def reference_footprint(self, scene):
+        self.calls += 1
+        return self.footprint
+
+
+def test_footprint_selection_keeps_the_candidate_that_agrees_with_the_reference(tmp_path):
+    import shapely
+
+    pred = _predictor(tmp_path, observation=True)
+    scene = partial_scene()
+    seen = shapely.union_all([Polygon(r.polygon) for r in scene.rooms])
+    assert pred.completion_rule == "count"  # no reference: the median room count
+    pred.reference = _Reference(shapely.box(*seen.bounds).buffer(3.0))
+    assert pred.completion_rule == "footprint"
+    for done in (pred.complete(scene, num_samples=2, seed=4),
+                 pred.complete_many([scene, scene], seed=4)):  # fmt: skip
+        for c in done:
+            _kept(scene, c)
+            info = c.metadata["room_predictor"]["candidates"]
+            assert info["rule"] == "footprint_agreement"
+            assert info["count"] == FOOTPRINT_CANDIDATES
+            agreement = info["agreement"]
+            assert len(agreement) == FOOTPRINT_CANDIDATES
+            assert len(set(agreement)) > 1  # the candidates differ
+            counts = info["rooms"]
+            median = sorted(counts)[(len(counts) - 1) // 2]
+            kept = [a for a, c in zip(agreement, counts, strict=True) if abs(c - median) <= 1]
+            assert agreement[info["chosen"]] == max(kept)
+    assert pred.reference.calls == 3  # once per input scene
+    # the estimates cover the input's rooms
+    prep = pred._prepare(scene)
+    out = pred.model.sample(2, steps=4, generator=torch.Generator().manual_seed(0),
+                            condition=pred.condition_of(prep, 2),
+                            observation=pred._observe([scene], [prep]).repeat(2))  # fmt: skip
+    for est in pred.decoder().footprint_estimates(scene, prep, out, [0, 1]):
+        assert est.intersection(seen).area == pytest.approx(seen.area)
+    # no reference for this scene, or the count rule asked for: the median room count
+    pred.reference = _Reference(None)
+    info = pred.complete(scene, seed=4)[0].metadata["room_predictor"]["candidates"]
+    assert info["rule"] == "median_room_count" and info["count"] == FOOTPRINT_CANDIDATES
+    pred.selection = "count"
+    info = pred.complete(scene, seed=4)[0].metadata["room_predictor"]["candidates"]
+    assert info["rule"] == "median_room_count" and info["count"] == COMPLETION_CANDIDATES
+    assert pred.reference.calls == 1
+    pred.selection = "best"
+    with pytest.raises(InputError, match="unknown selection 'best'"):
+        pred.complete(scene)

@@ -99,8 +99,16 @@ def register(app: typer.Typer) -> None:
             "--candidates",
             min=1,
             show_default=False,
-            help="diffusion: layouts sampled per hypothesis, the one of median room count kept "
-            "(best-of-K; default 3; 1: every sample as it comes)",
+            help="diffusion: layouts sampled per hypothesis, one kept (best-of-K; default 8 "
+            "with --selection footprint, 3 with count; 1: every sample as it comes)",
+        ),
+        selection: str | None = typer.Option(
+            None,
+            "--selection",
+            show_default=False,
+            help="diffusion: which candidate is kept: footprint (the one whose footprint agrees "
+            "best with the nearest training layout aligned to the observed rooms; the default "
+            "when the checkpoint folder has a retrieval index) or count (the median room count)",
         ),
         stream: bool = typer.Option(
             False,
@@ -168,6 +176,7 @@ def register(app: typer.Typer) -> None:
                 conditioning=conditioning,
                 cfg_scale=cfg_scale,
                 candidates=candidates,
+                selection=selection,
                 grow_closed=grow_closed,
             )
 

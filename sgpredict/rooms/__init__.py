@@ -8,7 +8,7 @@
 * :mod:`.decoding`: a sample to rooms and connections;
 * :mod:`.cleanup`: the clean-up steps of decoded layouts and the presets ``raw``,
   ``completion``, ``generation``;
-* :mod:`.candidates`: best-of-K generation;
+* :mod:`.candidates`: best-of-K generation and completion;
 * :mod:`.checkpoint`: room-model checkpoints (config, save, load);
 * :mod:`.predictor`: :class:`RoomPredictor`, the public API (``generate``, ``complete``);
 * :mod:`.completer`: :class:`~.completer.RoomCompleter`, the interface the pipeline uses;

@@ -19,24 +19,36 @@ compared (also count-neutral, but fewer candidates take part).
 The calibration is a small JSON file next to the room checkpoint (``rooms_candidates.json``),
 bound to the checkpoint by its SHA-256 and made by ``python -m tools.calibrate_candidates``.
 
-**Completion** keeps the candidate whose room count is the median of the K samples' counts
-(:func:`median_count_candidate`), chosen from the network's samples before any is decoded.
-The room count is what a single sample gets most wrong against the truth: the samples' counts
-are right on average but spread, and the median of K is the choice that minimises the
-expected absolute count error. On the 500 masked validation inputs, 3 candidates at 20
-reverse steps against one sample at 30: absolute room-count error 1.21 against 1.49,
-footprint IoU 0.399 against 0.392; the price is a narrower spread of counts over many inputs
-(KID 3.43 against 3.28; docs/results.md, "Best-of-3 completion").
+**Completion** chooses from the network's samples before any is decoded, by one of two rules
+(:data:`SELECTIONS`):
+
+* ``footprint`` (the default where a reference is at hand): of the candidates within one
+  room of the median room count, the one whose footprint agrees best with a reference
+  footprint (:func:`footprint_agreement_candidate`). The
+  product's reference is the footprint of the training layout that best fits the observed
+  rooms, aligned to them (the retrieval index of the checkpoint folder,
+  :meth:`sgpredict.baselines.retrieval.RetrievalCompleter.reference_footprint`): a real
+  building around what was seen. A candidate's footprint is estimated from its slots
+  before decoding (the box of each new or partial room's decoded boundary, with the input's
+  rooms, :meth:`sgpredict.rooms.decoding.SlotDecoder.footprint_estimate`). The samples of
+  the network place unseen rooms widely apart; the best of 8 overlaps the true building
+  far more than a single sample (footprint IoU 0.61 against 0.40 on masked validation
+  inputs), and the reference finds much of that (docs/results.md, "Best-of-K completion");
+* ``count``: the candidate whose room count is the median of the K samples' counts
+  (:func:`median_count_candidate`). The samples' counts are right on average but spread,
+  and the median of K minimises the expected absolute count error.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
+import shapely
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from shapely.geometry.base import BaseGeometry
 
 from ..errors import InputError
 from ..geometry.footprint import footprint_compactness
@@ -45,8 +57,25 @@ from ..schema import SceneGraph
 FORMAT = "sgpredict.candidate_calibration"
 FILENAME = "rooms_candidates.json"
 
-#: Candidates sampled per completion by default (the median room count of 3 is kept).
+#: Candidates sampled per completion by default under the ``count`` rule (the median room
+#: count of 3 is kept).
 COMPLETION_CANDIDATES = 3
+#: Candidates sampled per completion by default under the ``footprint`` rule.
+FOOTPRINT_CANDIDATES = 4
+#: Rooms a candidate's count may differ from the median of the K counts and still be kept by
+#: the ``footprint`` rule.
+COUNT_SLACK = 1
+#: The completion selection rules (module docstring).
+SELECTIONS = ("footprint", "count")
+
+
+class FootprintReference(Protocol):
+    """What the ``footprint`` rule needs: a reference footprint of a partial scene."""
+
+    def reference_footprint(self, scene: SceneGraph) -> BaseGeometry | None:
+        """The footprint (metres, the scene's frame) a completion of ``scene`` should cover,
+        or None when there is none to give."""
+        ...
 
 
 class CandidateCalibration(BaseModel):
@@ -180,3 +209,32 @@ def median_count_candidate(room_counts: Sequence[int]) -> int:
     counts = np.asarray(room_counts)
     median = np.sort(counts)[(len(counts) - 1) // 2]
     return int(np.flatnonzero(counts == median)[0])
+
+
+def footprint_agreement(estimates: Sequence[BaseGeometry], reference: BaseGeometry) -> list[float]:
+    """IoU of each candidate's footprint estimate with the reference footprint."""
+    out = []
+    for est in estimates:
+        union = shapely.union(est, reference).area
+        inter = shapely.intersection(est, reference).area
+        out.append(0.0 if union <= 1e-12 else float(inter / union))
+    return out
+
+
+def footprint_agreement_candidate(
+    estimates: Sequence[BaseGeometry],
+    reference: BaseGeometry,
+    room_counts: Sequence[int] | None = None,
+) -> tuple[int, list[float]]:
+    """(index, agreements): the candidate whose footprint estimate has the highest IoU with
+    ``reference`` (the first on ties) and every candidate's IoU. With ``room_counts``, only
+    candidates within :data:`COUNT_SLACK` rooms of the median count
+    (:func:`median_count_candidate`) take part."""
+    if not estimates:
+        raise ValueError("no candidates")
+    agree = footprint_agreement(estimates, reference)
+    eligible = list(range(len(estimates)))
+    if room_counts is not None:
+        median = room_counts[median_count_candidate(room_counts)]
+        eligible = [j for j in eligible if abs(room_counts[j] - median) <= COUNT_SLACK]
+    return max(eligible, key=lambda j: (agree[j], -j)), agree

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+from shapely.geometry.base import BaseGeometry
 
 from ..geometry.polygons import clean_polygon, to_shapely
 from ..geometry.postprocess import PostprocessSettings, points_to_polygon
@@ -90,6 +91,37 @@ class SlotDecoder:
         pts = self.codec.decode(geom[:, 2:]).detach().cpu().numpy()  # (M, P, 2)
         centres = geom[:, :2].numpy() * CENTRE_SCALE + origin[None, :]  # (M, 2)
         return pts + centres[:, None, :]
+
+    def footprint_estimates(
+        self, scene: SceneGraph, prep: Prepared, out: SampleOutput, rows: Sequence[int]
+    ) -> list[BaseGeometry]:
+        """A quick footprint of each of completion samples ``rows`` of ``out``, before any
+        decoding or clean-up: the input's rooms with the box (2nd to 98th percentile) of the
+        decoded boundary of every non-empty new slot and of every input room that is not
+        fully observed. For choosing among candidates
+        (:func:`sgpredict.rooms.candidates.footprint_agreement_candidate`)."""
+        n_in = len(scene.rooms)
+        seen = shapely.union_all(
+            [to_shapely(np.asarray(r.polygon, dtype=np.float64)).buffer(0) for r in scene.rooms]
+        )
+        estimates = []
+        for k in rows:
+            labels = out.labels[k].tolist()
+            slots = [
+                i
+                for i in range(self.max_rooms)
+                if (i < n_in and prep.status[i] != "observed")
+                or (i >= n_in and labels[i] != EMPTY_LABEL)
+            ]
+            points = self.points(out, k, slots, prep.origin)  # (M, P, 2)
+            if len(slots):
+                lo = np.percentile(points, 2, axis=1)  # (M, 2)
+                hi = np.percentile(points, 98, axis=1)
+                boxes = shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1])
+                estimates.append(shapely.union_all([seen, *boxes]))
+            else:
+                estimates.append(seen)
+        return estimates
 
     def _new_layout(
         self, out: SampleOutput, k: int, origin: np.ndarray, fixed: list[np.ndarray]

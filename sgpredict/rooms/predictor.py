@@ -13,7 +13,9 @@ autoencoder. It
   ``completion`` preset for :meth:`RoomPredictor.complete`, ``generation`` for
   :meth:`RoomPredictor.generate`, or the paper's ``raw`` decoding,
 * keeps one of K candidates (:mod:`sgpredict.rooms.candidates`): in generation the most
-  compact cleaned-up layout, in completion the sample of median room count.
+  compact cleaned-up layout, in completion the sample whose footprint agrees best with a
+  reference footprint (:attr:`RoomPredictor.reference`; the pipeline gives the nearest
+  training layout), else the sample of median room count.
 
 Completion conditioning (:data:`sgpredict.rooms.conditioning.CONDITIONINGS`): ``zero-shot``
 is the paper's replacement of the known parts at every reverse step; ``observation`` (a
@@ -52,6 +54,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from shapely.geometry.base import BaseGeometry
 
 from ..checkpoints import verify_file
 from ..errors import InputError
@@ -60,7 +63,11 @@ from ..schema import SceneGraph
 from . import cleanup as cleanup_steps
 from .candidates import (
     COMPLETION_CANDIDATES,
+    FOOTPRINT_CANDIDATES,
+    SELECTIONS,
     CandidateCalibration,
+    FootprintReference,
+    footprint_agreement_candidate,
     load_calibration,
     median_count_candidate,
     pick_candidate,
@@ -145,9 +152,13 @@ class RoomPredictor:
         #: None: the plain chain.
         self.guidance = guidance
         self.candidates = candidates
-        #: Best-of-K for completion: candidates sampled per returned completion, the median
-        #: room count kept (1: none).
-        self.completion_candidates = COMPLETION_CANDIDATES
+        #: Best-of-K for completion (:mod:`sgpredict.rooms.candidates`): the rule that
+        #: chooses among the candidates (``footprint`` or ``count``); the reference footprint
+        #: the ``footprint`` rule compares with (without one, ``count`` is used); candidates
+        #: sampled per returned completion (None: the rule's default, 1: every sample).
+        self.selection = "footprint"
+        self.reference: FootprintReference | None = None
+        self.completion_candidates: int | None = None
         self.calibration = calibration
         self.completion_steps: tuple[cleanup_steps.Step, ...] = ()
         self.generation_steps: tuple[cleanup_steps.Step, ...] = ()
@@ -343,16 +354,18 @@ class RoomPredictor:
     ) -> list[SceneGraph]:
         """``num_samples`` completions of the room layer of ``scene`` (see module docstring).
 
-        ``candidates`` K (default :attr:`completion_candidates`): layouts sampled per returned
-        completion, of which the one with the median room count is decoded and returned
-        (:func:`~sgpredict.rooms.candidates.median_count_candidate`); 1 returns every sample
-        as it comes. ``batch_size`` counts network rows, candidates included."""
+        ``candidates`` K (default :attr:`completion_candidates`, else the rule's): layouts
+        sampled per returned completion, of which the one :attr:`completion_rule` chooses is
+        decoded and returned (the footprint that agrees best with :attr:`reference`, or the
+        median room count; :mod:`sgpredict.rooms.candidates`); 1 returns every sample as it
+        comes. ``batch_size`` counts network rows, candidates included."""
         k_cand = self._completion_k(candidates)
         self._check_size([scene])
         steps = self.sampling_steps(steps, completion=True)
         gen = torch.Generator().manual_seed(int(seed))
         prepared = self._prepare(scene)
         obs = self._observe([scene], [prepared])
+        reference = self._reference(scene, k_cand)
         per_batch = max(1, batch_size // k_cand)
         results: list[SceneGraph] = []
         for start in range(0, num_samples, per_batch):
@@ -366,7 +379,7 @@ class RoomPredictor:
             )  # fmt: skip
             sample_s = time.perf_counter() - t0
             for i in range(b):
-                k, chosen = self._choose(out, i, k_cand)
+                k, chosen = self._choose(scene, prepared, out, i, k_cand, reference)
                 results.append(self._completed(scene, prepared, out, k, steps, seed, start + i,
                                                sample_s / b, chosen))  # fmt: skip
         return results
@@ -406,29 +419,65 @@ class RoomPredictor:
             )  # fmt: skip
             per = (time.perf_counter() - t0) / len(chunk)
             for i, (sc, prep) in enumerate(zip(chunk, preps, strict=True)):
-                k, chosen = self._choose(out, i, k_cand)
+                k, chosen = self._choose(sc, prep, out, i, k_cand, self._reference(sc, k_cand))
                 results.append(self._completed(sc, prep, out, k, steps, seed, 0, per, chosen))
         return results
 
     # ------------------------------------------------------------------ internals
+    @property
+    def completion_rule(self) -> str:
+        """The selection rule completion uses: :attr:`selection`, except ``count`` when the
+        ``footprint`` rule has no :attr:`reference`."""
+        if self.selection not in SELECTIONS:
+            raise InputError(f"unknown selection {self.selection!r}; choose one of {SELECTIONS}")
+        if self.selection == "footprint" and self.reference is None:
+            return "count"
+        return self.selection
+
     def _completion_k(self, candidates: int | None) -> int:
-        k = int(self.completion_candidates if candidates is None else candidates)
+        if candidates is None:
+            candidates = self.completion_candidates
+        if candidates is None:
+            rule = self.completion_rule
+            candidates = FOOTPRINT_CANDIDATES if rule == "footprint" else COMPLETION_CANDIDATES
+        k = int(candidates)
         if k < 1:
             raise InputError(f"candidates must be at least 1, got {k}")
         return k
 
-    @staticmethod
-    def _choose(out: SampleOutput, i: int, k_cand: int) -> tuple[int, dict | None]:
-        """(row of ``out``, how it was chosen) of completion ``i``, whose ``k_cand``
-        candidates are rows i * K .. i * K + K - 1: the median room count of the samples
-        (None: one candidate, nothing to choose)."""
+    def _reference(self, scene: SceneGraph, k_cand: int) -> BaseGeometry | None:
+        """The reference footprint the ``footprint`` rule compares the candidates of
+        ``scene`` with (None: another rule, one candidate, or no reference for it)."""
+        if k_cand == 1 or self.completion_rule != "footprint" or self.reference is None:
+            return None
+        return self.reference.reference_footprint(scene)
+
+    def _choose(
+        self,
+        scene: SceneGraph,
+        prep: Prepared,
+        out: SampleOutput,
+        i: int,
+        k_cand: int,
+        reference: BaseGeometry | None,
+    ) -> tuple[int, dict | None]:
+        """(row of ``out``, how it was chosen) of completion ``i`` of ``scene``, whose
+        ``k_cand`` candidates are rows i * K .. i * K + K - 1: the best agreement with the
+        ``reference`` footprint, or without one the median room count (None: one candidate,
+        nothing to choose)."""
         if k_cand == 1:
             return i, None
-        rows = out.labels[i * k_cand : (i + 1) * k_cand]  # (K, N)
-        counts = [int(c) for c in (rows != EMPTY_LABEL).sum(dim=1)]
-        j = median_count_candidate(counts)
-        return i * k_cand + j, {
-            "count": k_cand, "chosen": j, "rule": "median_room_count", "rooms": counts,
+        rows = list(range(i * k_cand, (i + 1) * k_cand))
+        counts = [int(c) for c in (out.labels[rows] != EMPTY_LABEL).sum(dim=1)]  # (K,)
+        info: dict[str, Any] = {"count": k_cand, "rooms": counts}
+        if reference is None or reference.is_empty:
+            j = median_count_candidate(counts)
+            return rows[j], {**info, "chosen": j, "rule": "median_room_count"}
+        estimates = self.decoder().footprint_estimates(scene, prep, out, rows)
+        j, agreement = footprint_agreement_candidate(estimates, reference, counts)
+        return rows[j], {
+            **info, "chosen": j, "rule": "footprint_agreement",
+            "agreement": [round(a, 4) for a in agreement],
         }  # fmt: skip
 
     def _check_size(self, scenes: list[SceneGraph]) -> None:
