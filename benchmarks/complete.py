@@ -1,7 +1,7 @@
 """Latency and throughput of `sgpredict complete` (rooms, objects and post-processing).
 
 Completes N partial scenes of the masked synthetic test split one at a time, as a user would
-(one scene per call, with `complete`'s defaults unless flags say otherwise: best of 4
+(one scene per call, with `complete`'s defaults unless flags say otherwise: best of 3
 candidates chosen by footprint, one torch thread), and prints per-scene latency (p50, p95,
 max) and the throughput.
 

@@ -91,9 +91,8 @@ class Completer:
     conditioning: str | None = None
     cfg_scale: float = 1.0
     #: Diffusion completion, best-of-K: room layouts sampled per returned hypothesis, of which
-    #: one is decoded and kept; 1 keeps every sample; None the selection rule's default
-    #: (:data:`~sgpredict.rooms.candidates.FOOTPRINT_CANDIDATES`,
-    #: :data:`~sgpredict.rooms.candidates.COMPLETION_CANDIDATES`).
+    #: one is decoded and kept; 1 keeps every sample; None the predictor's default
+    #: (:data:`sgpredict.rooms.candidates.COMPLETION_CANDIDATES`).
     candidates: int | None = None
     #: Which candidate a diffusion completion keeps (:data:`sgpredict.rooms.candidates.
     #: SELECTIONS`): ``footprint``, the one whose footprint agrees best with the nearest

@@ -41,8 +41,19 @@ CASES = {
         "out.jsonl",
     ),
     "complete_diffusion_count": (
-        ["complete", PARTIAL, "-k", "2", "--seed", "1", "--steps", "3", "--no-objects",
-         "--selection", "count"],
+        [
+            "complete",
+            PARTIAL,
+            "-k",
+            "2",
+            "--seed",
+            "1",
+            "--steps",
+            "3",
+            "--no-objects",
+            "--selection",
+            "count",
+        ],
         "out.jsonl",
     ),  # fmt: skip
     "complete_diffusion_raw": (

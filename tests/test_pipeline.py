@@ -11,7 +11,7 @@ from sgpredict.checkpoints import bundled_checkpoint_dir
 from sgpredict.errors import InputError
 from sgpredict.io.json import load_scene
 from sgpredict.pipeline import Completer
-from sgpredict.rooms.candidates import COMPLETION_CANDIDATES, FOOTPRINT_CANDIDATES
+from sgpredict.rooms.candidates import COMPLETION_CANDIDATES
 from sgpredict.rooms.cleanup import PRESETS
 from sgpredict.schema import Room, SceneGraph, check_scene
 
@@ -272,8 +272,8 @@ def test_default_completion_selects_by_agreement_with_the_retrieved_footprint(pa
     completer = Completer(steps=5, with_objects=False)
     done = completer.complete(partial, seed=1)[0]
     info = done.metadata["room_predictor"]["candidates"]
-    assert info["rule"] == "footprint_agreement" and info["count"] == FOOTPRINT_CANDIDATES
-    assert len(info["agreement"]) == FOOTPRINT_CANDIDATES
+    assert info["rule"] == "footprint_agreement" and info["count"] == COMPLETION_CANDIDATES
+    assert len(info["agreement"]) == COMPLETION_CANDIDATES
     assert all(0.0 <= a <= 1.0 for a in info["agreement"])
     assert check_scene(done) == []
     bare = tmp_path / "ck"

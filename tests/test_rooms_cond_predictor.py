@@ -15,7 +15,7 @@ from sgpredict.errors import InputError
 from sgpredict.geometry.sampling import sample_boundary
 from sgpredict.io.files import sha256_file
 from sgpredict.pipeline import Completer
-from sgpredict.rooms.candidates import COMPLETION_CANDIDATES, FOOTPRINT_CANDIDATES
+from sgpredict.rooms.candidates import COMPLETION_CANDIDATES
 from sgpredict.rooms.checkpoint import save_room_checkpoint
 from sgpredict.rooms.cleanup import ClosedInput, find
 from sgpredict.rooms.conditioning import OBSERVATION_STEPS, Condition, resolve_conditioning
@@ -85,7 +85,7 @@ def test_conditional_checkpoint_completes_both_ways_and_keeps_observed_rooms(tmp
         outputs[how] = [r.polygon for r in done[0].rooms]
     # observation runs were told the scene (one row per sample and candidate), zero-shot
     # runs nothing
-    k = pred._completion_k(None)  # the default K of its rule (count: no reference)
+    k = pred._completion_k(None)  # the default K
     assert k == COMPLETION_CANDIDATES
     assert [o is not None for o in seen] == [True, True, False, False]
     assert seen[0].batch_size == 2 * k and seen[1].batch_size == 2 * k
@@ -272,9 +272,9 @@ def test_footprint_selection_keeps_the_candidate_that_agrees_with_the_reference(
             _kept(scene, c)
             info = c.metadata["room_predictor"]["candidates"]
             assert info["rule"] == "footprint_agreement"
-            assert info["count"] == FOOTPRINT_CANDIDATES
+            assert info["count"] == COMPLETION_CANDIDATES
             agreement = info["agreement"]
-            assert len(agreement) == FOOTPRINT_CANDIDATES
+            assert len(agreement) == COMPLETION_CANDIDATES
             assert len(set(agreement)) > 1  # the candidates differ
             counts = info["rooms"]
             median = sorted(counts)[(len(counts) - 1) // 2]
@@ -291,7 +291,7 @@ def test_footprint_selection_keeps_the_candidate_that_agrees_with_the_reference(
     # no reference for this scene, or the count rule asked for: the median room count
     pred.reference = _Reference(None)
     info = pred.complete(scene, seed=4)[0].metadata["room_predictor"]["candidates"]
-    assert info["rule"] == "median_room_count" and info["count"] == FOOTPRINT_CANDIDATES
+    assert info["rule"] == "median_room_count" and info["count"] == COMPLETION_CANDIDATES
     pred.selection = "count"
     info = pred.complete(scene, seed=4)[0].metadata["room_predictor"]["candidates"]
     assert info["rule"] == "median_room_count" and info["count"] == COMPLETION_CANDIDATES

@@ -99,8 +99,8 @@ def register(app: typer.Typer) -> None:
             "--candidates",
             min=1,
             show_default=False,
-            help="diffusion: layouts sampled per hypothesis, one kept (best-of-K; default 8 "
-            "with --selection footprint, 3 with count; 1: every sample as it comes)",
+            help="diffusion: layouts sampled per hypothesis, one kept (best-of-K, see "
+            "--selection; default 3; 1: every sample as it comes)",
         ),
         selection: str | None = typer.Option(
             None,

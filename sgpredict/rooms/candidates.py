@@ -57,11 +57,8 @@ from ..schema import SceneGraph
 FORMAT = "sgpredict.candidate_calibration"
 FILENAME = "rooms_candidates.json"
 
-#: Candidates sampled per completion by default under the ``count`` rule (the median room
-#: count of 3 is kept).
+#: Candidates sampled per completion by default, whichever the rule.
 COMPLETION_CANDIDATES = 3
-#: Candidates sampled per completion by default under the ``footprint`` rule.
-FOOTPRINT_CANDIDATES = 4
 #: Rooms a candidate's count may differ from the median of the K counts and still be kept by
 #: the ``footprint`` rule.
 COUNT_SLACK = 1

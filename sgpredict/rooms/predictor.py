@@ -63,7 +63,6 @@ from ..schema import SceneGraph
 from . import cleanup as cleanup_steps
 from .candidates import (
     COMPLETION_CANDIDATES,
-    FOOTPRINT_CANDIDATES,
     SELECTIONS,
     CandidateCalibration,
     FootprintReference,
@@ -155,7 +154,8 @@ class RoomPredictor:
         #: Best-of-K for completion (:mod:`sgpredict.rooms.candidates`): the rule that
         #: chooses among the candidates (``footprint`` or ``count``); the reference footprint
         #: the ``footprint`` rule compares with (without one, ``count`` is used); candidates
-        #: sampled per returned completion (None: the rule's default, 1: every sample).
+        #: sampled per returned completion (None: :data:`~sgpredict.rooms.candidates.
+        #: COMPLETION_CANDIDATES`, 1: every sample).
         self.selection = "footprint"
         self.reference: FootprintReference | None = None
         self.completion_candidates: int | None = None
@@ -354,7 +354,7 @@ class RoomPredictor:
     ) -> list[SceneGraph]:
         """``num_samples`` completions of the room layer of ``scene`` (see module docstring).
 
-        ``candidates`` K (default :attr:`completion_candidates`, else the rule's): layouts
+        ``candidates`` K (default :attr:`completion_candidates`, else 3): layouts
         sampled per returned completion, of which the one :attr:`completion_rule` chooses is
         decoded and returned (the footprint that agrees best with :attr:`reference`, or the
         median room count; :mod:`sgpredict.rooms.candidates`); 1 returns every sample as it
@@ -437,10 +437,7 @@ class RoomPredictor:
     def _completion_k(self, candidates: int | None) -> int:
         if candidates is None:
             candidates = self.completion_candidates
-        if candidates is None:
-            rule = self.completion_rule
-            candidates = FOOTPRINT_CANDIDATES if rule == "footprint" else COMPLETION_CANDIDATES
-        k = int(candidates)
+        k = int(COMPLETION_CANDIDATES if candidates is None else candidates)
         if k < 1:
             raise InputError(f"candidates must be at least 1, got {k}")
         return k
