@@ -22,18 +22,19 @@ bound to the checkpoint by its SHA-256 and made by ``python -m tools.calibrate_c
 **Completion** chooses from the network's samples before any is decoded, by one of two rules
 (:data:`SELECTIONS`):
 
-* ``footprint`` (the default where a reference is at hand): of the candidates within one
-  room of the median room count, the one whose footprint agrees best with a reference
-  footprint (:func:`footprint_agreement_candidate`). The
-  product's reference is the footprint of the training layout that best fits the observed
-  rooms, aligned to them (the retrieval index of the checkpoint folder,
+* ``footprint`` (the default where a reference is at hand): of the candidates within
+  :data:`COUNT_SLACK` rooms of the median room count, the one whose footprint agrees best
+  with a reference footprint (:func:`footprint_agreement_candidate`). The product's
+  reference is the footprint of the training layout that best fits the observed rooms,
+  aligned to them (the retrieval index of the checkpoint folder,
   :meth:`sgpredict.baselines.retrieval.RetrievalCompleter.reference_footprint`): a real
-  building around what was seen. A candidate's footprint is estimated from its slots
-  before decoding (the box of each new or partial room's decoded boundary, with the input's
-  rooms, :meth:`sgpredict.rooms.decoding.SlotDecoder.footprint_estimate`). The samples of
-  the network place unseen rooms widely apart; the best of 8 overlaps the true building
-  far more than a single sample (footprint IoU 0.61 against 0.40 on masked validation
-  inputs), and the reference finds much of that (docs/results.md, "Best-of-K completion");
+  building around what was seen. A candidate's footprint is estimated from its slots before
+  decoding (the box of each new or partial room's decoded boundary, with the input's rooms,
+  :meth:`sgpredict.rooms.decoding.SlotDecoder.footprint_estimates`). The network's samples
+  place the unseen rooms in very different places: on masked validation inputs the best of
+  8 overlaps the true building far more than one sample (footprint IoU 0.61 against 0.40),
+  and the reference finds part of that (0.44 with 3 candidates, against 0.40 for the median
+  count; docs/results.md, "Best of 3 by footprint, the default");
 * ``count``: the candidate whose room count is the median of the K samples' counts
   (:func:`median_count_candidate`). The samples' counts are right on average but spread,
   and the median of K minimises the expected absolute count error.
