@@ -32,9 +32,9 @@ bound to the checkpoint by its SHA-256 and made by ``python -m tools.calibrate_c
   decoding (the box of each new or partial room's decoded boundary, with the input's rooms,
   :meth:`sgpredict.rooms.decoding.SlotDecoder.footprint_estimates`). The network's samples
   place the unseen rooms in very different places: on masked validation inputs the best of
-  8 overlaps the true building far more than one sample (footprint IoU 0.61 against 0.40),
-  and the reference finds part of that (0.44 with 3 candidates, against 0.40 for the median
-  count; docs/results.md, "Best of 3 by footprint, the default");
+  8 overlaps the true building far more than the first of median count (footprint IoU 0.61
+  against 0.40), and the reference finds part of that (0.43 with 3 candidates, against 0.40
+  for the median count; docs/results.md, "Best of 3 by footprint, the default");
 * ``count``: the candidate whose room count is the median of the K samples' counts
   (:func:`median_count_candidate`). The samples' counts are right on average but spread,
   and the median of K minimises the expected absolute count error.
