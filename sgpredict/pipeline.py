@@ -169,11 +169,10 @@ class Completer:
                         "use --selection count"
                     )
                 if self.selection != "count" and index.is_file():
-                    from .baselines.retrieval import RetrievalCompleter, RetrievalIndex
+                    from .baselines.retrieval import RetrievalReference
 
-                    predictor.reference = RetrievalCompleter(
-                        RetrievalIndex.load(index), max_candidates=REFERENCE_RETRIEVAL_CANDIDATES
-                    )
+                    # read on the first completion that chooses among candidates
+                    predictor.reference = RetrievalReference(index, REFERENCE_RETRIEVAL_CANDIDATES)
                 predictor.selection = "count" if self.selection == "count" else "footprint"
                 if self.grow_closed:
                     from .rooms.cleanup import ClosedInput, without

@@ -269,8 +269,13 @@ def test_default_completion_selects_by_agreement_with_the_retrieved_footprint(pa
     """With the bundled retrieval index the candidate kept is the one whose footprint agrees
     best with the aligned training layout; a folder without an index falls back to the count
     rule, or says so when the footprint rule is asked for."""
+    single = Completer(steps=5, with_objects=False, candidates=1)
+    single.complete(partial, seed=1)
+    single.generate(1, seed=0)
+    assert not single.rooms.reference.loaded  # nothing to choose: the index is never read
     completer = Completer(steps=5, with_objects=False)
     done = completer.complete(partial, seed=1)[0]
+    assert completer.rooms.reference.loaded
     info = done.metadata["room_predictor"]["candidates"]
     assert info["rule"] == "footprint_agreement" and info["count"] == COMPLETION_CANDIDATES
     assert len(info["agreement"]) == COMPLETION_CANDIDATES
@@ -322,19 +327,15 @@ def test_cli_complete_candidates(tmp_path):
     from .conftest import run_cli_inprocess
 
     out = tmp_path / "c.json"
-    r = run_cli_inprocess("complete", str(EXAMPLES / "apartment_partial.json"), "-o", str(out),
-                          "--steps", "4", "--no-objects", "--candidates", "2")  # fmt: skip
-    assert r.returncode == 0, r.stderr
-    assert '"candidates"' in out.read_text()
-    bad = run_cli_inprocess("complete", str(EXAMPLES / "apartment_partial.json"), "-o",
-                            str(tmp_path / "x.json"), "--candidates", "0")  # fmt: skip
-    assert bad.returncode != 0 and "--candidates" in bad.stderr
-    assert "Traceback" not in bad.stderr and not (tmp_path / "x.json").exists()
-    r = run_cli_inprocess("complete", str(EXAMPLES / "apartment_partial.json"), "-o", str(out),
-                          "--steps", "4", "--no-objects", "--selection", "count")  # fmt: skip
-    assert r.returncode == 0, r.stderr
-    assert '"median_room_count"' in out.read_text()
-    bad = run_cli_inprocess("complete", str(EXAMPLES / "apartment_partial.json"), "-o",
-                            str(tmp_path / "x.json"), "--selection", "best")  # fmt: skip
-    assert bad.returncode != 0 and "unknown selection 'best'" in bad.stderr
-    assert "Traceback" not in bad.stderr and not (tmp_path / "x.json").exists()
+    partial = str(EXAMPLES / "apartment_partial.json")
+    for flags, written in ((["--candidates", "2"], '"candidates"'),
+                           (["--selection", "count"], '"median_room_count"')):  # fmt: skip
+        r = run_cli_inprocess("complete", partial, "-o", str(out), "--steps", "4",
+                              "--no-objects", *flags)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        assert written in out.read_text()
+    for flags, said in ((["--candidates", "0"], "--candidates"),
+                        (["--selection", "best"], "unknown selection 'best'")):  # fmt: skip
+        bad = run_cli_inprocess("complete", partial, "-o", str(tmp_path / "x.json"), *flags)
+        assert bad.returncode != 0 and said in bad.stderr
+        assert "Traceback" not in bad.stderr and not (tmp_path / "x.json").exists()

@@ -135,6 +135,29 @@ class RetrievalIndex:
         return cls._from_entries(entries)
 
 
+class RetrievalReference:
+    """The reference footprint of completion's ``footprint`` selection
+    (:class:`sgpredict.rooms.candidates.FootprintReference`) from the retrieval index at
+    ``path``, read on first use: a generation, or a completion with one candidate, never
+    reads it."""
+
+    def __init__(self, path: str | Path, max_candidates: int) -> None:
+        self.path = Path(path)
+        self.max_candidates = max_candidates
+        self._completer: RetrievalCompleter | None = None
+
+    @property
+    def loaded(self) -> bool:
+        return self._completer is not None
+
+    def reference_footprint(self, scene: SceneGraph) -> BaseGeometry | None:
+        """:meth:`RetrievalCompleter.reference_footprint` with the index at :attr:`path`."""
+        if self._completer is None:
+            index = RetrievalIndex.load(self.path)
+            self._completer = RetrievalCompleter(index, self.max_candidates)
+        return self._completer.reference_footprint(scene)
+
+
 def _entry(
     rooms: Sequence[tuple[str, str, Sequence[Sequence[float]]]], edges: Sequence[tuple[str, str]]
 ) -> _IndexedScene | None:
