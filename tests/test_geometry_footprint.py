@@ -96,3 +96,12 @@ def test_predictor_fills_notches_of_generated_layouts_and_keeps_their_connection
     after = [footprint_compactness(p) for p in polys]
     assert all(a >= b - 1e-9 for a, b in zip(after, before, strict=True))
     assert sum(after) > sum(before)  # at least one notch filled
+
+
+def test_a_room_that_rounding_would_pinch_stays_a_valid_polygon():
+    # a slit 0.3 nm wide: valid as given, a self-touching ring on the nanometre grid
+    slit = np.array([(0, 0), (3, 0), (3, 3), (1.5 + 4e-10, 3), (1.5 + 4e-10, 1),
+                     (1.5 + 1e-10, 1), (1.5 + 1e-10, 3), (0, 3)])  # fmt: skip
+    other = np.array([(3, 0), (5, 0), (5, 2), (3, 2)], dtype=np.float64)
+    out = fill_notches([slit, other], fixed=[False, False], max_area=16)
+    assert all(to_shapely(p).is_valid for p in out)

@@ -48,7 +48,8 @@ def fill_notches(
     # Walls that two rooms share but whose coordinates differ in the last bits (rooms decoded
     # and moved one by one) make GEOS overlays of grown rooms unreliable: put the movable
     # rooms on a nanometre grid first.
-    out = [p if is_fixed[i] else np.round(p, 9) for i, p in enumerate(out)]
+    # (a ring that only rounding would pinch keeps its coordinates)
+    out = [p if is_fixed[i] else _on_grid(p) for i, p in enumerate(out)]
     geoms = [to_shapely(p).buffer(0) for p in out]
     union = shapely.union_all(geoms)
     if union.is_empty:
@@ -84,12 +85,19 @@ def fill_notches(
                 grown[i] = geoms[i]  # would not be one hole-free room: keep the old outline
                 continue
             ring = clean_polygon(candidate)
-            if ring is None:
+            if ring is None or not to_shapely(ring).is_valid:  # e.g. a ring pinched at a corner
                 grown[i] = geoms[i]
                 continue
             out[i] = ring
             geoms[i] = grown[i] = to_shapely(ring).buffer(0)
     return out
+
+
+def _on_grid(polygon: np.ndarray) -> np.ndarray:
+    from .polygons import to_shapely
+
+    rounded = np.round(polygon, 9)
+    return rounded if to_shapely(rounded).is_valid else polygon
 
 
 def footprint_compactness(polygons: Sequence[np.ndarray]) -> float:
