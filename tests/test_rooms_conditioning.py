@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import shapely
 import torch
 from shapely.geometry import Polygon
 
@@ -147,6 +148,32 @@ def test_covering_union_shifts_a_decoded_rectangle_onto_the_seen_part():
     out = Polygon(covering_union([(5, 0.5), (6, 0.5), (6, 1.5), (5, 1.5)], seen))
     assert out.contains(Polygon(seen).buffer(-1e-6))
     assert abs(out.area - 4.0) < 1e-6
+
+
+def test_covering_union_continues_a_partial_room_away_from_the_rooms_beside_it():
+    # a 2 x 2 seen part at the left wall of a 2 x 2 observed room; the decoded room is 4 m
+    # wide and placed over the observed room: it goes to the other side of the seen part
+    seen = [(0, 0), (2, 0), (2, 2), (0, 2)]
+    beside = shapely.box(2, 0, 4, 2)
+    decoded = [(0.5, 0), (4.5, 0), (4.5, 2), (0.5, 2)]
+    assert _same(Polygon(covering_union(decoded, seen)), Polygon([(0, 0), (4, 0), (4, 2), (0, 2)]))
+    out = Polygon(covering_union(decoded, seen, avoid=beside))
+    assert _same(out, Polygon([(-2, 0), (2, 0), (2, 2), (-2, 2)]))
+    # with room on neither side it stays where the least shift puts it
+    boxed = shapely.union_all([beside, shapely.box(-4, 0, 0, 2)])
+    least = Polygon(covering_union(decoded, seen))
+    assert _same(Polygon(covering_union(decoded, seen, avoid=boxed)), least)
+
+
+def test_prepared_condition_gives_each_partial_room_the_other_input_rooms():
+    scene = partial_scene()
+    prep = prepare_condition(scene, BoxCodec(4), 12, 6)
+    partial = [i for i, r in enumerate(scene.rooms) if r.status == "partial"]
+    assert sorted(prep.others_local) == partial
+    for i in partial:
+        others = [Polygon(np.asarray(r.polygon) - prep.origin) for j, r in enumerate(scene.rooms)
+                  if j != i]  # fmt: skip
+        assert prep.others_local[i].symmetric_difference(shapely.union_all(others)).area < 1e-9
 
 
 def _same(a: Polygon, b: Polygon) -> bool:

@@ -28,11 +28,13 @@ No retraining is involved: the same network runs; only the state between steps i
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 import torch
 from shapely.affinity import translate as shapely_translate
+from shapely.geometry.base import BaseGeometry
 from torch import Tensor
 
 from ..errors import InputError
@@ -137,10 +139,12 @@ class Condition:
         if any(r is not None for r in rhos):
             template = next(r for r in rhos if r is not None)
             observed: list[dict[int, np.ndarray]] = []
+            avoid: list[dict[int, BaseGeometry]] = []
             for c, r in zip(conditions, rhos, strict=True):
                 b = c.known_rooms.shape[0]
                 observed.extend(r.observed if r is not None else [{} for _ in range(b)])
-            rho = UnionOperator(template.codec, observed, template.to_polygon)
+                avoid.extend(r.avoid if r is not None else [{} for _ in range(b)])
+            rho = UnionOperator(template.codec, observed, template.to_polygon, avoid)
         return Condition(
             known_rooms=cat("known_rooms"),
             partial_rooms=cat("partial_rooms"),
@@ -202,13 +206,26 @@ class Condition:
         return out
 
 
-def shift_to_contain(polygon: np.ndarray, seen: np.ndarray) -> np.ndarray:
+#: m^2 of overlap with the other rooms traded against 1 m of shift away from the least one.
+SHIFT_COST = 0.1
+#: Whether :func:`shift_to_contain` keeps a partial room out of the other input rooms (read at
+#: every call; False gives the least shift alone, as an ablation).
+SHIFT_AVOIDS_OTHERS = True
+
+
+def shift_to_contain(
+    polygon: np.ndarray, seen: np.ndarray, avoid: BaseGeometry | None = None
+) -> np.ndarray:
     """``polygon`` (V, 2) translated the least so that its bounding box contains the bounding
     box of ``seen`` on each axis where it is wide enough (centred on ``seen`` where it is not).
 
     A partly seen room is a real room cut by the edge of what was seen, so its completed shape
     should contain the seen part; shifting a decoded rectangle onto it keeps it a rectangle,
-    where a union with a misplaced one would grow an L-shape.
+    where a union with a misplaced one would grow an L-shape. With ``avoid`` (the other rooms
+    of the input, a shapely geometry) the room goes, of the shifts that contain the seen part,
+    to the one that overlaps them least, each metre further from the least shift costing
+    :data:`SHIFT_COST` m^2: the room continues beyond the edge of the view, not into the rooms
+    seen beside it.
     """
     p = np.asarray(polygon, dtype=np.float64)
     s = np.asarray(seen, dtype=np.float64)
@@ -220,7 +237,29 @@ def shift_to_contain(polygon: np.ndarray, seen: np.ndarray) -> np.ndarray:
         np.maximum(s_hi - p_hi, 0.0) + np.minimum(s_lo - p_lo, 0.0),
         0.5 * (s_lo + s_hi) - 0.5 * (p_lo + p_hi),
     )
-    return p + shift[None, :]
+    if not SHIFT_AVOIDS_OTHERS or avoid is None or avoid.is_empty or not fits.any():
+        return p + shift[None, :]
+    geom = to_shapely(p).buffer(0)
+    if shapely_translate(geom, *shift).intersection(avoid).area <= 1e-6:
+        return p + shift[None, :]
+    # The overlap changes slope only where a wall of the room meets a wall of the other
+    # rooms, so the shifts tried are those, the two ends and the least shift, per axis.
+    corners = shapely.get_coordinates(avoid)  # (K, 2) the other rooms' vertices
+    axes = []
+    for a in (0, 1):
+        if not fits[a]:
+            axes.append(np.array([shift[a]]))
+            continue
+        lo, hi = s_hi[a] - p_hi[a], s_lo[a] - p_lo[a]
+        edges = np.unique(corners[:, a])  # (K',) wall lines of the other rooms
+        tries = np.concatenate([[lo, hi, shift[a]], edges - p_lo[a], edges - p_hi[a]])
+        axes.append(np.unique(tries[(tries >= lo - 1e-9) & (tries <= hi + 1e-9)]))
+    dx, dy = (g.ravel() for g in np.meshgrid(*axes, indexing="ij"))  # (S,) each
+    moved = [shapely_translate(geom, x, y) for x, y in zip(dx, dy, strict=True)]
+    overlap = shapely.area(shapely.intersection(np.asarray(moved, dtype=object), avoid))  # (S,)
+    cost = overlap + SHIFT_COST * (np.abs(dx - shift[0]) + np.abs(dy - shift[1]))
+    best = int(np.argmin(cost))
+    return p + np.array([dx[best], dy[best]])[None, :]
 
 
 #: Metres: a wall of a decoded partial room this close to a wall line of its seen part is moved
@@ -235,7 +274,12 @@ def _is_rectilinear(p: np.ndarray) -> bool:
     return bool(np.all(np.minimum(d[:, 0], d[:, 1]) <= 1e-9))
 
 
-def fit_to_seen(polygon: np.ndarray, seen: np.ndarray, snap: float | None = None) -> np.ndarray:
+def fit_to_seen(
+    polygon: np.ndarray,
+    seen: np.ndarray,
+    snap: float | None = None,
+    avoid: BaseGeometry | None = None,
+) -> np.ndarray:
     """``polygon`` (V, 2) fitted onto the seen part of its room, before their union.
 
     A partly seen room holds its seen part, and the walls of the seen part are the room's
@@ -249,7 +293,7 @@ def fit_to_seen(polygon: np.ndarray, seen: np.ndarray, snap: float | None = None
     polygon.
     """
     snap = SEEN_SNAP if snap is None else float(snap)
-    p = shift_to_contain(polygon, seen)
+    p = shift_to_contain(polygon, seen, avoid)
     s = np.asarray(seen, dtype=np.float64)
     if not (_is_rectilinear(s) and _is_rectilinear(p)):
         return p
@@ -285,7 +329,9 @@ def _simple_ring(points: np.ndarray) -> np.ndarray | None:
     return clean_polygon(ring)
 
 
-def covering_union(polygon: np.ndarray | None, seen: np.ndarray) -> np.ndarray:
+def covering_union(
+    polygon: np.ndarray | None, seen: np.ndarray, avoid: BaseGeometry | None = None
+) -> np.ndarray:
     """A single polygon that contains ``seen``: the union of ``polygon`` with it.
 
     ``polygon`` is first fitted onto the seen part (:func:`fit_to_seen`); when the union
@@ -299,7 +345,7 @@ def covering_union(polygon: np.ndarray | None, seen: np.ndarray) -> np.ndarray:
     fallback = seen_arr if fallback is None else fallback
     if polygon is None:
         return fallback
-    geom = to_shapely(fit_to_seen(polygon, seen_arr)).buffer(0)
+    geom = to_shapely(fit_to_seen(polygon, seen_arr, avoid=avoid)).buffer(0)
     candidates = [geom]
     if not geom.is_empty and geom.area > 0:
         c, sc = geom.centroid, seen_geom.centroid
@@ -323,7 +369,8 @@ class UnionOperator:
     ``observed[b][i]`` is the seen polygon (V, 2) of partial room slot i of sample b, in the
     scene's centred metric frame. ``to_polygon(points)`` turns a decoded point cloud (P, 2) into
     a polygon or None (the post-processing). Rooms whose decoded shape fails keep the seen
-    polygon itself as their shape.
+    polygon itself as their shape. ``avoid[b][i]`` (optional): the other input rooms of that
+    slot, same frame, which its fit onto the seen part keeps out of (:func:`shift_to_contain`).
     """
 
     def __init__(
@@ -331,10 +378,12 @@ class UnionOperator:
         codec: ShapeCodecLike,
         observed: list[dict[int, np.ndarray]],
         to_polygon: Callable[[np.ndarray], np.ndarray | None],
+        avoid: list[dict[int, BaseGeometry]] | None = None,
     ) -> None:
         self.codec = codec
         self.observed = observed
         self.to_polygon = to_polygon
+        self.avoid = avoid if avoid is not None else [{} for _ in observed]
 
     def __call__(self, geometry: Tensor, partial_rooms: Tensor) -> Tensor:
         out = geometry.clone()  # (B, N, G)
@@ -349,7 +398,7 @@ class UnionOperator:
             pts = points[k] + centres[k].cpu().numpy()[None, :]  # (P, 2), scene frame
             poly = self.to_polygon(pts)
             seen = self.observed[b][i]
-            unions.append(covering_union(poly, seen))
+            unions.append(covering_union(poly, seen, self.avoid[b].get(i)))
         new_codes, new_centres = self.codec.encode_polygons(unions)  # (M, D), (M, 2)
         new_codes = torch.as_tensor(new_codes, dtype=out.dtype, device=out.device)
         new_centres = torch.as_tensor(new_centres, dtype=out.dtype, device=out.device)
@@ -387,7 +436,8 @@ class Prepared:
     """The conditioning of one input scene (slot tensors of its rooms), before it is repeated
     over a batch. ``status`` per slot: ``observed``, ``partial`` or ``free``; ``origin`` (2,):
     the scene frame's offset; ``observed_local``: slot -> seen polygon (scene frame minus
-    ``origin``) of each partial room."""
+    ``origin``) of each partial room; ``others_local``: slot -> the union of the other input
+    rooms (same frame) of each partial room."""
 
     origin: np.ndarray
     status: list[str]
@@ -397,6 +447,7 @@ class Prepared:
     known_edges: Tensor
     edges0: Tensor
     observed_local: dict[int, np.ndarray]
+    others_local: dict[int, BaseGeometry] = field(default_factory=dict)
 
     def condition(
         self,
@@ -417,7 +468,10 @@ class Prepared:
         rho = None
         if self.observed_local:
             rho = UnionOperator(
-                codec, [dict(self.observed_local) for _ in range(batch)], to_polygon
+                codec,
+                [dict(self.observed_local) for _ in range(batch)],
+                to_polygon,
+                [dict(self.others_local) for _ in range(batch)],
             )
         return Condition(
             known_rooms=rep(known_rooms),
@@ -475,4 +529,9 @@ def prepare_condition(
         known_edges=known_edges,
         edges0=edges0,
         observed_local={i: local[i] for i in range(len(rooms)) if status[i] == "partial"},
+        others_local={
+            i: shapely.union_all([to_shapely(q).buffer(0) for j, q in enumerate(local) if j != i])
+            for i in range(len(rooms))
+            if status[i] == "partial" and len(rooms) > 1
+        },
     )

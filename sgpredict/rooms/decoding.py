@@ -223,13 +223,13 @@ class SlotDecoder:
                 poly = self.to_polygon(partial_pts[i])
                 if poly is None:
                     dropped.append({"slot": i, "room": r.id, "reason": "kept the seen polygon"})
-                merged = covering_union(poly, seen)
-                if keep_out:
-                    others = [g for j, g in enumerate(seen_geoms) if j != i]
-                    if each_other:
-                        others += [to_shapely(np.asarray(q.polygon)).buffer(0) for q in rooms]
-                    if others:
-                        merged = cleanup.grow_within(merged, seen, shapely.union_all(others))
+                others = [g for j, g in enumerate(seen_geoms) if j != i]
+                if keep_out and each_other:
+                    others += [to_shapely(np.asarray(q.polygon)).buffer(0) for q in rooms]
+                avoid = shapely.union_all(others) if others else None
+                merged = covering_union(poly, seen, avoid)
+                if keep_out and avoid is not None:
+                    merged = cleanup.grow_within(merged, seen, avoid)
                 room.polygon = _points(merged)
                 room.status = "predicted"
                 room.observed_polygon = _points(r.polygon)
