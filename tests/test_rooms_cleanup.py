@@ -15,6 +15,7 @@ from sgpredict.rooms.cleanup import (
     Clip,
     ClosedInput,
     Compact,
+    Dock,
     FillNotches,
     JoinGraph,
     Layout,
@@ -164,3 +165,25 @@ def test_completion_aligns_new_walls_with_the_observed_rooms_before_clipping():
     moved = to_shapely(lay.polygons[2])
     assert moved.symmetric_difference(shapely.box(4, 0, 7, 6)).area < 1e-9  # notch filled too
     assert overlap(lay.polygons) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_dock_moves_a_room_against_the_only_room_it_connects_to():
+    observed, far, blocker = box(0, 0, 4, 4), box(6, 0, 9, 3), box(4, 0, 6, 4)
+    edges = np.zeros((3, 3), dtype=np.int64)
+    edges[0, 1] = edges[1, 0] = 1
+    lay = layout([observed, far], fixed=[True, False], edges=edges[:2, :2])
+    Dock()(lay)
+    assert np.array_equal(lay.polygons[0], observed)
+    assert to_shapely(lay.polygons[1]).equals(shapely.box(4, 0, 7, 3))  # the nearest spot
+    # with the near side taken by an unconnected room it goes to the nearest free side
+    lay = layout([observed, far, blocker], fixed=[True, False, False], edges=edges)
+    Dock()(lay)
+    moved = to_shapely(lay.polygons[1])
+    assert moved.symmetric_difference(shapely.box(3.1, -3, 6.1, 0)).area < 1e-6
+    assert overlap(lay.polygons) == pytest.approx(0.0, abs=1e-9)
+    assert np.array_equal(lay.polygons[2], blocker)  # it touches nothing it connects to
+    # a room that touches a room it connects to, and one without connections, stay
+    edges[1, 2] = edges[2, 1] = 1
+    lay = layout([observed, far, blocker], fixed=[True, False, False], edges=edges)
+    Dock()(lay)
+    assert np.array_equal(lay.polygons[1], far) and np.array_equal(lay.polygons[2], blocker)

@@ -20,12 +20,15 @@ dataclass; calling it on a :class:`Layout` runs the named function of the same s
    a wall (:func:`sgpredict.geometry.compact.compact_rooms`);
 6. :class:`Clip` (:func:`clip`): what still overlaps the observed space (completion) or the
    rooms placed before (smallest room first) is cut away;
-7. :class:`SnapWalls` (:func:`snap`): gaps are closed and outer walls lined up by moving walls
+7. :class:`Dock` (:func:`dock`): a new room that still touches none of the rooms it connects
+   to is moved against one of them, to the nearest free position sharing a door's width of
+   wall (completion only);
+8. :class:`SnapWalls` (:func:`snap`): gaps are closed and outer walls lined up by moving walls
    (:func:`sgpredict.geometry.compact.snap_walls`);
-8. :class:`FillNotches` (:func:`fill`): small free regions of the footprint go to the rooms
+9. :class:`FillNotches` (:func:`fill`): small free regions of the footprint go to the rooms
    around them (:func:`sgpredict.geometry.footprint.fill_notches`);
-9. :class:`JoinGraph` (:func:`join_graph`): the final room graph is made connected (in
-   generation from the maximum-belief spanning forest of the sampled connections).
+10. :class:`JoinGraph` (:func:`join_graph`): the final room graph is made connected (in
+    generation from the maximum-belief spanning forest of the sampled connections).
 
 :data:`PRESETS` names the step lists the product uses: ``raw`` (the paper's decoding; only the
 observed space of a completion is kept free), ``completion`` and ``generation``. In
@@ -51,6 +54,7 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 import shapely
+import shapely.affinity
 
 from ..errors import InputError
 from ..geometry.align import ALIGN_TOLERANCE, align_walls
@@ -86,6 +90,7 @@ __all__ = [
     "Connect",
     "Compact",
     "Clip",
+    "Dock",
     "SnapWalls",
     "FillNotches",
     "JoinGraph",
@@ -417,6 +422,108 @@ def clip(layout: Layout, settings: Clip) -> None:
 
 
 @dataclass(frozen=True)
+class Dock:
+    """Move each new room that touches none of the rooms it is connected to against one of
+    them: of the positions where its box abuts a side of a partner's box with at least
+    ``door_width`` m of wall in common (``step`` m apart along the side), the nearest one
+    that overlaps no other room, partners the network believes in most first. A connection
+    is a door in a shared wall; the rooms the clean-up could not pull together otherwise
+    stand metres from their only neighbour."""
+
+    door_width: float = DOOR_WIDTH
+    step: float = 0.1
+    tolerance: float = 0.05
+    name: ClassVar[str] = "dock"
+
+    def __call__(self, layout: Layout) -> None:
+        dock(layout, self)
+
+
+def _abutting_shifts(room: Any, partner: Any, need: float, step: float) -> np.ndarray:
+    """(S, 2) translations of ``room`` that put its box against a side of ``partner``'s box,
+    sharing at least ``need`` m of it, ``step`` m apart along the side."""
+    rx0, ry0, rx1, ry1 = room.bounds
+    px0, py0, px1, py1 = partner.bounds
+    out = []
+    for axis in (0, 1):
+        r_lo, r_hi = (rx0, rx1) if axis == 0 else (ry0, ry1)
+        p_lo, p_hi = (px0, px1) if axis == 0 else (py0, py1)
+        q_lo, q_hi = (ry0, ry1) if axis == 0 else (rx0, rx1)  # the other axis
+        o_lo, o_hi = (py0, py1) if axis == 0 else (px0, px1)
+        lo, hi = o_lo + need - q_hi, o_hi - need - q_lo  # slide along the side
+        if hi > lo:  # from the least slide, ``step`` apart both ways, and the two ends
+            t0 = min(max(0.0, lo), hi)
+            k = np.arange(-np.floor((t0 - lo) / step), np.floor((hi - t0) / step) + 1)
+            slide = np.unique(np.concatenate([t0 + step * k, [lo, hi]]))
+        else:
+            slide = np.array([0.5 * (lo + hi)])
+        for across in (p_lo - r_hi, p_hi - r_lo):  # against the low side, the high side
+            for t in slide:
+                out.append((across, t) if axis == 0 else (t, across))
+    return np.asarray(out, dtype=np.float64).reshape(-1, 2)
+
+
+def dock(layout: Layout, settings: Dock) -> None:
+    n = len(layout.polygons)
+    if n < 2:
+        return
+    index = {s: i for i, s in enumerate(layout.slots)}
+    pairs = [*layout.input_pairs, *layout.output_pairs(), *layout.added, *layout.joined]
+    partners: list[set[int]] = [set() for _ in range(n)]
+    for s, t in pairs:
+        if s in index and t in index and s != t:
+            partners[index[s]].add(index[t])
+            partners[index[t]].add(index[s])
+    geoms = [to_shapely(np.asarray(p, dtype=np.float64)).buffer(0) for p in layout.polygons]
+    for i in layout.new_rooms():
+        if not partners[i] or any(
+            geoms[i].distance(geoms[j]) <= settings.tolerance for j in partners[i]
+        ):
+            continue
+        others = shapely.union_all([g for k, g in enumerate(geoms) if k != i])
+        if layout.observed is not None:
+            others = others.union(layout.observed)
+        by_belief = sorted(
+            partners[i], key=lambda j: -float(layout.scores[layout.slots[i], layout.slots[j]])
+        )
+        for j in by_belief:
+            need = _door_need(geoms[i], geoms[j], settings.door_width)
+            shifts = _abutting_shifts(geoms[i], geoms[j], need, settings.step)
+            order = np.argsort(np.hypot(shifts[:, 0], shifts[:, 1]), kind="stable")
+            moved = [shapely.affinity.translate(geoms[i], *shifts[k]) for k in order]
+            overlap = shapely.intersection(np.asarray(moved, dtype=object), others)
+            free = shapely.area(overlap) < 1e-3  # (S,) in distance order
+            hit = next(
+                (
+                    k
+                    for m, (k, ok) in enumerate(zip(order, free, strict=True))
+                    if ok and _shares_wall(moved[m], geoms[j], need, settings.tolerance)
+                ),
+                None,
+            )
+            if hit is None:
+                continue
+            dx, dy = shifts[hit]
+            layout.polygons[i] = np.asarray(layout.polygons[i], dtype=np.float64) + [dx, dy]
+            geoms[i] = shapely.affinity.translate(geoms[i], dx, dy)
+            break
+
+
+def _door_need(room: Any, partner: Any, door: float) -> float:
+    """The wall two rooms must share: a door's width, or the shorter side of either box."""
+    sides = [b[2] - b[0] for b in (room.bounds, partner.bounds)]
+    sides += [b[3] - b[1] for b in (room.bounds, partner.bounds)]
+    return min(door, *sides)
+
+
+def _shares_wall(room: Any, partner: Any, length: float, tolerance: float) -> bool:
+    if room.distance(partner) > tolerance:
+        return False
+    wall = room.buffer(tolerance, join_style="mitre").intersection(partner.boundary)
+    return wall.length >= length - 1e-6
+
+
+@dataclass(frozen=True)
 class SnapWalls:
     """Move walls of new rooms facing another room across a gap of up to ``max_gap`` m out to
     meet it, and line outer walls up with a nearby facade (the settings are those of
@@ -528,6 +635,7 @@ PRESETS: dict[str, tuple[Step, ...]] = {
         Separate(),
         Align(),
         Clip(),
+        Dock(),
         SnapWalls(),
         FillNotches(max_area=COMPLETION_NOTCH_MAX_AREA),
         JoinGraph(),
