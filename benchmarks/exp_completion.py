@@ -282,6 +282,9 @@ def main() -> None:
     parser.add_argument("--no-seen-fit", action="store_true",
                         help="ablation: a decoded partial room is only shifted onto its seen "
                         "part before the union, not stretched or snapped")  # fmt: skip
+    parser.add_argument("--seen-overlap", action="store_true",
+                        help="ablation: a decoded partial room is shifted the least onto "
+                        "its seen part, not away from the other input rooms")  # fmt: skip
     parser.add_argument("--closed-min-rooms", type=int, default=None,
                         help="diffusion: ClosedInput's min_rooms (inputs of fewer rooms are "
                         "never taken for a whole building; default: the preset's)")  # fmt: skip
@@ -326,13 +329,17 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     # ablations of module-level settings, read at every call
     if args.no_partial_shift:  # the union operator and the decoder call it through the module
-        rooms_conditioning.shift_to_contain = lambda polygon, seen: np.asarray(polygon, float)
+        rooms_conditioning.shift_to_contain = lambda polygon, seen, avoid=None: np.asarray(
+            polygon, float
+        )
     if args.guide_iterations is not None:  # read by every completion's use_guidance() call
         COMPLETION_GUIDANCE["iterations"] = args.guide_iterations
     if args.no_seen_fit:  # covering_union calls it through the module
-        rooms_conditioning.fit_to_seen = lambda polygon, seen: rooms_conditioning.shift_to_contain(
-            polygon, seen
+        rooms_conditioning.fit_to_seen = lambda polygon, seen, snap=None, avoid=None: (
+            rooms_conditioning.shift_to_contain(polygon, seen, avoid)
         )
+    if args.seen_overlap:  # read by shift_to_contain at every call
+        rooms_conditioning.SHIFT_AVOIDS_OTHERS = False
     if args.seen_snap is not None:  # read by fit_to_seen at every call
         rooms_conditioning.SEEN_SNAP = args.seen_snap
     if args.guide_gravity is not None:
