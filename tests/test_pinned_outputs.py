@@ -5,7 +5,9 @@ slots, weights fixed in the file) with the bundled shape autoencoder, object mod
 retrieval index. Its samples are chaotic layouts, so every clean-up step of the room layer
 (belief filter, separation, connection, compaction, clipping, wall snapping, notch filling,
 graph joining, best-of-K) has work to do. The outputs are compared with the golden files of
-``tests/data/pinned/`` after timing metadata (any key naming seconds or time) is removed.
+``tests/data/pinned/`` after timing metadata (any key naming seconds or time) is removed. The
+objects of a case are compared only on a CPU whose object-network float results match those the
+goldens were recorded with (``object_float_path.txt``); its rooms are compared everywhere.
 
 To re-record after an intended change of behaviour: ``SGPREDICT_RECORD_PINNED=1 python -m
 pytest tests/test_pinned_outputs.py`` (and say in the commit why the outputs changed).
@@ -13,6 +15,7 @@ pytest tests/test_pinned_outputs.py`` (and say in the commit why the outputs cha
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -79,6 +82,38 @@ CASES = {
 }
 
 
+#: Cases whose output holds predicted objects. The object network's float results differ in
+#: the last bits between kinds of CPU (their vector units), and its reverse chain amplifies
+#: that into other objects. Their rooms and connections are compared on every machine; their
+#: objects only where :func:`object_float_path` matches the one recorded with the goldens.
+WITH_OBJECTS = {"complete_diffusion_objects", "complete_retrieval"}
+FLOAT_PATH = DATA / "object_float_path.txt"
+
+
+def object_float_path() -> str:
+    """SHA-256 of a short reverse chain of the bundled object network on fixed input."""
+    import torch
+
+    from sgpredict.objects.predictor import ObjectPredictor
+
+    predictor = ObjectPredictor.from_checkpoint(BUNDLED / "objects.pt")
+    generator = torch.Generator().manual_seed(0)
+    boundary = torch.rand(2, 256, 4, generator=generator) * 2 - 1  # (B, P, 4)
+    out = predictor.model.sample(boundary, torch.tensor([0, 1]), steps=4, generator=generator)
+    digest = hashlib.sha256(out.labels.numpy().tobytes())
+    digest.update(out.geometry.numpy().tobytes())
+    return digest.hexdigest()
+
+
+def _rooms_only(text: str) -> str:
+    """The scenes of :func:`normalised` text without their objects."""
+    scenes = [json.loads(line) for line in text.splitlines() if line.strip()]
+    for scene in scenes:
+        scene.pop("objects", None)
+        scene["metadata"].pop("objects_raw", None)
+    return "\n".join(json.dumps(s, sort_keys=True) for s in scenes) + "\n"
+
+
 def _without_timings(value):
     if isinstance(value, dict):
         return {
@@ -122,7 +157,14 @@ def test_outputs_are_pinned(case, checkpoints, tmp_path):
     if RECORD:
         golden.write_text(got, encoding="utf-8")
     assert golden.is_file(), f"no golden file {golden.name}: record with SGPREDICT_RECORD_PINNED=1"
-    assert got == golden.read_text(encoding="utf-8"), f"{case}: output differs from {golden.name}"
+    want = golden.read_text(encoding="utf-8")
+    if case in WITH_OBJECTS:
+        if RECORD:
+            FLOAT_PATH.write_text(object_float_path() + "\n", encoding="utf-8")
+        assert _rooms_only(got) == _rooms_only(want), f"{case}: rooms differ from {golden.name}"
+        if object_float_path() != FLOAT_PATH.read_text(encoding="utf-8").strip():
+            pytest.skip("objects recorded on a CPU whose float results differ; rooms compared")
+    assert got == want, f"{case}: output differs from {golden.name}"
 
 
 def test_batched_completion_is_pinned(checkpoints):
