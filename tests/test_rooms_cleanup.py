@@ -167,7 +167,7 @@ def test_completion_aligns_new_walls_with_the_observed_rooms_before_clipping():
     assert overlap(lay.polygons) == pytest.approx(0.0, abs=1e-9)
 
 
-def test_dock_moves_a_room_against_the_only_room_it_connects_to():
+def test_dock_moves_a_room_against_the_rooms_it_connects_to():
     observed, far, blocker = box(0, 0, 4, 4), box(6, 0, 9, 3), box(4, 0, 6, 4)
     edges = np.zeros((3, 3), dtype=np.int64)
     edges[0, 1] = edges[1, 0] = 1
@@ -182,8 +182,31 @@ def test_dock_moves_a_room_against_the_only_room_it_connects_to():
     assert moved.symmetric_difference(shapely.box(3.1, -3, 6.1, 0)).area < 1e-6
     assert overlap(lay.polygons) == pytest.approx(0.0, abs=1e-9)
     assert np.array_equal(lay.polygons[2], blocker)  # it touches nothing it connects to
-    # a room that touches a room it connects to, and one without connections, stay
+    # a room that touches one room it connects to moves only to where it touches both
     edges[1, 2] = edges[2, 1] = 1
     lay = layout([observed, far, blocker], fixed=[True, False, False], edges=edges)
     Dock()(lay)
+    moved = to_shapely(lay.polygons[1])
+    assert moved.symmetric_difference(shapely.box(3.1, -3, 6.1, 0)).area < 1e-6
+    assert np.array_equal(lay.polygons[2], blocker)
+    # rooms that touch every room they connect to stay
+    edges[0, 1] = edges[1, 0] = 0
+    lay = layout([observed, far, blocker], fixed=[True, False, False], edges=edges)
+    Dock()(lay)
     assert np.array_equal(lay.polygons[1], far) and np.array_equal(lay.polygons[2], blocker)
+
+
+def test_dock_meets_a_room_that_is_no_box_by_the_shortest_move():
+    # an explored room with a bump in the wall the new room faces, 0.2 m out: no position
+    # against its box shares a door's width of wall on that side
+    scanned = np.array([(0, 0), (4, 0), (4, 1.8), (4.2, 1.8), (4.2, 2.2), (4, 2.2), (4, 4),
+                        (0, 4)], dtype=np.float64)  # fmt: skip
+    new = box(4.5, 2.5, 7.5, 5.5)
+    edges = np.zeros((2, 2), dtype=np.int64)
+    edges[0, 1] = edges[1, 0] = 1
+    lay = layout([scanned, new], fixed=[True, False], edges=edges)
+    Dock()(lay)
+    assert np.array_equal(lay.polygons[0], scanned)
+    moved = to_shapely(lay.polygons[1])  # against the bump, not on top of the room 1.6 m away
+    assert moved.symmetric_difference(shapely.box(4.2, 2.2, 7.2, 5.2)).area < 1e-6
+    assert moved.intersection(to_shapely(scanned)).area < 1e-9

@@ -20,9 +20,9 @@ dataclass; calling it on a :class:`Layout` runs the named function of the same s
    a wall (:func:`sgpredict.geometry.compact.compact_rooms`);
 6. :class:`Clip` (:func:`clip`): what still overlaps the observed space (completion) or the
    rooms placed before (smallest room first) is cut away;
-7. :class:`Dock` (:func:`dock`): a new room that still touches none of the rooms it connects
-   to is moved against one of them, to the nearest free position sharing a door's width of
-   wall (completion only);
+7. :class:`Dock` (:func:`dock`): a new room that stands away from a room it connects to is
+   moved against it, to a free position sharing a door's width of wall, where it touches
+   more of its connected rooms than before (completion only);
 8. :class:`SnapWalls` (:func:`snap`): gaps are closed and outer walls lined up by moving walls
    (:func:`sgpredict.geometry.compact.snap_walls`);
 9. :class:`FillNotches` (:func:`fill`): small free regions of the footprint go to the rooms
@@ -423,16 +423,22 @@ def clip(layout: Layout, settings: Clip) -> None:
 
 @dataclass(frozen=True)
 class Dock:
-    """Move each new room that touches none of the rooms it is connected to against one of
-    them: of the positions where its box abuts a side of a partner's box with at least
-    ``door_width`` m of wall in common (``step`` m apart along the side), the nearest one
-    that overlaps no other room, partners the network believes in most first. A connection
-    is a door in a shared wall; the rooms the clean-up could not pull together otherwise
-    stand metres from their only neighbour."""
+    """Move each new room that stands away from a room it is connected to against it.
+
+    The positions tried, per such partner: those where the room's box abuts a side of the
+    partner's box with at least ``door_width`` m of wall in common (``step`` m apart along
+    the side), and the shortest translation onto the partner (where the partner is no box,
+    e.g. a scanned room, its wall within ``reach`` m over a door's width). Of those that
+    overlap no other room and keep every connected room within ``reach`` m still that close,
+    the room takes the one touching (within ``tolerance`` m) the most of its connected rooms,
+    then the partner the network believes in most, then the nearest; it moves only when it
+    then touches more of them than before. A connection is a door in a shared wall; the
+    rooms the clean-up could not pull together otherwise stand metres from a neighbour."""
 
     door_width: float = DOOR_WIDTH
     step: float = 0.1
     tolerance: float = 0.05
+    reach: float = 0.3
     name: ClassVar[str] = "dock"
 
     def __call__(self, layout: Layout) -> None:
@@ -475,38 +481,48 @@ def dock(layout: Layout, settings: Dock) -> None:
             partners[index[s]].add(index[t])
             partners[index[t]].add(index[s])
     geoms = [to_shapely(np.asarray(p, dtype=np.float64)).buffer(0) for p in layout.polygons]
+    tol = settings.tolerance
     for i in layout.new_rooms():
-        if not partners[i] or any(
-            geoms[i].distance(geoms[j]) <= settings.tolerance for j in partners[i]
-        ):
+        near = [j for j in partners[i] if geoms[i].distance(geoms[j]) <= tol]
+        if len(near) == len(partners[i]):
             continue
         others = shapely.union_all([g for k, g in enumerate(geoms) if k != i])
         if layout.observed is not None:
             others = others.union(layout.observed)
-        by_belief = sorted(
-            partners[i], key=lambda j: -float(layout.scores[layout.slots[i], layout.slots[j]])
+        far = sorted(
+            set(partners[i]) - set(near),
+            key=lambda j: -float(layout.scores[layout.slots[i], layout.slots[j]]),
         )
-        for j in by_belief:
+        ring = [geoms[j] for j in partners[i]]
+        close = [k for k, g in enumerate(ring) if geoms[i].distance(g) <= settings.reach]
+        best: tuple[tuple[int, int, float], np.ndarray] | None = None
+        for rank, j in enumerate(far):  # the partners it is away from, most believed first
             need = _door_need(geoms[i], geoms[j], settings.door_width)
-            shifts = _abutting_shifts(geoms[i], geoms[j], need, settings.step)
-            order = np.argsort(np.hypot(shifts[:, 0], shifts[:, 1]), kind="stable")
-            moved = [shapely.affinity.translate(geoms[i], *shifts[k]) for k in order]
-            overlap = shapely.intersection(np.asarray(moved, dtype=object), others)
-            free = shapely.area(overlap) < 1e-3  # (S,) in distance order
-            hit = next(
-                (
-                    k
-                    for m, (k, ok) in enumerate(zip(order, free, strict=True))
-                    if ok and _shares_wall(moved[m], geoms[j], need, settings.tolerance)
-                ),
-                None,
+            shifts = _abutting_shifts(geoms[i], geoms[j], need, settings.step)  # (S, 2)
+            # and the shortest translation onto the partner (a partner that is no box, e.g. a
+            # scanned room, is met there, its wall within ``reach`` m over a door's width)
+            line = np.asarray(shapely.shortest_line(geoms[i], geoms[j]).coords)  # (2, 2)
+            shifts = np.vstack([shifts, line[1] - line[0]])  # (S + 1, 2)
+            moved = np.asarray(
+                [shapely.affinity.translate(geoms[i], *d) for d in shifts], dtype=object
             )
-            if hit is None:
-                continue
-            dx, dy = shifts[hit]
-            layout.polygons[i] = np.asarray(layout.polygons[i], dtype=np.float64) + [dx, dy]
-            geoms[i] = shapely.affinity.translate(geoms[i], dx, dy)
-            break
+            free = shapely.area(shapely.intersection(moved, others)) < 1e-3  # (S + 1,)
+            for k in np.flatnonzero(free):
+                reach = settings.reach if k == len(shifts) - 1 else tol
+                if not _shares_wall(moved[k], geoms[j], need, reach):
+                    continue
+                gaps = [moved[k].distance(g) for g in ring]
+                if any(gaps[c] > settings.reach for c in close):
+                    continue  # it would leave a connected room it is next to
+                touched = sum(d <= tol for d in gaps)
+                key = (-touched, rank, float(np.hypot(*shifts[k])))
+                if best is None or key < best[0]:
+                    best = (key, shifts[k])
+        if best is None or -best[0][0] <= len(near):  # only a move that touches more partners
+            continue
+        dx, dy = best[1]
+        layout.polygons[i] = np.asarray(layout.polygons[i], dtype=np.float64) + [dx, dy]
+        geoms[i] = shapely.affinity.translate(geoms[i], dx, dy)
 
 
 def _door_need(room: Any, partner: Any, door: float) -> float:
