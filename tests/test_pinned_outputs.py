@@ -15,6 +15,7 @@ pytest tests/test_pinned_outputs.py`` (and say in the commit why the outputs cha
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -90,8 +91,10 @@ WITH_OBJECTS = {"complete_diffusion_objects", "complete_retrieval"}
 FLOAT_PATH = DATA / "object_float_path.txt"
 
 
+@functools.cache
 def object_float_path() -> str:
-    """SHA-256 of a short reverse chain of the bundled object network on fixed input."""
+    """SHA-256 of a short reverse chain of the bundled object network on fixed input (computed
+    once per test session)."""
     import torch
 
     from sgpredict.objects.predictor import ObjectPredictor

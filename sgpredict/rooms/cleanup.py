@@ -490,7 +490,7 @@ def dock(layout: Layout, settings: Dock) -> None:
         if layout.observed is not None:
             others = others.union(layout.observed)
         far = sorted(
-            set(partners[i]) - set(near),
+            partners[i] - set(near),
             key=lambda j: -float(layout.scores[layout.slots[i], layout.slots[j]]),
         )
         ring = [geoms[j] for j in partners[i]]
