@@ -10,6 +10,7 @@ from sgpredict.errors import InputError
 from sgpredict.geometry.polygons import to_shapely
 from sgpredict.rooms import cleanup
 from sgpredict.rooms.cleanup import (
+    COMPLETION_JOIN_RULE,
     PRESETS,
     BeliefFilter,
     Clip,
@@ -19,6 +20,7 @@ from sgpredict.rooms.cleanup import (
     FillNotches,
     JoinGraph,
     Layout,
+    Reroute,
     Separate,
     without,
 )
@@ -210,3 +212,47 @@ def test_dock_meets_a_room_that_is_no_box_by_the_shortest_move():
     moved = to_shapely(lay.polygons[1])  # against the bump, not on top of the room 1.6 m away
     assert moved.symmetric_difference(shapely.box(4.2, 2.2, 7.2, 5.2)).area < 1e-6
     assert moved.intersection(to_shapely(scanned)).area < 1e-9
+
+
+def test_reroute_moves_a_far_connection_through_the_room_between():
+    # a partly seen room (0), a new room beside it (1) and one beyond that (2), the network
+    # having connected 2 to 0: the door can only be in the wall 2 shares with 1
+    seen, beside, beyond = box(0, 0, 4, 4), box(4, 0, 7, 4), box(7, 0, 10, 4)
+    edges = np.zeros((3, 3), dtype=np.int64)
+    edges[0, 2] = edges[2, 0] = 1
+    lay = layout([seen, beside, beyond], fixed=[True, False, False], edges=edges)
+    lay.known = np.zeros((3, 3), dtype=bool)
+    for step in (Reroute(), JoinGraph(rule=COMPLETION_JOIN_RULE)):
+        step(lay)
+    assert lay.edges[0, 2] == 0 and lay.edges[1, 2] == 0
+    joined = {frozenset(p) for p in lay.added}
+    assert joined == {frozenset((0, 1)), frozenset((1, 2))}  # through the room between
+    for moved, given in zip(lay.polygons, [seen, beside, beyond], strict=True):
+        assert np.array_equal(moved, given)  # no room moves
+    # a new room that touches no room keeps its connection, however far
+    alone = box(12, 0, 14, 4)
+    edges = np.zeros((3, 3), dtype=np.int64)
+    edges[0, 2] = edges[2, 0] = 1
+    lay = layout([seen, beside, alone], fixed=[True, False, False], edges=edges)
+    Reroute()(lay)
+    assert lay.edges[0, 2] == 1
+    # rooms within reach keep their connection, and the input's are never dropped
+    edges = np.zeros((3, 3), dtype=np.int64)
+    edges[0, 1] = edges[1, 0] = edges[0, 2] = edges[2, 0] = 1
+    near = box(7.2, 0, 10, 4)
+    lay = layout([seen, beside, near], fixed=[True, False, False], edges=edges)
+    lay.input_pairs = [(0, 2)]
+    Reroute()(lay)
+    assert lay.edges[0, 1] == 1 and lay.edges[0, 2] == 1
+    lay = layout([seen, beside, beyond], fixed=[True, False, False], edges=edges)
+    lay.input_pairs = [(0, 2)]
+    Reroute()(lay)
+    assert lay.edges[0, 2] == 1
+
+
+def test_completion_reroutes_before_joining_the_graph_through_walls():
+    steps = list(PRESETS["completion"])
+    kinds = [type(s) for s in steps]
+    assert kinds.index(Reroute) == kinds.index(JoinGraph) - 1
+    assert steps[-1].rule == COMPLETION_JOIN_RULE == "wall-hubs"
+    assert Reroute not in [type(s) for s in PRESETS["generation"]]

@@ -27,7 +27,10 @@ dataclass; calling it on a :class:`Layout` runs the named function of the same s
    (:func:`sgpredict.geometry.compact.snap_walls`);
 9. :class:`FillNotches` (:func:`fill`): small free regions of the footprint go to the rooms
    around them (:func:`sgpredict.geometry.footprint.fill_notches`);
-10. :class:`JoinGraph` (:func:`join_graph`): the final room graph is made connected (in
+10. :class:`Reroute` (:func:`reroute`): a new room's connection to a room the steps left
+    metres away is dropped, so that the joining runs it through the room between
+    (completion only);
+11. :class:`JoinGraph` (:func:`join_graph`): the final room graph is made connected (in
     generation from the maximum-belief spanning forest of the sampled connections).
 
 :data:`PRESETS` names the step lists the product uses: ``raw`` (the paper's decoding; only the
@@ -38,12 +41,12 @@ validation inputs FID 8.8 -> 8.0, KID 4.2 -> 3.3; docs/results.md); in generatio
 does not help sampled layouts under the clean-up, and ``completion`` fills free regions of
 up to :data:`COMPLETION_NOTCH_MAX_AREA` (new rooms placed around a fixed input leave larger
 gaps than generation's 8 m^2 closes). Otherwise the two presets differ in the room graph
-only: ``generation`` first reduces the sampled connections to their
-maximum-belief spanning forest and joins pieces through shared walls first (in completion
-that made the degree distribution further from the truth on masked validation scenes, while
-filling notches made the footprints more accurate; ``benchmarks/completion_cleanup.py``).
-Input rooms never move or change; the steps only move, cut or drop new rooms and add
-connections.
+only: ``generation`` first reduces the sampled connections to their maximum-belief spanning
+forest (in completion that made the degree distribution further from the truth on masked
+validation scenes; ``benchmarks/completion_cleanup.py``), while ``completion`` drops the
+connections of new rooms that stand apart from their partner (:class:`Reroute`); both then
+join the pieces through shared walls first. Input rooms and their connections never move or
+change; the steps only move, cut or drop new rooms and add or drop their connections.
 """
 
 from __future__ import annotations
@@ -93,6 +96,7 @@ __all__ = [
     "Dock",
     "SnapWalls",
     "FillNotches",
+    "Reroute",
     "JoinGraph",
     "PRESETS",
     "resolve",
@@ -109,6 +113,9 @@ DEFAULT_MIN_EDGE_BELIEF = 0.5
 #: :attr:`JoinGraph.rule` of generation: pieces of a generated room graph are joined through
 #: rooms that share a wall first, then through hubs.
 GENERATION_JOIN_RULE = "wall-hubs"
+#: :attr:`JoinGraph.rule` of completion: after :class:`Reroute` the pieces are joined through
+#: rooms that share a wall first, so that a dropped connection runs through the room between.
+COMPLETION_JOIN_RULE = "wall-hubs"
 #: :attr:`Clip.min_fraction`: a new room keeping less of its area than this is dropped.
 MIN_CLIPPED_FRACTION = 0.25
 #: Rooms left smaller than this (m^2) by the clipping are dropped.
@@ -596,6 +603,40 @@ def _set_new(layout: Layout, polygons: list[np.ndarray]) -> None:
 
 
 @dataclass(frozen=True)
+class Reroute:
+    """Drop each sampled connection of a new room to a room more than ``reach`` m away, where
+    the new room shares at least ``door_width`` m of wall (within ``tolerance`` m) with some
+    other room: a connection is a door in a shared wall. The input's connections stay. The
+    room graph may fall apart here; :class:`JoinGraph` with a wall-first rule (completion's
+    :data:`COMPLETION_JOIN_RULE`) joins it again through a shared wall, so the connection
+    runs through the room between."""
+
+    door_width: float = DOOR_WIDTH
+    tolerance: float = 0.05
+    reach: float = 0.3
+    name: ClassVar[str] = "reroute"
+
+    def __call__(self, layout: Layout) -> None:
+        reroute(layout, self)
+
+
+def reroute(layout: Layout, settings: Reroute) -> None:
+    n = len(layout.polygons)
+    if n < 3 or not layout.new_rooms():
+        return
+    geoms = [to_shapely(np.asarray(p, dtype=np.float64)).buffer(0) for p in layout.polygons]
+    touching = touching_pairs(geoms, settings.door_width, settings.tolerance)  # (n, n)
+    index = {s: i for i, s in enumerate(layout.slots)}
+    for s, t in layout.output_pairs():
+        a, b = index[s], index[t]
+        if geoms[a].distance(geoms[b]) <= settings.reach:
+            continue
+        # a new end with a wall to go through
+        if any(not layout.fixed[e] and touching[e].any() for e in (a, b)):
+            layout.edges[s, t] = layout.edges[t, s] = 0
+
+
+@dataclass(frozen=True)
 class JoinGraph:
     """Make the final room graph connected: the fewest connections that join its pieces are
     added by join ``rule`` (:data:`sgpredict.rooms.connectivity.JOIN_RULES`), never between
@@ -654,7 +695,8 @@ PRESETS: dict[str, tuple[Step, ...]] = {
         Dock(),
         SnapWalls(),
         FillNotches(max_area=COMPLETION_NOTCH_MAX_AREA),
-        JoinGraph(),
+        Reroute(),
+        JoinGraph(rule=COMPLETION_JOIN_RULE),
     ),
     "generation": (
         BeliefFilter(),
