@@ -105,6 +105,7 @@ def run_method(
     cfg_scale: float = 1.0,
     notch_area: float | None = None,
     selection: str | None = None,
+    through_walls: bool = False,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
@@ -120,6 +121,7 @@ def run_method(
             selection=selection if method == "diffusion" else None,
             conditioning=conditioning if method == "diffusion" else None,
             cfg_scale=cfg_scale if method == "diffusion" else 1.0,
+            through_walls=through_walls and method == "diffusion",
         )
         for m in set(manhattan.values()) or {True}
     }
@@ -294,6 +296,9 @@ def main() -> None:
     parser.add_argument("--notch-area", type=float, default=None,
                         help="diffusion: the largest free region (m^2) the completion clean-up "
                         "fills (default: the preset's, COMPLETION_NOTCH_MAX_AREA)")  # fmt: skip
+    parser.add_argument("--through-walls", action="store_true",
+                        help="diffusion: connections of new rooms through shared walls "
+                        "(Completer.through_walls)")  # fmt: skip
     parser.add_argument("--without", default="",
                         help="diffusion: comma-separated clean-up steps to leave out of the "
                         "completion preset (e.g. fill-notches)")  # fmt: skip
@@ -384,6 +389,7 @@ def main() -> None:
             args.cfg_scale,
             args.notch_area,
             args.selection,
+            args.through_walls,
         )
         print(
             f"{method}: {runs[method]['completed']} completed, "

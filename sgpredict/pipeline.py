@@ -105,6 +105,11 @@ class Completer:
     #: :class:`~sgpredict.rooms.cleanup.ClosedInput` step); True grows the building as if it
     #: had a frontier.
     grow_closed: bool = False
+    #: Diffusion completion: every connection of a new room runs through a shared wall (the
+    #: clean-up's :func:`~sgpredict.rooms.cleanup.through_walls`: a connection to a room left
+    #: metres away is dropped and the graph joined again through the room between). Off by
+    #: default: it changes the category pairs of the connections (docs/results.md).
+    through_walls: bool = False
     #: Seconds spent per stage since the completer was made (``room_network_s``: the room
     #: network's reverse chains; ``rooms_s``/``objects_s``: the layers of batched runs).
     timings: dict[str, float] = field(default_factory=dict, repr=False)
@@ -178,6 +183,10 @@ class Completer:
                     from .rooms.cleanup import ClosedInput, without
 
                     predictor.completion_steps = without(predictor.completion_steps, ClosedInput)
+                if self.through_walls:
+                    from .rooms.cleanup import through_walls
+
+                    predictor.completion_steps = through_walls(predictor.completion_steps)
                 if self.manhattan is not None and self.manhattan != predictor.manhattan:
                     predictor.set_manhattan(self.manhattan)
                 self._rooms = predictor

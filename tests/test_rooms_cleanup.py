@@ -10,8 +10,8 @@ from sgpredict.errors import InputError
 from sgpredict.geometry.polygons import to_shapely
 from sgpredict.rooms import cleanup
 from sgpredict.rooms.cleanup import (
-    COMPLETION_JOIN_RULE,
     PRESETS,
+    THROUGH_WALLS_JOIN_RULE,
     BeliefFilter,
     Clip,
     ClosedInput,
@@ -222,7 +222,7 @@ def test_reroute_moves_a_far_connection_through_the_room_between():
     edges[0, 2] = edges[2, 0] = 1
     lay = layout([seen, beside, beyond], fixed=[True, False, False], edges=edges)
     lay.known = np.zeros((3, 3), dtype=bool)
-    for step in (Reroute(), JoinGraph(rule=COMPLETION_JOIN_RULE)):
+    for step in (Reroute(), JoinGraph(rule=THROUGH_WALLS_JOIN_RULE)):
         step(lay)
     assert lay.edges[0, 2] == 0 and lay.edges[1, 2] == 0
     joined = {frozenset(p) for p in lay.added}
@@ -250,9 +250,12 @@ def test_reroute_moves_a_far_connection_through_the_room_between():
     assert lay.edges[0, 2] == 1
 
 
-def test_completion_reroutes_before_joining_the_graph_through_walls():
-    steps = list(PRESETS["completion"])
-    kinds = [type(s) for s in steps]
-    assert kinds.index(Reroute) == kinds.index(JoinGraph) - 1
-    assert steps[-1].rule == COMPLETION_JOIN_RULE == "wall-hubs"
-    assert Reroute not in [type(s) for s in PRESETS["generation"]]
+def test_through_walls_reroutes_before_the_last_joining():
+    assert Reroute not in {type(s) for p in PRESETS.values() for s in p}
+    steps = cleanup.through_walls("completion")
+    assert steps[:-2] == PRESETS["completion"][:-1]
+    assert steps[-2:] == (Reroute(), JoinGraph(rule=THROUGH_WALLS_JOIN_RULE))
+    assert cleanup.through_walls(steps) == steps  # once only
+    forest = cleanup.through_walls("generation")[-1]
+    assert forest.break_cycles and forest.rule == THROUGH_WALLS_JOIN_RULE == "wall-hubs"
+    assert cleanup.through_walls("raw") == PRESETS["raw"]  # nothing to join

@@ -17,7 +17,7 @@ from sgpredict.io.files import sha256_file
 from sgpredict.pipeline import Completer
 from sgpredict.rooms.candidates import COMPLETION_CANDIDATES
 from sgpredict.rooms.checkpoint import save_room_checkpoint
-from sgpredict.rooms.cleanup import ClosedInput, find
+from sgpredict.rooms.cleanup import ClosedInput, Reroute, find
 from sgpredict.rooms.conditioning import OBSERVATION_STEPS, Condition, resolve_conditioning
 from sgpredict.rooms.model import RoomDiffusion
 from sgpredict.rooms.predictor import RoomPredictor
@@ -243,6 +243,35 @@ def test_grow_closed_lets_a_fully_observed_input_grow(tmp_path):
     ).rooms.completion_steps
     assert find(steps, ClosedInput) is None
     assert find(Completer(checkpoints=folder).rooms.completion_steps, ClosedInput) is not None
+
+
+@needs_bundled
+def test_through_walls_runs_the_connections_of_new_rooms_through_shared_walls(tmp_path):
+    from sgpredict.rooms.connectivity import touching_pairs
+
+    folder = _folder(tmp_path, observation=True)  # an untrained model: rooms all over the place
+    far = {}
+    for flags in ((), ("--through-walls",)):
+        far[flags] = []
+        for seed in range(3):
+            out = tmp_path / "out.json"
+            res = _complete(folder, out, "--seed", str(seed), *flags)
+            assert res.returncode == 0, res.stderr
+            scene = json.loads(out.read_text())
+            ids = [r["id"] for r in scene["rooms"]]
+            geoms = [Polygon(r["polygon"]).buffer(0) for r in scene["rooms"]]
+            touching = touching_pairs(geoms, 0.9)
+            for c in scene["connections"]:
+                i, j = ids.index(c["source"]), ids.index(c["target"])
+                if c["status"] == "predicted" and geoms[i].distance(geoms[j]) > 0.3:
+                    # a far connection stays only where its new room has no wall to go through
+                    new = [k for k in (i, j) if ids[k].startswith("pred_")]
+                    far[flags].append(any(touching[k].any() for k in new))
+    assert any(far[()]), "the untrained model should leave some connected rooms apart"
+    assert not any(far[("--through-walls",)])
+    steps = Completer(through_walls=True, with_objects=False, checkpoints=folder).rooms
+    assert find(steps.completion_steps, Reroute) is not None
+    assert find(Completer(checkpoints=folder).rooms.completion_steps, Reroute) is None
 
 
 class _Reference:

@@ -94,6 +94,12 @@ def register(app: typer.Typer) -> None:
             help="diffusion: also add rooms around an input whose rooms are all fully observed "
             "(by default such a closed input gets new rooms only in the gaps of its building)",
         ),
+        through_walls: bool = typer.Option(
+            False,
+            "--through-walls",
+            help="diffusion: every connection of a new room runs through a shared wall (one to "
+            "a room left metres away is dropped and the graph joined through the room between)",
+        ),
         candidates: int | None = typer.Option(
             None,
             "--candidates",
@@ -178,6 +184,7 @@ def register(app: typer.Typer) -> None:
                 candidates=candidates,
                 selection=selection,
                 grow_closed=grow_closed,
+                through_walls=through_walls,
             )
 
         if stream:

@@ -28,8 +28,8 @@ dataclass; calling it on a :class:`Layout` runs the named function of the same s
 9. :class:`FillNotches` (:func:`fill`): small free regions of the footprint go to the rooms
    around them (:func:`sgpredict.geometry.footprint.fill_notches`);
 10. :class:`Reroute` (:func:`reroute`): a new room's connection to a room the steps left
-    metres away is dropped, so that the joining runs it through the room between
-    (completion only);
+    metres away is dropped, so that the joining runs it through the room between (in no
+    preset; :func:`through_walls`, ``complete --through-walls``);
 11. :class:`JoinGraph` (:func:`join_graph`): the final room graph is made connected (in
     generation from the maximum-belief spanning forest of the sampled connections).
 
@@ -42,11 +42,11 @@ does not help sampled layouts under the clean-up, and ``completion`` fills free 
 up to :data:`COMPLETION_NOTCH_MAX_AREA` (new rooms placed around a fixed input leave larger
 gaps than generation's 8 m^2 closes). Otherwise the two presets differ in the room graph
 only: ``generation`` first reduces the sampled connections to their maximum-belief spanning
-forest (in completion that made the degree distribution further from the truth on masked
-validation scenes; ``benchmarks/completion_cleanup.py``), while ``completion`` drops the
-connections of new rooms that stand apart from their partner (:class:`Reroute`); both then
-join the pieces through shared walls first. Input rooms and their connections never move or
-change; the steps only move, cut or drop new rooms and add or drop their connections.
+forest and joins pieces through shared walls first (in completion that made the degree
+distribution further from the truth on masked validation scenes, while filling notches made
+the footprints more accurate; ``benchmarks/completion_cleanup.py``). Input rooms and their
+connections never move or change; the steps only move, cut or drop new rooms and add or drop
+their connections.
 """
 
 from __future__ import annotations
@@ -104,6 +104,7 @@ __all__ = [
     "find",
     "without",
     "replace",
+    "through_walls",
     "clip_polygon",
     "grow_within",
 ]
@@ -113,9 +114,10 @@ DEFAULT_MIN_EDGE_BELIEF = 0.5
 #: :attr:`JoinGraph.rule` of generation: pieces of a generated room graph are joined through
 #: rooms that share a wall first, then through hubs.
 GENERATION_JOIN_RULE = "wall-hubs"
-#: :attr:`JoinGraph.rule` of completion: after :class:`Reroute` the pieces are joined through
-#: rooms that share a wall first, so that a dropped connection runs through the room between.
-COMPLETION_JOIN_RULE = "wall-hubs"
+#: :attr:`JoinGraph.rule` after :class:`Reroute` (:func:`through_walls`): the pieces are joined
+#: through rooms that share a wall first, so that a dropped connection runs through the room
+#: between.
+THROUGH_WALLS_JOIN_RULE = "wall-hubs"
 #: :attr:`Clip.min_fraction`: a new room keeping less of its area than this is dropped.
 MIN_CLIPPED_FRACTION = 0.25
 #: Rooms left smaller than this (m^2) by the clipping are dropped.
@@ -607,9 +609,9 @@ class Reroute:
     """Drop each sampled connection of a new room to a room more than ``reach`` m away, where
     the new room shares at least ``door_width`` m of wall (within ``tolerance`` m) with some
     other room: a connection is a door in a shared wall. The input's connections stay. The
-    room graph may fall apart here; :class:`JoinGraph` with a wall-first rule (completion's
-    :data:`COMPLETION_JOIN_RULE`) joins it again through a shared wall, so the connection
-    runs through the room between."""
+    room graph may fall apart here; :class:`JoinGraph` with a wall-first rule
+    (:data:`THROUGH_WALLS_JOIN_RULE`) joins it again through a shared wall, so the connection
+    runs through the room between. Not in a preset: :func:`through_walls` adds it."""
 
     door_width: float = DOOR_WIDTH
     tolerance: float = 0.05
@@ -631,8 +633,7 @@ def reroute(layout: Layout, settings: Reroute) -> None:
         a, b = index[s], index[t]
         if geoms[a].distance(geoms[b]) <= settings.reach:
             continue
-        # a new end with a wall to go through
-        if any(not layout.fixed[e] and touching[e].any() for e in (a, b)):
+        if any(not layout.fixed[e] and touching[e].any() for e in (a, b)):  # a wall to go through
             layout.edges[s, t] = layout.edges[t, s] = 0
 
 
@@ -695,8 +696,7 @@ PRESETS: dict[str, tuple[Step, ...]] = {
         Dock(),
         SnapWalls(),
         FillNotches(max_area=COMPLETION_NOTCH_MAX_AREA),
-        Reroute(),
-        JoinGraph(rule=COMPLETION_JOIN_RULE),
+        JoinGraph(),
     ),
     "generation": (
         BeliefFilter(),
@@ -725,6 +725,23 @@ def resolve(cleanup: Cleanup) -> tuple[Step, ...]:
         if not callable(step) or not hasattr(step, "name"):
             raise InputError(f"not a clean-up step: {step!r}")
     return steps
+
+
+def through_walls(cleanup: Cleanup) -> tuple[Step, ...]:
+    """The steps of ``cleanup`` with every connection of a new room run through a shared wall:
+    :class:`Reroute` before its last :class:`JoinGraph`, which then joins through rooms that
+    share a wall first (:data:`THROUGH_WALLS_JOIN_RULE`). Steps without a JoinGraph are
+    returned unchanged. On masked inputs connected rooms come 0.002 m apart instead of 0.13 m,
+    at the cost of the category pairs of the connections (docs/results.md, "Connections
+    through shared walls")."""
+    steps = [s for s in resolve(cleanup) if not isinstance(s, Reroute)]
+    last = max((i for i, s in enumerate(steps) if isinstance(s, JoinGraph)), default=None)
+    if last is None:
+        return tuple(steps)
+    join = steps[last]
+    assert isinstance(join, JoinGraph)
+    steps[last : last + 1] = [Reroute(), JoinGraph(THROUGH_WALLS_JOIN_RULE, join.break_cycles)]
+    return tuple(steps)
 
 
 def without(cleanup: Cleanup, *kinds: type) -> tuple[Step, ...]:
