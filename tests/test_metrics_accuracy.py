@@ -72,6 +72,7 @@ def completion(
 def test_prediction_equal_to_truth_is_perfect():
     r = scene_accuracy(partial_input(), completion(), truth())
     assert r["footprint_iou"] == pytest.approx(1.0)
+    assert r["footprint_precision"] == r["footprint_recall"] == pytest.approx(1.0)
     assert r["unseen_iou"] == pytest.approx(1.0)
     assert r["removed_rooms_iou"] == pytest.approx(1.0)
     assert r["partial_room_iou"] == pytest.approx(1.0)
@@ -82,6 +83,8 @@ def test_prediction_equal_to_truth_is_perfect():
 def test_missing_room_lowers_footprint_by_its_area_share():
     r = scene_accuracy(partial_input(), completion(new=("C",)), truth())
     assert r["footprint_iou"] == pytest.approx(1 - 9 / 36)  # D is a quarter of the building
+    assert r["footprint_precision"] == pytest.approx(1.0)  # nothing outside: it stops short
+    assert r["footprint_recall"] == pytest.approx(27 / 36)
     assert r["unseen_iou"] == pytest.approx((24 - 9) / 24)  # B's rest + C of the unseen 24 m^2
     assert r["removed_rooms_iou"] == pytest.approx(9 / 18)
     assert r["partial_room_iou"] == pytest.approx(1.0)
@@ -97,6 +100,8 @@ def test_wrong_geometry_labels_and_extra_rooms():
     assert r["unknown_label_accuracy"] == 0.0  # A's hidden category predicted wrong
     # output 9 + 6 + 9 + 9 + 9 = 42 m^2, 33 of them inside the 36 m^2 building: 33 / 45
     assert r["footprint_iou"] == pytest.approx(33 / 45)
+    assert r["footprint_precision"] == pytest.approx(33 / 42)  # storage reaches past it
+    assert r["footprint_recall"] == pytest.approx(33 / 36)
     assert r["room_count_error"] == 1.0 and r["new_rooms"] == 3.0
 
 

@@ -12,6 +12,10 @@ Polygons are made valid (``shapely.make_valid``) and unions are ``shapely.union_
 
 * ``footprint_iou``: IoU of the union of all output rooms with the union of all true rooms
   (the building outline);
+* ``footprint_precision`` and ``footprint_recall``: the two sides of it, the share of the
+  output's footprint that lies in the true building and the share of the true building the
+  output covers (``area(F & T) / area(F)`` and ``area(F & T) / area(T)``): a completion whose
+  rooms reach past the building loses precision, one that stops short loses recall;
 * ``unseen_iou``: the footprint IoU restricted to what was not seen: IoU of the output's
   area beyond the observed space, ``(union of output rooms) - O``, with the truly unseen area
   ``U = (union of true rooms) - O``, where ``O`` is the union of the input's room polygons
@@ -57,6 +61,8 @@ MIN_AREA = 0.01
 
 IOU_FIGURES = (
     "footprint_iou",
+    "footprint_precision",
+    "footprint_recall",
     "unseen_iou",
     "removed_rooms_iou",
     "partial_room_iou",
@@ -66,6 +72,10 @@ IOU_FIGURES = (
 DEFINITIONS: dict[str, str] = {
     "footprint_iou": "IoU of the union of all output rooms with the union of all true rooms "
     "(building outline)",
+    "footprint_precision": "area(F & T) / area(F), F the union of all output rooms, T that "
+    "of all true rooms: the share of the output's footprint inside the true building",
+    "footprint_recall": "area(F & T) / area(T): the share of the true building the output "
+    "covers",
     "unseen_iou": "IoU of (union of output rooms) - O with the truly unseen area U = (union "
     "of true rooms) - O, O = union of the input's room polygons (observed space): the output's "
     "new rooms and completed parts of partial rooms against what was not seen; inputs with "
@@ -106,6 +116,12 @@ def _union(polygons: Sequence[Sequence[Sequence[float]]]) -> BaseGeometry:
 def _iou(a: BaseGeometry, b: BaseGeometry) -> float:
     union = a.union(b).area
     return 0.0 if union <= 1e-12 else float(a.intersection(b).area / union)
+
+
+def _share(part: BaseGeometry, whole: BaseGeometry) -> float:
+    """area(part & whole) / area(part); 0 for an empty ``part``."""
+    area = part.area
+    return 0.0 if area <= 1e-12 else float(part.intersection(whole).area / area)
 
 
 def check_truth(partial: SceneGraph, truth: SceneGraph, name: str = "input") -> None:
@@ -155,6 +171,8 @@ def scene_accuracy(
     n_new = sum(r.id not in in_ids for r in output.rooms)
     return {
         "footprint_iou": _iou(out_fp, true_fp),
+        "footprint_precision": _share(out_fp, true_fp),
+        "footprint_recall": _share(true_fp, out_fp),
         "unseen_iou": _iou(out_fp.difference(seen), unseen) if unseen.area >= MIN_AREA else None,
         "removed_rooms_iou": _iou(new, removed) if removed.area > 0 else None,
         "partial_room_iou": sum(partial_ious) / len(partial_ious) if partial_ious else None,
