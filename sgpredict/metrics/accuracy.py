@@ -74,8 +74,7 @@ DEFINITIONS: dict[str, str] = {
     "(building outline)",
     "footprint_precision": "area(F & T) / area(F), F the union of all output rooms, T that "
     "of all true rooms: the share of the output's footprint inside the true building",
-    "footprint_recall": "area(F & T) / area(T): the share of the true building the output "
-    "covers",
+    "footprint_recall": "area(F & T) / area(T): the share of the true building the output covers",
     "unseen_iou": "IoU of (union of output rooms) - O with the truly unseen area U = (union "
     "of true rooms) - O, O = union of the input's room polygons (observed space): the output's "
     "new rooms and completed parts of partial rooms against what was not seen; inputs with "
