@@ -8,13 +8,14 @@ connected, each time the pair across two components whose rooms already have the
 connections (rooms are reached through circulation spaces, the hubs of the graph: a hallway,
 a living room), then rooms that share a wall (a door needs one), then by the network's belief
 in the edge (:attr:`sgpredict.rooms.model.SampleOutput.edge_scores`) (the ``hubs`` rule of
-:data:`JOIN_RULES`; that of completion's :class:`sgpredict.rooms.cleanup.Connect`, before
-compaction). Sampled edges are never removed by it. Ours, not the paper's; the rule was
-chosen on the degree statistics (docs/results.md, "Unconditioned generation").
+:data:`JOIN_RULES`; completion's). Sampled edges are never removed by it. Ours, not the
+paper's; the rule was chosen on the degree statistics (docs/results.md, "Unconditioned
+generation").
 
-The final joining of a completion (after :class:`sgpredict.rooms.cleanup.Reroute` dropped
-the connections of new rooms to rooms metres away) joins through rooms that share a wall
-first (``wall-hubs``), so that such a connection runs through the room between.
+With ``complete --through-walls`` the final joining of a completion (after
+:class:`sgpredict.rooms.cleanup.Reroute` dropped the connections of new rooms to rooms
+metres away) joins through rooms that share a wall first (``wall-hubs``), so that such a
+connection runs through the room between.
 
 Generation (the ``generation`` clean-up preset, :class:`sgpredict.rooms.cleanup.JoinGraph`
 with ``break_cycles``) first reduces the sampled edges to their maximum-belief spanning
