@@ -105,7 +105,7 @@ class Completer:
     #: :class:`~sgpredict.rooms.cleanup.ClosedInput` step); True grows the building as if it
     #: had a frontier.
     grow_closed: bool = False
-    #: Diffusion completion: every connection of a new room runs through a shared wall (the
+    #: Diffusion completion: the connections of new rooms run through shared walls (the
     #: clean-up's :func:`~sgpredict.rooms.cleanup.through_walls`: a connection to a room left
     #: metres away is dropped and the graph joined again through the room between). Off by
     #: default: it changes the category pairs of the connections (docs/results.md).

@@ -221,7 +221,6 @@ def test_reroute_moves_a_far_connection_through_the_room_between():
     edges = np.zeros((3, 3), dtype=np.int64)
     edges[0, 2] = edges[2, 0] = 1
     lay = layout([seen, beside, beyond], fixed=[True, False, False], edges=edges)
-    lay.known = np.zeros((3, 3), dtype=bool)
     for step in (Reroute(), JoinGraph(rule=THROUGH_WALLS_JOIN_RULE)):
         step(lay)
     assert lay.edges[0, 2] == 0 and lay.edges[1, 2] == 0

@@ -269,8 +269,8 @@ def test_through_walls_runs_the_connections_of_new_rooms_through_shared_walls(tm
                     far[flags].append(any(touching[k].any() for k in new))
     assert any(far[()]), "the untrained model should leave some connected rooms apart"
     assert not any(far[("--through-walls",)])
-    steps = Completer(through_walls=True, with_objects=False, checkpoints=folder).rooms
-    assert find(steps.completion_steps, Reroute) is not None
+    rooms = Completer(through_walls=True, with_objects=False, checkpoints=folder).rooms
+    assert find(rooms.completion_steps, Reroute) is not None
     assert find(Completer(checkpoints=folder).rooms.completion_steps, Reroute) is None
 
 

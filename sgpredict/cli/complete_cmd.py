@@ -97,8 +97,8 @@ def register(app: typer.Typer) -> None:
         through_walls: bool = typer.Option(
             False,
             "--through-walls",
-            help="diffusion: every connection of a new room runs through a shared wall (one to "
-            "a room left metres away is dropped and the graph joined through the room between)",
+            help="diffusion: a new room's connections run through shared walls (one to a room "
+            "left metres away is dropped and the graph joined through the room between)",
         ),
         candidates: int | None = typer.Option(
             None,

@@ -728,9 +728,10 @@ def resolve(cleanup: Cleanup) -> tuple[Step, ...]:
 
 
 def through_walls(cleanup: Cleanup) -> tuple[Step, ...]:
-    """The steps of ``cleanup`` with every connection of a new room run through a shared wall:
+    """The steps of ``cleanup`` with the connections of new rooms run through shared walls:
     :class:`Reroute` before its last :class:`JoinGraph`, which then joins through rooms that
-    share a wall first (:data:`THROUGH_WALLS_JOIN_RULE`). Steps without a JoinGraph are
+    share a wall first (:data:`THROUGH_WALLS_JOIN_RULE`; a gap is still bridged where no
+    shared wall joins two pieces). Steps without a JoinGraph are
     returned unchanged. On masked inputs connected rooms come 0.002 m apart instead of 0.13 m,
     at the cost of the category pairs of the connections (docs/results.md, "Connections
     through shared walls")."""
