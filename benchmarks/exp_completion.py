@@ -106,6 +106,7 @@ def run_method(
     notch_area: float | None = None,
     selection: str | None = None,
     through_walls: bool = False,
+    frame: str | None = None,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
@@ -122,6 +123,7 @@ def run_method(
             conditioning=conditioning if method == "diffusion" else None,
             cfg_scale=cfg_scale if method == "diffusion" else 1.0,
             through_walls=through_walls and method == "diffusion",
+            frame=frame if method == "diffusion" else None,
         )
         for m in set(manhattan.values()) or {True}
     }
@@ -299,6 +301,9 @@ def main() -> None:
     parser.add_argument("--through-walls", action="store_true",
                         help="diffusion: connections of new rooms through shared walls "
                         "(Completer.through_walls)")  # fmt: skip
+    parser.add_argument("--frame", choices=["reference", "seen"], default=None,
+                        help="diffusion: frame of an input with a partly seen room "
+                        "(Completer.frame)")  # fmt: skip
     parser.add_argument("--without", default="",
                         help="diffusion: comma-separated clean-up steps to leave out of the "
                         "completion preset (e.g. fill-notches)")  # fmt: skip
@@ -390,6 +395,7 @@ def main() -> None:
             args.notch_area,
             args.selection,
             args.through_walls,
+            args.frame,
         )
         print(
             f"{method}: {runs[method]['completed']} completed, "

@@ -39,10 +39,11 @@ METHODS: tuple[str, ...] = ("diffusion", "retrieval")
 #: metadata key -> key of :attr:`Completer.timings` (summed over the completed scenes).
 TIMING_KEYS = {"sampling_seconds_per_scene": "room_network_s"}
 #: The retrieval index of a checkpoint folder (the retrieval baseline; the reference footprint
-#: of the diffusion completion's ``footprint`` selection).
+#: of the diffusion completion's frame and ``footprint`` selection).
 RETRIEVAL_INDEX = "retrieval_index.jsonl.gz"
-#: Training scenes the reference of the ``footprint`` selection aligns to each input (the
-#: retrieval baseline's own is 120; fewer keep a completion fast).
+#: Training scenes the reference footprint (the ``reference`` frame and the ``footprint``
+#: selection) aligns to each input (the retrieval baseline's own is 120; fewer keep a
+#: completion fast).
 REFERENCE_RETRIEVAL_CANDIDATES = 20
 
 
@@ -110,6 +111,12 @@ class Completer:
     #: metres away is dropped and the graph joined again through the room between). Off by
     #: default: it changes the category pairs of the connections (docs/results.md).
     through_walls: bool = False
+    #: Diffusion completion: the frame an input with a partly seen room is sampled in
+    #: (:data:`sgpredict.rooms.conditioning.FRAMES`): ``reference``, centred on the nearest
+    #: training layout aligned to its rooms (the folder's retrieval index; without one, as
+    #: ``seen``), or ``seen``, centred on its seen outlines. None: the frame the room model
+    #: was trained in (:func:`sgpredict.rooms.predictor.trained_frame`).
+    frame: str | None = None
     #: Seconds spent per stage since the completer was made (``room_network_s``: the room
     #: network's reverse chains; ``rooms_s``/``objects_s``: the layers of batched runs).
     timings: dict[str, float] = field(default_factory=dict, repr=False)
@@ -126,6 +133,11 @@ class Completer:
                 raise InputError(
                     f"unknown selection {self.selection!r}; choose one of {', '.join(SELECTIONS)}"
                 )
+        if self.frame is not None:
+            from .rooms.conditioning import FRAMES  # (imports torch: only when one is named)
+
+            if self.frame not in FRAMES:
+                raise InputError(f"unknown frame {self.frame!r}; choose one of {', '.join(FRAMES)}")
         if self.candidates is not None and int(self.candidates) < 1:
             raise InputError(f"--candidates must be at least 1, got {self.candidates}")
         for flag, value in (("--steps", self.steps), ("--object-steps", self.object_steps)):
@@ -173,10 +185,13 @@ class Completer:
                         f"{folder}: no {RETRIEVAL_INDEX} for the footprint selection; "
                         "use --selection count"
                     )
-                if self.selection != "count" and index.is_file():
+                if self.frame is not None:
+                    predictor.frame = self.frame
+                uses_reference = self.selection != "count" or predictor.frame == "reference"
+                if uses_reference and index.is_file():
                     from .baselines.retrieval import RetrievalReference
 
-                    # read on the first completion that chooses among candidates
+                    # read on the first completion that uses it (frame or selection)
                     predictor.reference = RetrievalReference(index, REFERENCE_RETRIEVAL_CANDIDATES)
                 predictor.selection = "count" if self.selection == "count" else "footprint"
                 if self.grow_closed:

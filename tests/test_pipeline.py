@@ -329,13 +329,16 @@ def test_cli_complete_candidates(tmp_path):
     out = tmp_path / "c.json"
     partial = str(EXAMPLES / "apartment_partial.json")
     for flags, written in ((["--candidates", "2"], '"candidates"'),
-                           (["--selection", "count"], '"median_room_count"')):  # fmt: skip
+                           (["--selection", "count"], '"median_room_count"'),
+                           (["--frame", "seen"], '"frame": "seen"'),
+                           (["--frame", "reference"], '"frame": "reference"')):  # fmt: skip
         r = run_cli_inprocess("complete", partial, "-o", str(out), "--steps", "4",
                               "--no-objects", *flags)  # fmt: skip
         assert r.returncode == 0, r.stderr
         assert written in out.read_text()
     for flags, said in ((["--candidates", "0"], "--candidates"),
-                        (["--selection", "best"], "unknown selection 'best'")):  # fmt: skip
+                        (["--selection", "best"], "unknown selection 'best'"),
+                        (["--frame", "middle"], "unknown frame 'middle'")):  # fmt: skip
         bad = run_cli_inprocess("complete", partial, "-o", str(tmp_path / "x.json"), *flags)
         assert bad.returncode != 0 and said in bad.stderr
         assert "Traceback" not in bad.stderr and not (tmp_path / "x.json").exists()

@@ -19,6 +19,7 @@ from sgpredict.rooms.candidates import COMPLETION_CANDIDATES
 from sgpredict.rooms.checkpoint import save_room_checkpoint
 from sgpredict.rooms.cleanup import ClosedInput, Reroute, find
 from sgpredict.rooms.conditioning import OBSERVATION_STEPS, Condition, resolve_conditioning
+from sgpredict.rooms.encoding import CENTRE_SCALE
 from sgpredict.rooms.model import RoomDiffusion
 from sgpredict.rooms.predictor import RoomPredictor
 from sgpredict.rooms.variants import get_variant
@@ -324,7 +325,86 @@ def test_footprint_selection_keeps_the_candidate_that_agrees_with_the_reference(
     pred.selection = "count"
     info = pred.complete(scene, seed=4)[0].metadata["room_predictor"]["candidates"]
     assert info["rule"] == "median_room_count" and info["count"] == COMPLETION_CANDIDATES
-    assert pred.reference.calls == 1
+    assert pred.reference.calls == 1  # the count rule reads no footprint ...
+    pred.frame = "reference"
+    pred.complete(scene, seed=4)
+    assert pred.reference.calls == 2  # ... the reference frame does
     pred.selection = "best"
     with pytest.raises(InputError, match="unknown selection 'best'"):
         pred.complete(scene)
+
+
+def test_an_input_with_a_frontier_is_centred_on_its_reference_footprint(tmp_path):
+    import shapely
+
+    from sgpredict.schema import SceneGraph
+
+    pred = _predictor(tmp_path, observation=True)
+    scene = partial_scene()  # seen outlines 0..9 x 0..3: centre (4.5, 1.5)
+    reference = _Reference(shapely.box(0.0, -5.0, 9.0, 3.0))  # the building goes on below
+    pred.reference = reference
+    assert pred.frame == "seen"  # the frame this model was trained in
+    pred.frame = "reference"
+    sample = pred.model.sample
+    told: list = []
+
+    def spy(*args, **kw):
+        told.append(kw["observation"])
+        return sample(*args, **kw)
+
+    pred.model.sample = spy  # type: ignore[method-assign]
+    prep = pred._prepare(scene, reference.footprint)
+    assert prep.frame == "reference" and np.allclose(prep.origin, [4.5, -1.0])
+    seen = pred._prepare(scene)
+    assert seen.frame == "seen" and np.allclose(seen.origin, [4.5, 1.5])
+    # the slots and the observation hold the rooms in the frame's coordinates
+    assert torch.allclose(
+        prep.geometry0[:3, :2] - seen.geometry0[:3, :2],
+        torch.tensor([0.0, 2.5]) / CENTRE_SCALE,
+        atol=1e-5,
+    )
+    for done in (pred.complete(scene, seed=1), pred.complete_many([scene], seed=1)):
+        assert done[0].metadata["room_predictor"]["frame"] == "reference"
+        _kept(scene, done[0])
+    pred.frame = "seen"
+    assert pred.complete(scene, seed=1)[0].metadata["room_predictor"]["frame"] == "seen"
+    assert not torch.equal(told[0].nodes, told[2].nodes)  # the frame reaches the network
+    # a closed input (no partly seen room) keeps its seen frame
+    pred.frame = "reference"
+    closed = SceneGraph(rooms=[r.model_copy(update={"status": "observed"}) for r in scene.rooms])
+    assert pred.complete(closed, seed=1)[0].metadata["room_predictor"]["frame"] == "seen"
+    pred.frame = "centre"
+    with pytest.raises(InputError, match="unknown frame 'centre'"):
+        pred.complete(scene)
+
+
+def test_frame_origin_is_the_reference_box_centre_of_an_input_with_a_partial_room():
+    import shapely
+
+    from sgpredict.rooms.conditioning import frame_origin
+    from sgpredict.schema import SceneGraph
+
+    scene = partial_scene()
+    box = shapely.box(-2.0, 0.0, 10.0, 6.0)
+    assert np.allclose(frame_origin(scene, box), [4.0, 3.0])
+    assert frame_origin(scene, None) is None
+    assert frame_origin(scene, shapely.Polygon()) is None
+    closed = SceneGraph(rooms=[r.model_copy(update={"status": "observed"}) for r in scene.rooms])
+    assert frame_origin(closed, box) is None
+
+
+def test_completer_rejects_an_unknown_frame():
+    with pytest.raises(InputError, match="unknown frame 'middle'"):
+        Completer(frame="middle")
+
+
+def test_a_model_trained_on_building_centre_estimates_completes_in_the_reference_frame(tmp_path):
+    from sgpredict.rooms.predictor import trained_frame
+
+    assert trained_frame({}) == "seen"
+    assert trained_frame({"config": {"masking": {"frame": "seen"}}}) == "seen"
+    path = tmp_path / "frame.pt"
+    meta = {"config": {"masking": {"frame": "estimate", "frame_error": 2.0}}}
+    save_room_checkpoint(path, _model(True), default_steps=4, meta=meta)
+    pred = RoomPredictor.from_checkpoint(path, shape_ae=BoxCodec(4))
+    assert pred.frame == "reference"

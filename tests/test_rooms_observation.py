@@ -207,6 +207,33 @@ def test_conditional_examples_move_to_the_frame_of_their_seen_part(tmp_path):
     assert torch.allclose(b2["centres"][0, :4], torch.as_tensor(item.centres[0]))
 
 
+def test_examples_with_a_frontier_can_be_centred_on_a_building_centre_estimate(tmp_path):
+    item = _item(full_scene(), tmp_path)
+    building = np.asarray(item.origin, dtype=np.float64)
+    rng = np.random.default_rng(5)
+    exact = MaskingOptions(frame="estimate", frame_error=0.0)
+    noisy = MaskingOptions(frame="estimate", frame_error=2.0)
+    errors = []
+    for _ in range(40):
+        for pattern in ("patch", "walk"):
+            assert np.allclose(draw_observation(item, rng, exact, pattern)["origin"], building)
+            errors.append(draw_observation(item, rng, noisy, pattern)["origin"] - building)
+        # examples without a frontier keep the frame of their seen rooms
+        obs = draw_observation(item, rng, noisy, "one_hidden")
+        seen = obs["flags"] == OBSERVED
+        b = obs["boxes"][seen]
+        assert np.allclose(obs["origin"], 0.5 * (b[:, :2].min(axis=0) + b[:, 2:].max(axis=0)))
+    errors = np.array(errors)
+    assert 1.4 < errors.std() < 2.6 and np.abs(errors.mean(axis=0)).max() < 0.7
+    # the collated example is moved to that frame: its rooms are centred on the building's
+    one = MaskingOptions(drop=0, patch=1, walk=0, full=0, one_hidden=0, frame="estimate",
+                         frame_error=0.0)  # fmt: skip
+    batch = make_conditional_collate(N, one, augment=False)([item], rng)
+    assert torch.allclose(batch["centres"][0, :4], torch.as_tensor(item.centres[0]), atol=1e-6)
+    with pytest.raises(ValueError, match="frame must be one of"):
+        MaskingOptions(frame="middle").probabilities()
+
+
 def test_masks_as_arrays_agree_with_their_definitions():
     scene = full_scene()
     rng = np.random.default_rng(0)

@@ -100,6 +100,14 @@ def register(app: typer.Typer) -> None:
             help="diffusion: a new room's connections run through shared walls (one to a room "
             "left metres away is dropped and the graph joined through the room between)",
         ),
+        frame: str | None = typer.Option(
+            None,
+            "--frame",
+            show_default=False,
+            help="diffusion: the frame an input with a partly seen room is sampled in: "
+            "reference (centred on the nearest training layout aligned to its rooms) or seen "
+            "(centred on its seen outlines); default: the one the room model was trained in",
+        ),
         candidates: int | None = typer.Option(
             None,
             "--candidates",
@@ -185,6 +193,7 @@ def register(app: typer.Typer) -> None:
                 selection=selection,
                 grow_closed=grow_closed,
                 through_walls=through_walls,
+                frame=frame,
             )
 
         if stream:

@@ -74,6 +74,27 @@ OBSERVATION_STEPS = 20
 #: also told what is known, :mod:`sgpredict.rooms.observation`; the replacement stays).
 CONDITIONINGS: tuple[str, ...] = ("observation", "zero-shot")
 
+#: The frame a completion with a frontier (an input with a partly seen room) is sampled in:
+#: ``reference``, centred on the bounding box of its reference footprint (the training layout
+#: that best fits the input's rooms, with them: an estimate of the whole building, whose
+#: centre generation's frame is); ``seen``, centred on the seen outlines. The network spreads
+#: the new rooms about the frame's centre, and the seen outlines' centre lies a median 3.4 m
+#: from the building's, the reference footprint's 2.2 m (masked validation inputs). An input
+#: without a partly seen room, or without a reference, is centred on its seen outlines.
+FRAMES: tuple[str, ...] = ("reference", "seen")
+
+
+def frame_origin(scene: SceneGraph, footprint: BaseGeometry | None) -> np.ndarray | None:
+    """The ``reference`` frame's centre (2,) of ``scene`` (metres, its coordinates): the
+    bounding-box centre of its reference ``footprint``; None (the seen frame) when it has no
+    partly seen room or no footprint is given."""
+    if footprint is None or footprint.is_empty:
+        return None
+    if not any(r.status == "partial" for r in scene.rooms):
+        return None
+    x0, y0, x1, y1 = footprint.bounds
+    return np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0])
+
 
 def resolve_conditioning(conditioning: str | None, conditional_model: bool) -> str:
     """The conditioning a completion uses: ``conditioning``, or None for the model's own
@@ -437,7 +458,8 @@ class Prepared:
     over a batch. ``status`` per slot: ``observed``, ``partial`` or ``free``; ``origin`` (2,):
     the scene frame's offset; ``observed_local``: slot -> seen polygon (scene frame minus
     ``origin``) of each partial room; ``others_local``: slot -> the union of the other input
-    rooms (same frame) of each partial room."""
+    rooms (same frame) of each partial room; ``frame``: which frame ``origin`` centres
+    (:data:`FRAMES`)."""
 
     origin: np.ndarray
     status: list[str]
@@ -448,6 +470,8 @@ class Prepared:
     edges0: Tensor
     observed_local: dict[int, np.ndarray]
     others_local: dict[int, BaseGeometry] = field(default_factory=dict)
+    #: ``seen`` (centred on the seen outlines) or ``reference`` (an origin was given)
+    frame: str = "seen"
 
     def condition(
         self,
@@ -488,13 +512,20 @@ class Prepared:
 
 
 def prepare_condition(
-    scene: SceneGraph, codec: ShapeCodecLike, max_rooms: int, geometry_dim: int
+    scene: SceneGraph,
+    codec: ShapeCodecLike,
+    max_rooms: int,
+    geometry_dim: int,
+    origin: np.ndarray | None = None,
 ) -> Prepared:
     """The slot tensors of ``scene``'s rooms (observed: full outline; partial: the seen part)
-    and connections, for a model of ``max_rooms`` slots of ``geometry_dim`` channels."""
+    and connections, for a model of ``max_rooms`` slots of ``geometry_dim`` channels, in the
+    frame centred on ``origin`` (2,) (metres, the scene's coordinates; default the
+    bounding-box centre of the seen outlines)."""
     rooms = list(scene.rooms)
     seen = [np.asarray(r.polygon, dtype=np.float64) for r in rooms]
-    origin = scene_origin(seen)
+    given = origin
+    origin = scene_origin(seen) if given is None else np.asarray(given, dtype=np.float64)
     N = max_rooms
     status = ["free"] * N
     labels0 = torch.full((N,), EMPTY_LABEL, dtype=torch.long)
@@ -534,4 +565,5 @@ def prepare_condition(
             for i in range(len(rooms))
             if status[i] == "partial" and len(rooms) > 1
         },
+        frame="seen" if given is None else "reference",
     )

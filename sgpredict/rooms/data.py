@@ -230,6 +230,10 @@ def batch_from_dict(batch: dict) -> SlotBatch:
 
 POOL_VERSION = 1
 PATTERNS = ("drop", "patch", "walk", "full", "one_hidden")
+#: Frames of examples with a frontier (:class:`MaskingOptions`); completion centres such an
+#: input on its reference footprint's box, an estimate of the building's centre, for a model
+#: trained in ``estimate`` (:mod:`sgpredict.rooms.predictor`).
+FRAMES = ("seen", "estimate")
 _STATUS_CODE = {"removed": 0, "observed": 1, "partial": 2, "door": 3}
 
 
@@ -262,11 +266,20 @@ class MaskingOptions:
     door_known: float = 0.5
     #: probability that the hidden room of "one_hidden" is given as UNSEEN (else left out)
     hidden_known: float = 0.2
+    #: the frame of "patch" and "walk" examples (those with a frontier): ``seen``, centred on
+    #: the seen outlines; ``estimate``, centred on an estimate of the whole building's centre,
+    #: its error drawn per example (:data:`FRAMES`). The other patterns keep the seen frame,
+    #: which for them is about the building's own.
+    frame: str = "seen"
+    #: ``estimate``: per-axis standard deviation (metres) of the estimate's error
+    frame_error: float = 2.0
 
     def probabilities(self) -> np.ndarray:
         p = np.array([getattr(self, k) for k in PATTERNS], dtype=np.float64)
         if (p < 0).any() or p.sum() <= 0:
             raise ValueError("masking pattern probabilities must be >= 0 with a positive sum")
+        if self.frame not in FRAMES:
+            raise ValueError(f"frame must be one of {FRAMES}, got {self.frame!r}")
         return p / p.sum()
 
 
@@ -386,7 +399,9 @@ def draw_observation(
     Returns per room (the scene's n rooms) ``flags``, ``labels`` (UNKNOWN_LABEL where not
     given), ``boxes`` (seen bounding boxes, metres, the scene's coordinates), ``bags`` and
     ``objects_known``, the ``edges`` states and the frame ``origin`` (the bounding-box centre
-    of the seen outlines, the completion frame), plus the ``pattern`` drawn.
+    of the seen outlines, or for ``opts.frame == "estimate"`` and an example with a frontier
+    the building's centre plus a drawn error: the completion frame), plus the ``pattern``
+    drawn.
     """
     pool = item.extra["pool"]
     n = item.num_rooms
@@ -439,6 +454,10 @@ def draw_observation(
     origin = observation_origin(boxes, flags)
     if origin is None:  # nothing seen (only UNSEEN rooms): the building's own frame
         origin = np.asarray(item.origin, dtype=np.float64)
+    elif opts.frame == "estimate" and pattern in ("patch", "walk"):
+        # the building's centre as an estimate gives it: the truth plus a drawn error
+        error = rng.normal(0.0, float(opts.frame_error), size=2)
+        origin = np.asarray(item.origin, dtype=np.float64) + error
     return {
         "pattern": pattern,
         "flags": flags,

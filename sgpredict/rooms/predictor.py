@@ -75,11 +75,13 @@ from .candidates import FILENAME as CALIBRATION_FILENAME
 from .checkpoint import DEFAULT_SAMPLING_STEPS, load_room_model
 from .conditioning import (
     DEFAULT_RHO_STEPS,
+    FRAMES,
     OBSERVATION_RHO_STEPS,
     OBSERVATION_STEPS,
     Condition,
     Prepared,
     conditioning_meta,
+    frame_origin,
     prepare_condition,
     resolve_conditioning,
 )
@@ -92,6 +94,15 @@ from .observation import Observation, observe_scene
 #: Clean-up ``default``: the ``completion`` preset for completion, ``generation`` for
 #: generation; any other preset name or list of steps is used for both.
 DEFAULT_CLEANUP = "default"
+
+
+def trained_frame(meta: dict) -> str:
+    """The completion frame (:data:`~sgpredict.rooms.conditioning.FRAMES`) of a room model
+    whose checkpoint metadata is ``meta``: ``reference`` for one trained with examples centred
+    on an estimate of the building's centre (``[masking] frame = "estimate"``,
+    :mod:`sgpredict.rooms.data`), ``seen`` otherwise."""
+    masking = (meta.get("config") or {}).get("masking") or {}
+    return "reference" if masking.get("frame") == "estimate" else "seen"
 
 
 class RoomPredictor:
@@ -158,6 +169,11 @@ class RoomPredictor:
         #: COMPLETION_CANDIDATES`, 1: every sample).
         self.selection = "footprint"
         self.reference: FootprintReference | None = None
+        #: The frame of a completion with a frontier (:data:`~sgpredict.rooms.conditioning.
+        #: FRAMES`): ``reference`` centres it on its reference footprint (needs
+        #: :attr:`reference`), ``seen`` on its seen outlines. :meth:`from_checkpoint` sets the
+        #: frame the model was trained in (:func:`trained_frame`).
+        self.frame = "seen"
         self.completion_candidates: int | None = None
         self.calibration = calibration
         self.completion_steps: tuple[cleanup_steps.Step, ...] = ()
@@ -243,7 +259,8 @@ class RoomPredictor:
         a calibration file made for this checkpoint lies next to it (``rooms_candidates.json``,
         :mod:`sgpredict.rooms.candidates`), except with the ``raw`` clean-up: best-of-K scores
         cleaned-up layouts, raw samples are returned one per scene. ``conditioning`` and
-        ``cfg_scale``: see :meth:`set_conditioning`."""
+        ``cfg_scale``: see :meth:`set_conditioning`. A completion with a frontier is sampled in
+        the frame the model was trained in (:func:`trained_frame`; :attr:`frame`)."""
         loaded = load_room_model(path, shape_ae=shape_ae, device=device)
         cfg, ckpt = loaded.config, loaded.checkpoint
         predictor = cls(
@@ -257,6 +274,7 @@ class RoomPredictor:
             conditioning=conditioning,
             cfg_scale=cfg_scale,
         )
+        predictor.frame = trained_frame(ckpt.meta)
         calibration_file = loaded.path.parent / CALIBRATION_FILENAME
         if calibration_file.is_file():
             verify_file(calibration_file)  # against the manifest, when it lists the file
@@ -363,9 +381,10 @@ class RoomPredictor:
         self._check_size([scene])
         steps = self.sampling_steps(steps, completion=True)
         gen = torch.Generator().manual_seed(int(seed))
-        prepared = self._prepare(scene)
+        footprint = self._reference_footprint(scene, k_cand)
+        prepared = self._prepare(scene, footprint)
         obs = self._observe([scene], [prepared])
-        reference = self._reference(scene, k_cand)
+        reference = footprint if self._selects(k_cand) else None
         per_batch = max(1, batch_size // k_cand)
         results: list[SceneGraph] = []
         for start in range(0, num_samples, per_batch):
@@ -407,7 +426,8 @@ class RoomPredictor:
         results: list[SceneGraph] = []
         for start in range(0, len(scenes), per_batch):
             chunk = scenes[start : start + per_batch]
-            preps = [self._prepare(sc) for sc in chunk]
+            footprints = [self._reference_footprint(sc, k_cand) for sc in chunk]
+            preps = [self._prepare(sc, fp) for sc, fp in zip(chunk, footprints, strict=True)]
             cond = Condition.concat([self.condition_of(p, k_cand) for p in preps])
             obs = self._observe(chunk, preps)
             t0 = time.perf_counter()
@@ -418,8 +438,9 @@ class RoomPredictor:
                 cfg_scale=self.cfg_scale,
             )  # fmt: skip
             per = (time.perf_counter() - t0) / len(chunk)
-            for i, (sc, prep) in enumerate(zip(chunk, preps, strict=True)):
-                k, chosen = self._choose(sc, prep, out, i, k_cand, self._reference(sc, k_cand))
+            for i, (sc, prep, fp) in enumerate(zip(chunk, preps, footprints, strict=True)):
+                reference = fp if self._selects(k_cand) else None
+                k, chosen = self._choose(sc, prep, out, i, k_cand, reference)
                 results.append(self._completed(sc, prep, out, k, steps, seed, 0, per, chosen))
         return results
 
@@ -442,10 +463,17 @@ class RoomPredictor:
             raise InputError(f"candidates must be at least 1, got {k}")
         return k
 
-    def _reference(self, scene: SceneGraph, k_cand: int) -> BaseGeometry | None:
-        """The reference footprint the ``footprint`` rule compares the candidates of
-        ``scene`` with (None: another rule, one candidate, or no reference for it)."""
-        if k_cand == 1 or self.completion_rule != "footprint" or self.reference is None:
+    def _selects(self, k_cand: int) -> bool:
+        """Whether the ``footprint`` rule chooses among ``k_cand`` candidates."""
+        return k_cand > 1 and self.completion_rule == "footprint"
+
+    def _reference_footprint(self, scene: SceneGraph, k_cand: int) -> BaseGeometry | None:
+        """The reference footprint of ``scene``, where the frame or the ``footprint`` rule
+        uses it (None: neither does, or there is no reference for it)."""
+        if self.reference is None:
+            return None
+        frames = self.frame == "reference" and any(r.status == "partial" for r in scene.rooms)
+        if not (frames or self._selects(k_cand)):
             return None
         return self.reference.reference_footprint(scene)
 
@@ -486,8 +514,15 @@ class RoomPredictor:
                     f"{self.max_rooms}"
                 )
 
-    def _prepare(self, scene: SceneGraph) -> Prepared:
-        return prepare_condition(scene, self.codec, self.max_rooms, self.model.geometry_dim)
+    def _prepare(self, scene: SceneGraph, footprint: BaseGeometry | None = None) -> Prepared:
+        """The conditioning of ``scene``, in the frame of :attr:`frame` (``footprint``: its
+        reference footprint, for the ``reference`` frame)."""
+        if self.frame not in FRAMES:
+            raise InputError(f"unknown frame {self.frame!r}; choose one of {FRAMES}")
+        origin = frame_origin(scene, footprint) if self.frame == "reference" else None
+        return prepare_condition(
+            scene, self.codec, self.max_rooms, self.model.geometry_dim, origin=origin
+        )
 
     def _observe(
         self, scenes: Sequence[SceneGraph], preps: Sequence[Prepared]
@@ -508,6 +543,7 @@ class RoomPredictor:
         decoded = self.decoder().completion(scene, prepared, out, k, self.completion_steps)
         metadata = dict(scene.metadata)
         metadata["room_predictor"] = self._meta(steps, seed, index, decoded.dropped, seconds)
+        metadata["room_predictor"]["frame"] = prepared.frame
         if chosen is not None:
             metadata["room_predictor"]["candidates"] = chosen
         return SceneGraph(

@@ -111,6 +111,12 @@ class MaskingConfig(StrictModel):
     room_objects: float = Field(0.7, ge=0, le=1)
     door_known: float = Field(0.5, ge=0, le=1)
     hidden_known: float = Field(0.2, ge=0, le=1)
+    frame: Literal["seen", "estimate"] = Field(
+        "seen",
+        description="frame of examples with a frontier: the seen outlines' centre or an "
+        "estimate of the building's",
+    )
+    frame_error: float = Field(2.0, ge=0, description="estimate: per-axis error s.d. (metres)")
     pool_patches: int = Field(6, ge=0, description="pooled patch masks per training scene")
     pool_walks: int = Field(10, ge=0, description="pooled walks per training scene")
     pool_seed: int = 0
