@@ -150,6 +150,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--steps", type=int, default=None, help="reverse steps (default: complete's)")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--checkpoints", type=Path, default=None, help="default: the bundled ones")
+    ap.add_argument("--frame", choices=["reference", "seen"], default=None,
+                    help="default: the room model's own (Completer.frame)")  # fmt: skip
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--reuse", action="store_true", help="keep candidates already written")
     args = ap.parse_args()
@@ -158,7 +161,10 @@ def main() -> None:
     K = args.candidates
     cand_dir = args.out / "candidates"
     cand_dir.mkdir(parents=True, exist_ok=True)
-    completer = Completer(method="diffusion", with_objects=False, candidates=1, steps=args.steps)
+    completer = Completer(
+        method="diffusion", with_objects=False, candidates=1, steps=args.steps,
+        checkpoints=args.checkpoints, frame=args.frame,
+    )  # fmt: skip
     per_batch = max(1, 64 // K)
     t0 = time.perf_counter()
     for b, start in enumerate(range(0, len(files), per_batch)):

@@ -4,7 +4,9 @@ The predictor wraps a trained :class:`~sgpredict.rooms.model.RoomDiffusion` and 
 autoencoder. It
 
 * encodes the rooms of an input scene to conditioning slots
-  (:func:`sgpredict.rooms.conditioning.prepare_condition`),
+  (:func:`sgpredict.rooms.conditioning.prepare_condition`), in the frame the model was
+  trained in: an input with a partly seen room centred on its seen outlines or on its
+  reference footprint (:data:`sgpredict.rooms.conditioning.FRAMES`),
 * samples the reverse diffusion, several samples or scenes in one batch (optionally with
   layout guidance, :mod:`sgpredict.rooms.guidance`),
 * decodes each non-empty slot back to a room and the sampled edges to connections
