@@ -141,6 +141,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=50)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--checkpoints", type=Path, default=None, help="default: the bundled ones")
     parser.add_argument("--no-fid", action="store_true")
     parser.add_argument("--no-guide", action="store_true", help="without layout guidance")
     parser.add_argument("--guide-iterations", type=int, default=None,
@@ -174,10 +175,10 @@ def main() -> None:
         for f in files:
             shutil.copyfile(src / f.name, d / f.name)
     scenes = [load_scene(f) for f in files]
-    retrieval = Completer(method="retrieval", with_objects=False)
+    retrieval = Completer(method="retrieval", with_objects=False, checkpoints=args.checkpoints)
     if args.guide_iterations is not None:
         COMPLETION_GUIDANCE["iterations"] = args.guide_iterations
-    diffusion = Completer(method="diffusion", with_objects=False)
+    diffusion = Completer(method="diffusion", with_objects=False, checkpoints=args.checkpoints)
     diffusion._guide(completion=True)
     predictor = diffusion.rooms
     if args.no_guide:

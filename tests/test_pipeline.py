@@ -269,10 +269,16 @@ def test_default_completion_selects_by_agreement_with_the_retrieved_footprint(pa
     """With the bundled retrieval index the candidate kept is the one whose footprint agrees
     best with the aligned training layout; a folder without an index falls back to the count
     rule, or says so when the footprint rule is asked for."""
-    single = Completer(steps=5, with_objects=False, candidates=1)
+    single = Completer(steps=5, with_objects=False, candidates=1, frame="seen")
     single.complete(partial, seed=1)
     single.generate(1, seed=0)
     assert not single.rooms.reference.loaded  # nothing to choose: the index is never read
+    framed = Completer(steps=5, with_objects=False, candidates=1, frame="reference")
+    framed.generate(1, seed=0)
+    assert not framed.rooms.reference.loaded  # generation has no frame to centre
+    done = framed.complete(partial, seed=1)[0]
+    assert framed.rooms.reference.loaded  # the reference frame reads it
+    assert done.metadata["room_predictor"]["frame"] == "reference"
     completer = Completer(steps=5, with_objects=False)
     done = completer.complete(partial, seed=1)[0]
     assert completer.rooms.reference.loaded
