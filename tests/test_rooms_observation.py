@@ -231,7 +231,7 @@ def test_examples_with_a_frontier_can_be_centred_on_a_building_centre_estimate(t
     batch = make_conditional_collate(N, one, augment=False)([item], rng)
     assert torch.allclose(batch["centres"][0, :4], torch.as_tensor(item.centres[0]), atol=1e-6)
     with pytest.raises(ValueError, match="frame must be one of"):
-        MaskingOptions(frame="middle").probabilities()
+        MaskingOptions(frame="middle")
 
 
 def test_masks_as_arrays_agree_with_their_definitions():

@@ -84,13 +84,16 @@ CONDITIONINGS: tuple[str, ...] = ("observation", "zero-shot")
 FRAMES: tuple[str, ...] = ("reference", "seen")
 
 
+def has_frontier(scene: SceneGraph) -> bool:
+    """Whether ``scene`` has a partly seen room: a frontier the building goes on beyond."""
+    return any(r.status == "partial" for r in scene.rooms)
+
+
 def frame_origin(scene: SceneGraph, footprint: BaseGeometry | None) -> np.ndarray | None:
     """The ``reference`` frame's centre (2,) of ``scene`` (metres, its coordinates): the
     bounding-box centre of its reference ``footprint``; None (the seen frame) when it has no
-    partly seen room or no footprint is given."""
-    if footprint is None or footprint.is_empty:
-        return None
-    if not any(r.status == "partial" for r in scene.rooms):
+    frontier (:func:`has_frontier`) or no footprint is given."""
+    if footprint is None or footprint.is_empty or not has_frontier(scene):
         return None
     x0, y0, x1, y1 = footprint.bounds
     return np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0])

@@ -274,12 +274,14 @@ class MaskingOptions:
     #: ``estimate``: per-axis standard deviation (metres) of the estimate's error
     frame_error: float = 2.0
 
+    def __post_init__(self) -> None:
+        if self.frame not in FRAMES:
+            raise ValueError(f"frame must be one of {FRAMES}, got {self.frame!r}")
+
     def probabilities(self) -> np.ndarray:
         p = np.array([getattr(self, k) for k in PATTERNS], dtype=np.float64)
         if (p < 0).any() or p.sum() <= 0:
             raise ValueError("masking pattern probabilities must be >= 0 with a positive sum")
-        if self.frame not in FRAMES:
-            raise ValueError(f"frame must be one of {FRAMES}, got {self.frame!r}")
         return p / p.sum()
 
 

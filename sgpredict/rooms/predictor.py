@@ -84,6 +84,7 @@ from .conditioning import (
     Prepared,
     conditioning_meta,
     frame_origin,
+    has_frontier,
     prepare_condition,
     resolve_conditioning,
 )
@@ -474,7 +475,7 @@ class RoomPredictor:
         uses it (None: neither does, or there is no reference for it)."""
         if self.reference is None:
             return None
-        frames = self.frame == "reference" and any(r.status == "partial" for r in scene.rooms)
+        frames = self.frame == "reference" and has_frontier(scene)
         if not (frames or self._selects(k_cand)):
             return None
         return self.reference.reference_footprint(scene)
