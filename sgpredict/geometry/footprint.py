@@ -29,9 +29,11 @@ def fill_notches(
     polygons: Sequence[np.ndarray],
     fixed: Sequence[bool] | None = None,
     max_area: float = NOTCH_MAX_AREA,
+    within: object | None = None,
 ) -> list[np.ndarray]:
     """Polygons (V', 2) with the small free regions of their bounding box given to the
-    neighbouring movable rooms (see the module docstring); fixed rooms unchanged."""
+    neighbouring movable rooms (see the module docstring); fixed rooms unchanged. With
+    ``within`` (a shapely geometry) only the free space inside it is filled."""
     import shapely
     from shapely.geometry import box
 
@@ -54,7 +56,10 @@ def fill_notches(
     union = shapely.union_all(geoms)
     if union.is_empty:
         return out
-    free = box(*union.bounds).difference(union)
+    free = box(*union.bounds)
+    if within is not None:
+        free = free.intersection(within)
+    free = free.difference(union)
     regions = [g for g in getattr(free, "geoms", [free]) if g.geom_type == "Polygon"]
     grown = list(geoms)
     for region in regions:
