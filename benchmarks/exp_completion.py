@@ -107,6 +107,7 @@ def run_method(
     selection: str | None = None,
     through_walls: bool = False,
     frame: str | None = None,
+    footprint_prior: str | None = None,
 ) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     out_dir.mkdir(parents=True)
@@ -124,6 +125,7 @@ def run_method(
             cfg_scale=cfg_scale if method == "diffusion" else 1.0,
             through_walls=through_walls and method == "diffusion",
             frame=frame if method == "diffusion" else None,
+            footprint_prior=footprint_prior if method == "diffusion" else None,
         )
         for m in set(manhattan.values()) or {True}
     }
@@ -280,6 +282,10 @@ def main() -> None:
     parser.add_argument("--guide-gravity", type=float, default=None,
                         help="diffusion: pull of layout guidance towards the layout's mean "
                         "centre, per gradient step (default: COMPLETION_GUIDANCE's)")  # fmt: skip
+    parser.add_argument("--guide-inside", type=float, default=None,
+                        help="diffusion: pull of layout guidance on new rooms into the "
+                        "reference footprint, per gradient step (default: "
+                        "COMPLETION_GUIDANCE's)")  # fmt: skip
     parser.add_argument("--seen-snap", type=float, default=None,
                         help="diffusion: metres within which a partly seen room's walls move "
                         "onto its seen part's (default: SEEN_SNAP; 0: off)")  # fmt: skip
@@ -298,6 +304,9 @@ def main() -> None:
     parser.add_argument("--notch-area", type=float, default=None,
                         help="diffusion: the largest free region (m^2) the completion clean-up "
                         "fills (default: the preset's, COMPLETION_NOTCH_MAX_AREA)")  # fmt: skip
+    parser.add_argument("--footprint-prior", choices=["guide", "bound", "off"], default=None,
+                        help="diffusion: how the reference footprint bounds the new rooms "
+                        "(Completer.footprint_prior; default guide)")  # fmt: skip
     parser.add_argument("--through-walls", action="store_true",
                         help="diffusion: connections of new rooms through shared walls "
                         "(Completer.through_walls)")  # fmt: skip
@@ -354,6 +363,8 @@ def main() -> None:
         rooms_conditioning.SEEN_SNAP = args.seen_snap
     if args.guide_gravity is not None:
         COMPLETION_GUIDANCE["gravity"] = args.guide_gravity
+    if args.guide_inside is not None:
+        COMPLETION_GUIDANCE["inside"] = args.guide_inside
     folder = args.out / args.setting
     folder.mkdir(parents=True, exist_ok=True)
     manhattan: dict[str, bool] = {}
@@ -396,6 +407,7 @@ def main() -> None:
             args.selection,
             args.through_walls,
             args.frame,
+            args.footprint_prior,
         )
         print(
             f"{method}: {runs[method]['completed']} completed, "

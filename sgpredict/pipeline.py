@@ -72,7 +72,8 @@ class Completer:
     #: Observed rooms and objects are kept exactly either way.
     raw: bool = False
     #: Layout guidance inside the room layer's reverse chain (ours, not the paper's; see
-    #: :mod:`sgpredict.rooms.guidance`): rooms that do not overlap before any clean-up.
+    #: :mod:`sgpredict.rooms.guidance`): rooms that do not overlap before any clean-up (and in
+    #: a completion stay inside the reference footprint).
     #: None = the measured best of each task: on for completion (the unconditional room
     #: model's FID 20.5 -> 18.7 on the masked test split, 63.2 -> 58.3 on the real houses),
     #: off for unconditioned generation
@@ -117,6 +118,13 @@ class Completer:
     #: ``seen``), or ``seen``, centred on its seen outlines. None: the frame the room model
     #: was trained in (:func:`sgpredict.rooms.predictor.trained_frame`).
     frame: str | None = None
+    #: Diffusion completion: how the reference footprint (the nearest training layout aligned
+    #: to the input's rooms, with them; the folder's retrieval index) bounds the new rooms
+    #: (:data:`sgpredict.rooms.predictor.FOOTPRINT_PRIORS`): ``guide`` (layout guidance pulls
+    #: the new and partly seen rooms into it), ``bound`` (the clean-up also keeps new rooms
+    #: inside it: nearer the truth, less realistic) or ``off`` (it only centres the frame and
+    #: chooses among the candidates). None: ``guide``.
+    footprint_prior: str | None = None
     #: Seconds spent per stage since the completer was made (``room_network_s``: the room
     #: network's reverse chains; ``rooms_s``/``objects_s``: the layers of batched runs).
     timings: dict[str, float] = field(default_factory=dict, repr=False)
@@ -138,6 +146,14 @@ class Completer:
 
             if self.frame not in FRAMES:
                 raise InputError(f"unknown frame {self.frame!r}; choose one of {', '.join(FRAMES)}")
+        if self.footprint_prior is not None:
+            from .rooms.predictor import FOOTPRINT_PRIORS  # (imports torch: only when named)
+
+            if self.footprint_prior not in FOOTPRINT_PRIORS:
+                raise InputError(
+                    f"unknown footprint prior {self.footprint_prior!r}; choose one of "
+                    f"{', '.join(FOOTPRINT_PRIORS)}"
+                )
         if self.candidates is not None and int(self.candidates) < 1:
             raise InputError(f"--candidates must be at least 1, got {self.candidates}")
         for flag, value in (("--steps", self.steps), ("--object-steps", self.object_steps)):
@@ -187,11 +203,13 @@ class Completer:
                     )
                 if self.frame is not None:
                     predictor.frame = self.frame
-                uses_reference = self.selection != "count" or predictor.frame == "reference"
-                if uses_reference and index.is_file():
+                if self.footprint_prior is not None:
+                    predictor.footprint_prior = self.footprint_prior
+                if index.is_file():
                     from .baselines.retrieval import RetrievalReference
 
-                    # read on the first completion that uses it (frame or selection)
+                    # read on the first completion that uses it (the frame, the selection,
+                    # the guidance's region or the clean-up's Confine and notch filling)
                     predictor.reference = RetrievalReference(index, REFERENCE_RETRIEVAL_CANDIDATES)
                 predictor.selection = "count" if self.selection == "count" else "footprint"
                 if self.grow_closed:

@@ -12,7 +12,7 @@ from sgpredict.errors import InputError
 from sgpredict.io.json import load_scene
 from sgpredict.pipeline import Completer
 from sgpredict.rooms.candidates import COMPLETION_CANDIDATES
-from sgpredict.rooms.cleanup import PRESETS
+from sgpredict.rooms.cleanup import PRESETS, without
 from sgpredict.schema import Room, SceneGraph, check_scene
 
 from .conftest import EXAMPLES, run_cli
@@ -267,12 +267,17 @@ def test_best_of_k_completion_keeps_the_observation_and_the_median_room_count(pa
 
 def test_default_completion_selects_by_agreement_with_the_retrieved_footprint(partial, tmp_path):
     """With the bundled retrieval index the candidate kept is the one whose footprint agrees
-    best with the aligned training layout; a folder without an index falls back to the count
-    rule, or says so when the footprint rule is asked for."""
-    single = Completer(steps=5, with_objects=False, candidates=1, frame="seen")
+    best with the aligned training layout (read only where something uses it); a folder
+    without an index falls back to the count rule, or says so when the footprint rule is asked
+    for."""
+    bare_chain = dict(steps=5, with_objects=False, candidates=1, frame="seen")
+    single = Completer(**bare_chain, guidance=False, raw=True)
     single.complete(partial, seed=1)
     single.generate(1, seed=0)
-    assert not single.rooms.reference.loaded  # nothing to choose: the index is never read
+    assert not single.rooms.reference.loaded  # nothing to choose or bound: never read
+    bounded = Completer(**bare_chain)
+    bounded.complete(partial, seed=1)
+    assert bounded.rooms.reference.loaded  # the guidance's region and the clean-up read it
     framed = Completer(steps=5, with_objects=False, candidates=1, frame="reference")
     framed.generate(1, seed=0)
     assert not framed.rooms.reference.loaded  # generation has no frame to centre
@@ -348,3 +353,32 @@ def test_cli_complete_candidates(tmp_path):
         bad = run_cli_inprocess("complete", partial, "-o", str(tmp_path / "x.json"), *flags)
         assert bad.returncode != 0 and said in bad.stderr
         assert "Traceback" not in bad.stderr and not (tmp_path / "x.json").exists()
+
+
+def test_the_bounding_footprint_prior_keeps_new_rooms_inside_the_retrieved_footprint(partial):
+    """``footprint_prior="bound"`` (the guidance's region, the clean-up's Confine and the steps
+    after it) keeps every new room inside the reference footprint, grown by Confine's margin;
+    without it, or without the guidance and Confine, rooms stray outside it."""
+    from sgpredict.baselines.retrieval import RetrievalReference
+    from sgpredict.pipeline import REFERENCE_RETRIEVAL_CANDIDATES, RETRIEVAL_INDEX
+    from sgpredict.rooms.cleanup import CONFINE_MARGIN, Confine
+
+    index = bundled_checkpoint_dir() / RETRIEVAL_INDEX
+    reference = RetrievalReference(index, REFERENCE_RETRIEVAL_CANDIDATES)
+    allowed = reference.reference_footprint(partial).buffer(CONFINE_MARGIN, join_style="mitre")
+
+    def outside(scenes) -> list[float]:
+        ids = {r.id for r in partial.rooms}
+        new = [Polygon(r.polygon) for s in scenes for r in s.rooms if r.id not in ids]
+        assert new
+        return [1.0 - p.intersection(allowed).area / p.area for p in new]
+
+    bounded = Completer(steps=5, with_objects=False, footprint_prior="bound")
+    assert max(outside(bounded.complete(partial, num_samples=8, seed=3))) < 0.05
+    unbounded = Completer(steps=5, with_objects=False, footprint_prior="off")
+    assert max(outside(unbounded.complete(partial, num_samples=8, seed=3))) > 0.2
+    loose = Completer(steps=5, with_objects=False, footprint_prior="bound", guidance=False)
+    loose.rooms.set_cleanup(without("completion", Confine))
+    assert max(outside(loose.complete(partial, num_samples=8, seed=3))) > 0.2
+    with pytest.raises(InputError, match="unknown footprint prior 'tight'"):
+        Completer(footprint_prior="tight")

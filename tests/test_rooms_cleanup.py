@@ -16,6 +16,7 @@ from sgpredict.rooms.cleanup import (
     Clip,
     ClosedInput,
     Compact,
+    Confine,
     Dock,
     FillNotches,
     JoinGraph,
@@ -152,6 +153,52 @@ def test_completion_fills_larger_notches_than_generation():
     assert filled["completion"] == pytest.approx(16 + 12 + 16 + 12)  # the corner given away
 
 
+def test_confine_moves_new_rooms_into_the_reference_footprint_or_cuts_them_to_it():
+    observed, across, beyond = box(0, 0, 4, 4), box(3, 4, 9, 7), box(20, 0, 24, 4)
+    lay = layout([observed, across, beyond], fixed=[True, False, False])
+    Confine()(lay)  # no reference: nothing happens
+    assert len(lay.polygons) == 3 and lay.dropped == []
+    lay.reference = shapely.box(0, 0, 6, 7)
+    outside_observed = box(-3, 0, 0, 4)  # a fixed room outside the reference stays as it is
+    lay.polygons.append(outside_observed), lay.fixed.append(True), lay.slots.append(3)
+    lay.labels.append(None)
+    Confine(margin=0.5)(lay)
+    assert lay.slots == [0, 1, 2, 3] and lay.dropped == []
+    assert np.array_equal(lay.polygons[0], observed)
+    assert np.array_equal(lay.polygons[3], outside_observed)
+    allowed = shapely.box(-0.5, -0.5, 6.5, 7.5)
+    # 58 % inside: cut to the margin
+    cut = to_shapely(lay.polygons[1])
+    assert cut.area == pytest.approx(10.5) and cut.bounds == pytest.approx((3, 4, 6.5, 7))
+    # far outside: moved, whole, to the largest free part of the reference (beside the cut
+    # room, above the observed one), then cut to the margin
+    moved = to_shapely(lay.polygons[2])
+    assert moved.within(allowed.buffer(1e-6))
+    assert moved.area == pytest.approx(3.5 * 3.5, abs=0.5)
+    assert moved.bounds == pytest.approx((-0.5, 4.0, 3.0, 7.5), abs=0.11)
+    assert overlap(lay.polygons) == pytest.approx(0.0, abs=0.05)
+    # no free space left inside the reference: the room is dropped
+    lay = layout([observed, beyond], fixed=[True, False])
+    lay.reference = shapely.box(0, 0, 4, 4)
+    Confine(margin=0.0)(lay)
+    assert len(lay.polygons) == 1 and [d["reason"] for d in lay.dropped] == ["outside reference"]
+    assert cleanup.uses_reference(PRESETS["completion"])
+    assert not cleanup.uses_reference(cleanup.without("completion", Confine, FillNotches))
+
+
+def test_notch_filling_stays_inside_the_reference_footprint():
+    # the free corner (4..7 x 4..8, 12 m^2) of an L; the reference covers half of it
+    observed, a, b = box(0, 0, 4, 4), box(4, 0, 7, 4), box(0, 4, 4, 8)
+    areas = {}
+    for within in (True, False):
+        lay = layout([observed, a, b], fixed=[True, False, False])
+        lay.reference = shapely.box(0, 0, 7, 6)
+        FillNotches(max_area=16.0, within_reference=within)(lay)
+        areas[within] = sum(to_shapely(p).area for p in lay.polygons)
+    assert areas[False] == pytest.approx(16 + 12 + 16 + 12)
+    assert areas[True] == pytest.approx(16 + 12 + 16 + 6)
+
+
 def test_completion_aligns_new_walls_with_the_observed_rooms_before_clipping():
     # a new room whose walls stand 0.15-0.2 m off the observed rooms' wall lines: aligned first,
     # it is clipped to a clean rectangle (unaligned, the clean-up leaves it a 0.2 m strip under
@@ -159,7 +206,7 @@ def test_completion_aligns_new_walls_with_the_observed_rooms_before_clipping():
     whole = [box(0, 0, 4, 4), box(0, 4, 4, 6)]
     new = box(3.85, -0.2, 7, 4.2)
     names = [s.name for s in PRESETS["completion"]]
-    assert names.index("align") == names.index("clip") - 1
+    assert names.index("align") == names.index("confine") - 1 == names.index("clip") - 2
     lay = layout(whole + [new], fixed=[True, True, False])
     lay.observed = shapely.union_all([to_shapely(p) for p in whole])
     cleanup.run(without(PRESETS["completion"], Separate, Compact), lay)
@@ -196,6 +243,25 @@ def test_dock_moves_a_room_against_the_rooms_it_connects_to():
     lay = layout([observed, far, blocker], fixed=[True, False, False], edges=edges)
     Dock()(lay)
     assert np.array_equal(lay.polygons[1], far) and np.array_equal(lay.polygons[2], blocker)
+
+
+def test_dock_and_wall_snapping_keep_new_rooms_inside_the_reference_footprint():
+    observed, far, blocker = box(0, 0, 4, 4), box(6, 0, 9, 3), box(4, 0, 6, 4)
+    edges = np.zeros((3, 3), dtype=np.int64)
+    edges[0, 1] = edges[1, 0] = 1
+    # with the near side taken, the free side below the observed room lies outside the
+    # reference: the room stays where it is
+    lay = layout([observed, far, blocker], fixed=[True, False, False], edges=edges)
+    lay.reference = shapely.box(0, 0, 9, 4)
+    Dock()(lay)
+    assert np.array_equal(lay.polygons[1], far)
+    # a wall that would snap out to a facade beyond the reference stops at the margin
+    room, neighbour = box(0, 0, 4, 4), box(4.6, -3, 8, 6)
+    for reference, right in ((None, 4.6), (shapely.box(0, 0, 4, 4), 4.5)):
+        lay = layout([neighbour, room], fixed=[True, False])
+        lay.reference = reference
+        cleanup.SnapWalls()(lay)
+        assert to_shapely(lay.polygons[1]).bounds[2] == pytest.approx(right)
 
 
 def test_dock_meets_a_room_that_is_no_box_by_the_shortest_move():

@@ -326,9 +326,13 @@ def test_footprint_selection_keeps_the_candidate_that_agrees_with_the_reference(
     info = pred.complete(scene, seed=4)[0].metadata["room_predictor"]["candidates"]
     assert info["rule"] == "median_room_count" and info["count"] == COMPLETION_CANDIDATES
     assert pred.reference.calls == 1  # the count rule reads no footprint ...
+    pred.footprint_prior = "bound"
+    pred.complete(scene, seed=4)
+    assert pred.reference.calls == 2  # ... the bounding clean-up does ...
+    pred.footprint_prior = "guide"
     pred.frame = "reference"
     pred.complete(scene, seed=4)
-    assert pred.reference.calls == 2  # ... the reference frame does
+    assert pred.reference.calls == 3  # ... and so does the reference frame
     pred.selection = "best"
     with pytest.raises(InputError, match="unknown selection 'best'"):
         pred.complete(scene)
@@ -408,3 +412,45 @@ def test_a_model_trained_on_building_centre_estimates_completes_in_the_reference
     save_room_checkpoint(path, _model(True), default_steps=4, meta=meta)
     pred = RoomPredictor.from_checkpoint(path, shape_ae=BoxCodec(4))
     assert pred.frame == "reference"
+
+
+def test_region_guidance_pulls_towards_the_reference_footprint_in_the_sampling_frame(tmp_path):
+    import shapely
+
+    pred = _predictor(tmp_path, observation=True)
+    scene = partial_scene()
+    reference = _Reference(shapely.box(0.0, -5.0, 9.0, 3.0))
+    pred.reference = reference
+    pred.frame = "reference"  # origin (4.5, -1.0): the box's centre
+    sample = pred.model.sample
+    given: list = []
+
+    def spy(*args, **kw):
+        given.append((args[0], kw["guidance"]))
+        return sample(*args, **kw)
+
+    pred.model.sample = spy  # type: ignore[method-assign]
+    pred.use_guidance(True)  # no region term: nothing to pull towards
+    pred.complete(scene, seed=1)
+    assert given[-1][1].region is None
+    pred.use_guidance(True, inside=1.0)
+    for done in (pred.complete(scene, num_samples=2, seed=1), pred.complete_many([scene] * 2)):
+        rows, guide = given[-1]
+        assert guide.region.values.shape[0] == rows == 2 * COMPLETION_CANDIDATES
+        # the footprint in the frame: x in [-4.5, 4.5], y in [-4, 4]
+        dist, _ = guide.region.sample(torch.tensor([[[0.0, 0.0], [6.5, 0.0]]]).expand(rows, 2, 2))
+        assert dist[:, 0].tolist() == pytest.approx([-4.0] * rows, abs=0.05)
+        assert dist[:, 1].tolist() == pytest.approx([2.0] * rows, abs=0.05)
+        for c in done:
+            _kept(scene, c)
+    assert pred.guidance.region is None  # the predictor's own guidance is left as it was
+    pred.footprint_prior = "off"  # the reference frames the input but bounds nothing
+    pred.complete(scene, seed=1)
+    assert given[-1][1].region is None
+    pred.footprint_prior = "loose"
+    with pytest.raises(InputError, match="unknown footprint prior 'loose'"):
+        pred.complete(scene, seed=1)
+    pred.footprint_prior = "guide"
+    pred.reference = _Reference(None)  # no reference: no region
+    pred.complete(scene, seed=1)
+    assert given[-1][1].region is None

@@ -185,3 +185,47 @@ def test_closed_form_gradient_matches_autograd_on_random_layouts(cohesion: bool)
     got = guide.gradient(centres, lo, hi, occupancy, belief, w, cohesion)
     assert float(expected.abs().max()) > 0.1  # the layout has forces to compare
     torch.testing.assert_close(got, expected, atol=1e-12, rtol=1e-9)
+
+
+def test_region_field_is_signed_distance_with_an_outward_gradient() -> None:
+    import shapely
+
+    from sgpredict.rooms.guidance import RegionField
+
+    field = RegionField.from_regions([shapely.box(0.0, 0.0, 10.0, 8.0), None])
+    points = torch.tensor(
+        [[[5.0, 4.0], [12.0, 4.0], [5.0, -3.0]], [[0.0, 0.0], [50.0, 9.0], [-9.0, 1.0]]]
+    )
+    dist, grad = field.sample(points)
+    assert dist[0].tolist() == pytest.approx([-4.0, 2.0, 3.0], abs=0.05)
+    assert grad[0, 1].tolist() == pytest.approx([1.0, 0.0], abs=0.05)  # outward: +x
+    assert grad[0, 2].tolist() == pytest.approx([0.0, -1.0], abs=0.05)  # outward: -y
+    # a row without a region is inside everywhere: nothing pulls there
+    assert (dist[1] < 0).all() and torch.equal(grad[1], torch.zeros(3, 2))
+    twice = field.repeat_each(2)
+    assert twice.values.shape[0] == 4 and torch.equal(twice.values[1], field.values[0])
+
+
+def test_region_term_pulls_boxes_into_the_region_and_leaves_held_rooms() -> None:
+    import shapely
+
+    from sgpredict.rooms.guidance import RegionField
+
+    # region x in [0, 10]; two 2 x 2 m rooms whose boxes stick out 3 m on the right
+    field = RegionField.from_regions([shapely.box(0.0, -5.0, 10.0, 5.0)])
+    x0 = box_geometry([(12.0, 0.0), (12.0, 0.0)], [(2.0, 2.0), (2.0, 2.0)])
+    guide = LayoutGuidance(CODEC.decode, overlap=0.0, inside=1.0, iterations=10)
+    assert not guide.active(0, 10)  # no region yet: the term is off
+    guide = guide.within(field)
+    assert guide.pulls_inside and guide.active(0, 10)
+    held = torch.tensor([[False, True]])
+    fixed = torch.tensor([[True, True]])  # fixed rooms still move under the region term
+    out = guide(x0, torch.ones(1, 2), torch.zeros(1, 1), 0, 10, fixed=fixed, held=held)
+    x = out[0, :, 0] * CENTRE_SCALE
+    assert float(x[0]) == pytest.approx(9.0, abs=0.1)  # right wall at the region's edge
+    assert float(x[1]) == pytest.approx(12.0, abs=1e-5)  # held: never moved
+    assert torch.equal(out[..., 1], x0[..., 1]) and torch.equal(out[..., 2:], x0[..., 2:])
+    inside = box_geometry([(5.0, 0.0)], [(2.0, 2.0)])
+    assert torch.equal(guide(inside, torch.ones(1, 1), torch.zeros(1, 0), 0, 10), inside)
+    with pytest.raises(ValueError, match="inside"):
+        LayoutGuidance(CODEC.decode, inside=1.5)

@@ -75,8 +75,9 @@ def register(app: typer.Typer) -> None:
         guide: bool = typer.Option(
             None,
             "--guide/--no-guide",
-            help="layout guidance while sampling rooms (ours): rooms that fit together before "
-            "any clean-up (default: on, the measured better)",
+            help="layout guidance while sampling rooms (ours): rooms that fit together, inside "
+            "the retrieved layout's footprint, before any clean-up (default: on, the measured "
+            "better)",
         ),
         conditioning: str = typer.Option(
             None,
@@ -99,6 +100,14 @@ def register(app: typer.Typer) -> None:
             "--through-walls",
             help="diffusion: a new room's connections run through shared walls (one to a room "
             "left metres away is dropped and the graph joined through the room between)",
+        ),
+        footprint_prior: str | None = typer.Option(
+            None,
+            "--footprint-prior",
+            show_default=False,
+            help="diffusion: how the footprint of the nearest training layout aligned to the "
+            "input bounds the new rooms: guide (default: guidance pulls them into it), bound "
+            "(the clean-up also cuts them to it: nearer the truth, less realistic) or off",
         ),
         frame: str | None = typer.Option(
             None,
@@ -194,6 +203,7 @@ def register(app: typer.Typer) -> None:
                 grow_closed=grow_closed,
                 through_walls=through_walls,
                 frame=frame,
+                footprint_prior=footprint_prior,
             )
 
         if stream:

@@ -18,20 +18,30 @@ dataclass; calling it on a :class:`Layout` runs the named function of the same s
    are added before compaction, so that compaction pulls those rooms together too;
 5. :class:`Compact` (:func:`compact`): new rooms are translated so that connected rooms share
    a wall (:func:`sgpredict.geometry.compact.compact_rooms`);
-6. :class:`Clip` (:func:`clip`): what still overlaps the observed space (completion) or the
-   rooms placed before (smallest room first) is cut away;
+6. :class:`Confine` (:func:`confine`): in a completion with a reference footprint (the
+   nearest training layout aligned to the input, :attr:`Layout.reference`), what of a new
+   room lies outside it is cut away (a room that would keep under a quarter of its area is
+   first moved to where it fits best); :class:`Clip` (:func:`clip`): what still overlaps
+   the observed space (completion) or the rooms placed before (smallest room first) is cut
+   away;
 7. :class:`Dock` (:func:`dock`): a new room that stands away from a room it connects to is
    moved against it, to a free position sharing a door's width of wall, where it touches
    more of its connected rooms than before (completion only);
 8. :class:`SnapWalls` (:func:`snap`): gaps are closed and outer walls lined up by moving walls
    (:func:`sgpredict.geometry.compact.snap_walls`);
-9. :class:`FillNotches` (:func:`fill`): small free regions of the footprint go to the rooms
-   around them (:func:`sgpredict.geometry.footprint.fill_notches`);
+9. :class:`FillNotches` (:func:`fill`): small free regions of the footprint (inside the
+   reference footprint where the layout has one) go to the rooms around them
+   (:func:`sgpredict.geometry.footprint.fill_notches`);
 10. :class:`Reroute` (:func:`reroute`): a new room's connection to a room the steps left
     metres away is dropped, so that the joining runs it through the room between (in no
     preset; :func:`through_walls`, ``complete --through-walls``);
 11. :class:`JoinGraph` (:func:`join_graph`): the final room graph is made connected (in
     generation from the maximum-belief spanning forest of the sampled connections).
+
+Where a layout has a reference footprint, :class:`Dock`, :class:`SnapWalls` and
+:class:`FillNotches` keep the new rooms inside it too, no further out than
+:data:`CONFINE_MARGIN`: the retrieved layout says where the building lies, the network what
+is in it.
 
 :data:`PRESETS` names the step lists the product uses: ``raw`` (the paper's decoding; only the
 observed space of a completion is kept free), ``completion`` and ``generation``. In
@@ -73,6 +83,7 @@ from ..geometry.compact import (
     snap_walls,
 )
 from ..geometry.footprint import NOTCH_MAX_AREA, fill_notches
+from ..geometry.placement import best_translation
 from ..geometry.polygons import clean_polygon, hole_free_piece, to_shapely
 from ..geometry.separate import separate_rooms
 from .connectivity import (
@@ -92,6 +103,7 @@ __all__ = [
     "Separate",
     "Connect",
     "Compact",
+    "Confine",
     "Clip",
     "Dock",
     "SnapWalls",
@@ -100,6 +112,7 @@ __all__ = [
     "JoinGraph",
     "PRESETS",
     "resolve",
+    "uses_reference",
     "run",
     "find",
     "without",
@@ -120,6 +133,10 @@ GENERATION_JOIN_RULE = "wall-hubs"
 THROUGH_WALLS_JOIN_RULE = "wall-hubs"
 #: :attr:`Clip.min_fraction`: a new room keeping less of its area than this is dropped.
 MIN_CLIPPED_FRACTION = 0.25
+#: m: how far past the reference footprint :class:`Confine` lets a new room reach.
+CONFINE_MARGIN = 0.5
+#: m^2 of a room that a :class:`Dock` move may take out of the reference footprint.
+DOCK_AREA_SLACK = 0.25
 #: Rooms left smaller than this (m^2) by the clipping are dropped.
 MIN_CLIPPED_AREA = 0.5
 #: :attr:`FillNotches.max_area` of completion (m^2): twice generation's. A completion's new
@@ -146,6 +163,8 @@ class Layout:
     connections, in input order. ``joined``: slot pairs :class:`Connect` added;
     ``added``: slot pairs :class:`JoinGraph` added; ``dropped``: rooms removed, with why.
     ``closed``: a completion whose input rooms are all fully observed (no partial room).
+    ``reference``: the reference footprint of a completion (the nearest training layout
+    aligned to the input's rooms, with them; a shapely geometry, the scene's frame), or None.
     """
 
     polygons: list[np.ndarray]
@@ -162,6 +181,7 @@ class Layout:
     added: list[tuple[int, int]] = field(default_factory=list)
     dropped: list[dict] = field(default_factory=list)
     closed: bool = False
+    reference: Any = None
 
     def new_rooms(self) -> list[int]:
         """Positions of the new rooms in :attr:`polygons`."""
@@ -384,6 +404,56 @@ def compact(layout: Layout, settings: Compact) -> None:
 
 
 @dataclass(frozen=True)
+class Confine:
+    """Keep new rooms inside the layout's :attr:`~Layout.reference` footprint grown by
+    ``margin`` m (completion with a reference; otherwise nothing): the building a retrieved
+    layout puts around the input. What lies outside is cut away, and of what is left the
+    largest piece stays. A room that would keep under ``min_fraction`` of its area is moved
+    first, shape unchanged, to where it covers the most of the reference that the other rooms
+    leave free and overlaps them least (:func:`sgpredict.geometry.placement.best_translation`;
+    rooms are taken most-inside first), if it covers more there; a room left with under
+    ``min_fraction`` of its area, or under 0.5 m^2, is dropped."""
+
+    margin: float = CONFINE_MARGIN
+    min_fraction: float = MIN_CLIPPED_FRACTION
+    name: ClassVar[str] = "confine"
+
+    def __call__(self, layout: Layout) -> None:
+        confine(layout, self)
+
+
+def confine(layout: Layout, settings: Confine) -> None:
+    reference = layout.reference
+    new = layout.new_rooms()
+    if reference is None or reference.is_empty or not new:
+        return
+    allowed = reference.buffer(settings.margin, join_style="mitre")
+    geoms = {i: to_shapely(layout.polygons[i]).buffer(0) for i in range(len(layout.polygons))}
+    inside = {i: geoms[i].intersection(allowed).area / max(geoms[i].area, 1e-12) for i in new}
+    new.sort(key=lambda i: -inside[i])
+    for i in new:
+        if inside[i] >= settings.min_fraction:
+            continue
+        others = shapely.union_all([g for j, g in geoms.items() if j != i])
+        shift, covered = best_translation(layout.polygons[i], allowed.difference(others), others)
+        if covered > inside[i]:
+            layout.polygons[i] = layout.polygons[i] + shift[None, :]
+            geoms[i] = to_shapely(layout.polygons[i]).buffer(0)
+    outside = _outside_reference(layout, layout.polygons)
+    keep = [i for i, fixed in enumerate(layout.fixed) if fixed]
+    for i in sorted(new):
+        poly = clip_polygon(layout.polygons[i], outside, settings.min_fraction)
+        if poly is None:
+            layout.dropped.append(
+                {"slot": layout.slots[i], "label": layout.labels[i], "reason": "outside reference"}
+            )
+            continue
+        layout.polygons[i] = poly
+        keep.append(i)
+    layout.keep(sorted(keep))
+
+
+@dataclass(frozen=True)
 class Clip:
     """Cut what overlaps away from new rooms: with ``observed`` the space the input has seen
     (completion; a completed partial room is also kept out of the other input rooms), with
@@ -441,13 +511,16 @@ class Dock:
     overlap no other room and keep every connected room within ``reach`` m still that close,
     the room takes the one touching (within ``tolerance`` m) the most of its connected rooms,
     then the partner the network believes in most, then the nearest; it moves only when it
-    then touches more of them than before. A connection is a door in a shared wall; the
-    rooms the clean-up could not pull together otherwise stand metres from a neighbour."""
+    then touches more of them than before. With a reference footprint (:class:`Confine`) a
+    move may not take more of the room out of it (grown by Confine's margin) than
+    :data:`DOCK_AREA_SLACK`. A connection is a door in a shared wall; the rooms the clean-up
+    could not pull together otherwise stand metres from a neighbour."""
 
     door_width: float = DOOR_WIDTH
     step: float = 0.1
     tolerance: float = 0.05
     reach: float = 0.3
+    within_reference: bool = True
     name: ClassVar[str] = "dock"
 
     def __call__(self, layout: Layout) -> None:
@@ -491,6 +564,9 @@ def dock(layout: Layout, settings: Dock) -> None:
             partners[index[t]].add(index[s])
     geoms = [to_shapely(np.asarray(p, dtype=np.float64)).buffer(0) for p in layout.polygons]
     tol = settings.tolerance
+    allowed = None  # with a reference footprint: no move takes a room out of it
+    if settings.within_reference and layout.reference is not None and not layout.reference.is_empty:
+        allowed = layout.reference.buffer(CONFINE_MARGIN, join_style="mitre")
     for i in layout.new_rooms():
         near = [j for j in partners[i] if geoms[i].distance(geoms[j]) <= tol]
         if len(near) == len(partners[i]):
@@ -516,6 +592,9 @@ def dock(layout: Layout, settings: Dock) -> None:
                 [shapely.affinity.translate(geoms[i], *d) for d in shifts], dtype=object
             )
             free = shapely.area(shapely.intersection(moved, others)) < 1e-3  # (S + 1,)
+            if allowed is not None:
+                kept_in = shapely.area(shapely.intersection(moved, allowed))  # (S + 1,)
+                free &= kept_in >= geoms[i].intersection(allowed).area - DOCK_AREA_SLACK
             for k in np.flatnonzero(free):
                 reach = settings.reach if k == len(shifts) - 1 else tol
                 if not _shares_wall(moved[k], geoms[j], need, reach):
@@ -552,13 +631,15 @@ def _shares_wall(room: Any, partner: Any, length: float, tolerance: float) -> bo
 class SnapWalls:
     """Move walls of new rooms facing another room across a gap of up to ``max_gap`` m out to
     meet it, and line outer walls up with a nearby facade (the settings are those of
-    :func:`sgpredict.geometry.compact.snap_walls`)."""
+    :func:`sgpredict.geometry.compact.snap_walls`); with a reference footprint no further out
+    of it than :class:`Confine`'s margin."""
 
     max_gap: float = SNAP_GAP
     min_cover: float = SNAP_COVER
     align: float = SNAP_ALIGN
     passes: int = SNAP_PASSES
     max_hole: float = SNAP_MAX_HOLE
+    within_reference: bool = True
     name: ClassVar[str] = "snap-walls"
 
     def __call__(self, layout: Layout) -> None:
@@ -577,7 +658,23 @@ def snap(layout: Layout, settings: SnapWalls) -> None:
         passes=settings.passes,
         max_hole=settings.max_hole,
     )
+    outside = _outside_reference(layout, [*layout.polygons, *moved])
+    if settings.within_reference and outside is not None:  # no wall out past the margin
+        for i in layout.new_rooms():
+            before = to_shapely(np.asarray(layout.polygons[i], dtype=np.float64)).buffer(0)
+            kept = clip_polygon(moved[i], outside.difference(before), min_fraction=0.0)
+            moved[i] = layout.polygons[i] if kept is None else kept
     _set_new(layout, moved)
+
+
+def _outside_reference(layout: Layout, polygons: Sequence[np.ndarray]) -> Any:
+    """What lies outside the layout's reference footprint grown by :data:`CONFINE_MARGIN`,
+    within the bounding box of it and ``polygons`` (None without a reference)."""
+    if layout.reference is None or layout.reference.is_empty:
+        return None
+    allowed = layout.reference.buffer(CONFINE_MARGIN, join_style="mitre")
+    geoms = [to_shapely(np.asarray(p, dtype=np.float64)).buffer(0) for p in polygons]
+    return shapely.box(*shapely.union_all([allowed, *geoms]).bounds).difference(allowed)
 
 
 @dataclass(frozen=True)
@@ -586,6 +683,7 @@ class FillNotches:
     footprint, enclosed voids) to the rooms around them, strip by strip."""
 
     max_area: float = NOTCH_MAX_AREA
+    within_reference: bool = True
     name: ClassVar[str] = "fill-notches"
 
     def __call__(self, layout: Layout) -> None:
@@ -595,7 +693,11 @@ class FillNotches:
 def fill(layout: Layout, settings: FillNotches) -> None:
     if len(layout.polygons) < 2 or settings.max_area <= 0:
         return
-    _set_new(layout, fill_notches(layout.polygons, fixed=layout.fixed, max_area=settings.max_area))
+    within = layout.reference if settings.within_reference else None
+    filled = fill_notches(
+        layout.polygons, fixed=layout.fixed, max_area=settings.max_area, within=within
+    )
+    _set_new(layout, filled)
 
 
 def _set_new(layout: Layout, polygons: list[np.ndarray]) -> None:
@@ -692,6 +794,7 @@ PRESETS: dict[str, tuple[Step, ...]] = {
         Compact(),
         Separate(),
         Align(),
+        Confine(),
         Clip(),
         Dock(),
         SnapWalls(),
@@ -712,6 +815,13 @@ PRESETS: dict[str, tuple[Step, ...]] = {
 }
 
 Cleanup = str | Sequence[Step]
+
+
+def uses_reference(steps: Sequence[Step]) -> bool:
+    """Whether any of ``steps`` reads a layout's :attr:`~Layout.reference` footprint."""
+    return any(
+        isinstance(s, Confine) or (isinstance(s, FillNotches) and s.within_reference) for s in steps
+    )
 
 
 def resolve(cleanup: Cleanup) -> tuple[Step, ...]:

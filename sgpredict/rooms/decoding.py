@@ -196,9 +196,11 @@ class SlotDecoder:
         out: SampleOutput,
         k: int,
         steps: Sequence[cleanup.Step],
+        reference: BaseGeometry | None = None,
     ) -> Decoded:
         """Sample ``k`` of ``out``, conditioned on ``scene`` (see :class:`Prepared`), as a
-        completion of ``scene`` cleaned up by ``steps``."""
+        completion of ``scene`` cleaned up by ``steps`` (``reference``: the input's reference
+        footprint, scene frame, for the steps that use one: :attr:`cleanup.Layout.reference`)."""
         clip = cleanup.find(steps, cleanup.Clip)
         keep_out = clip is not None and clip.observed  # the observed space stays free
         each_other = clip is None or clip.each_other
@@ -243,6 +245,7 @@ class SlotDecoder:
         )
         layout.dropped[:0] = dropped
         layout.observed = observed
+        layout.reference = reference
         layout.closed = n_in > 0 and all(prep.status[i] == "observed" for i in range(n_in))
         # (N, N) slot pairs whose edge the input fixes (two observed rooms): never added
         layout.known = symmetric_from_upper(prep.known_edges[None], self.max_rooms)[0].numpy()

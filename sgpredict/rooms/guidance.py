@@ -22,7 +22,13 @@ extent, metres), over pairs of slots i < j:
   ``contact_range`` > 0 also any two rooms whose boxes face each other (overlap along one axis)
   across a gap narrower than that (p_ij = 1): rooms of a building share their walls;
 * gravity (``gravity`` > 0): 1/2 w_i |c_i - c_bar|^2 towards the occupancy-weighted mean
-  centre c_bar of the layout, so that, against the overlap term, rooms pack.
+  centre c_bar of the layout, so that, against the overlap term, rooms pack;
+* region (``inside`` > 0, with a :class:`RegionField`): the boxes of the new and the partly
+  seen rooms pulled into a region, in completion the reference footprint (the nearest
+  training layout aligned to the seen rooms, with them; :mod:`sgpredict.rooms.candidates`).
+  Each of a box's corners and edge midpoints that lies outside the region by s > 0 (its
+  signed distance) pulls the box along the inward normal; a step of ``inside`` moves the box
+  by that fraction of the mean pull.
 
 w_i is the network's belief that slot i holds a room, 1 - p(empty | G_t). Shapes are only read
 (decoded with the shape autoencoder, no gradient): the network itself reshapes the rooms.
@@ -30,10 +36,13 @@ w_i is the network's belief that slot i holds a room, 1 - p(empty | G_t). Shapes
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 
+import numpy as np
+import shapely
 import torch
+from shapely.geometry.base import BaseGeometry
 from torch import Tensor
 
 from .encoding import CENTRE_SCALE, symmetric_from_upper
@@ -48,14 +57,89 @@ DEFAULT_GUIDANCE: dict[str, float] = {
     "iterations": 10,
 }
 
-#: The settings of completion's guidance: half the gradient steps per reverse step. On the
-#: first 192 masked validation inputs (union steps of the last 10 reverse steps), FID 16.3 with
-#: 10 iterations, 15.2 with 5, 17.5 with 2 and 17.1 with 1.
-COMPLETION_GUIDANCE: dict[str, float] = {**DEFAULT_GUIDANCE, "iterations": 5}
+#: The settings of completion's guidance: half the gradient steps per reverse step (on the
+#: first 192 masked validation inputs, union steps of the last 10 reverse steps: FID 16.3 with
+#: 10 iterations, 15.2 with 5, 17.5 with 2 and 17.1 with 1), and the new and partly seen rooms
+#: pulled into the reference footprint where the predictor has one (``inside``; on the first
+#: 500 masked validation inputs partial-room IoU 0.594 -> 0.618, docs/results.md).
+COMPLETION_GUIDANCE: dict[str, float] = {**DEFAULT_GUIDANCE, "iterations": 5, "inside": 1.0}
 
 #: Decoder of shape codes: (R, D) codes in the room model's space -> (R, P, 2) room-centred
 #: boundary points in metres.
 DecodeCodes = Callable[[Tensor], Tensor]
+
+
+@dataclass(frozen=True)
+class RegionField:
+    """The signed distance to a region (metres, > 0 outside, < 0 inside) on a square grid,
+    one grid per batch row, with its gradient: what the ``inside`` term of
+    :class:`LayoutGuidance` pulls rooms towards. A row without a region is inside
+    everywhere (no pull)."""
+
+    #: (B, 3, H, W): the signed distance and its x and y derivatives at the cell centres
+    values: Tensor
+    #: (B, 2) metres: (x, y) of cell centre [0, 0]; cells are ``cell`` metres, x along W
+    origin: Tensor
+    cell: float
+
+    @classmethod
+    def from_regions(
+        cls,
+        regions: Sequence[BaseGeometry | None],
+        cell: float = 0.25,
+        margin: float = 6.0,
+    ) -> RegionField:
+        """The field of each of ``regions`` (shapely geometries in the frame of the room
+        centres, metres; None: no region) over its bounds grown by ``margin``."""
+        spans = [r.bounds for r in regions if r is not None and not r.is_empty]
+        extent = max((max(b[2] - b[0], b[3] - b[1]) for b in spans), default=0.0)
+        n = int(np.ceil((extent + 2 * margin) / cell)) + 1
+        values = np.zeros((len(regions), 3, n, n), dtype=np.float32)
+        values[:, 0] = -1.0
+        origin = np.zeros((len(regions), 2), dtype=np.float32)
+        for b, region in enumerate(regions):
+            if region is None or region.is_empty:
+                continue
+            x0, y0, _, _ = region.bounds
+            origin[b] = (x0 - margin, y0 - margin)
+            ticks = np.arange(n) * cell
+            xs, ys = np.meshgrid(origin[b, 0] + ticks, origin[b, 1] + ticks)  # (H, W)
+            dist = shapely.distance(region.boundary, shapely.points(xs, ys))
+            sdf = np.where(shapely.contains_xy(region, xs, ys), -dist, dist)
+            dy, dx = np.gradient(sdf, cell)
+            values[b] = np.stack([sdf, dx, dy])
+        return cls(torch.from_numpy(values), torch.from_numpy(origin), float(cell))
+
+    def repeat_each(self, k: int) -> RegionField:
+        """Each row repeated ``k`` times in a row (the candidates of one input)."""
+        return replace(
+            self,
+            values=self.values.repeat_interleave(k, dim=0),
+            origin=self.origin.repeat_interleave(k, dim=0),
+        )
+
+    def sample(self, points: Tensor) -> tuple[Tensor, Tensor]:
+        """Signed distance (B, M) and its gradient (B, M, 2) at ``points`` (B, M, 2) metres
+        (bilinear; beyond the grid its border values)."""
+        H, W = self.values.shape[-2:]
+        rel = (points - self.origin[:, None, :].to(points)) / self.cell  # (B, M, 2) cells
+        size = torch.tensor([W - 1, H - 1], dtype=points.dtype, device=points.device)
+        grid = (2.0 * rel / size - 1.0)[:, :, None, :]  # (B, M, 1, 2) in [-1, 1]
+        out = torch.nn.functional.grid_sample(
+            self.values.to(points), grid, mode="bilinear", padding_mode="border",
+            align_corners=True,
+        )[..., 0]  # fmt: skip  # (B, 3, M)
+        return out[:, 0], out[:, 1:].transpose(1, 2)
+
+
+def _box_points(centres: Tensor, lo: Tensor, hi: Tensor) -> Tensor:
+    """The corners and edge midpoints (B, N, 8, 2) of the boxes centres + [lo, hi]."""
+    mid = (lo + hi) / 2.0
+    xs = torch.stack([lo[..., 0], mid[..., 0], hi[..., 0]], dim=-1)  # (B, N, 3)
+    ys = torch.stack([lo[..., 1], mid[..., 1], hi[..., 1]], dim=-1)
+    pick = [(0, 0), (1, 0), (2, 0), (2, 1), (2, 2), (1, 2), (0, 2), (0, 1)]
+    pts = torch.stack([torch.stack([xs[..., a], ys[..., b]], dim=-1) for a, b in pick], dim=2)
+    return centres[:, :, None, :] + pts
 
 
 def _box_differences(centres: Tensor, lo: Tensor, hi: Tensor) -> tuple[Tensor, Tensor]:
@@ -87,14 +171,17 @@ class LayoutGuidance:
     attract: float = 0.0
     gravity: float = 0.0
     contact_range: float = 0.0
+    inside: float = 0.0
+    region: RegionField | None = None
     last_fraction: float = 1.0
     free_fraction: float = 0.0
     iterations: int = 1
     centre_scale: float = CENTRE_SCALE
 
     def __post_init__(self) -> None:
-        if not all(0.0 <= v <= 1.0 for v in (self.overlap, self.attract, self.gravity)):
-            raise ValueError("overlap, attract and gravity must lie in [0, 1]")
+        terms = (self.overlap, self.attract, self.gravity, self.inside)
+        if not all(0.0 <= v <= 1.0 for v in terms):
+            raise ValueError("overlap, attract, gravity and inside must lie in [0, 1]")
         if not 0.0 <= self.free_fraction <= self.last_fraction <= 1.0:
             raise ValueError("need 0 <= free_fraction <= last_fraction <= 1")
         if self.iterations < 1:
@@ -102,8 +189,29 @@ class LayoutGuidance:
 
     def active(self, step: int, num_steps: int) -> bool:
         """Whether reverse step ``step`` (num_steps - 1 .. 0) is guided."""
-        on = self.overlap > 0 or self.attract > 0 or self.gravity > 0
+        on = self.overlap > 0 or self.attract > 0 or self.gravity > 0 or self.pulls_inside
         return on and self.free_fraction * num_steps <= step < self.last_fraction * num_steps
+
+    @property
+    def pulls_inside(self) -> bool:
+        """Whether the region term acts (``inside`` > 0 and a :attr:`region` is given)."""
+        return self.inside > 0 and self.region is not None
+
+    def within(self, region: RegionField | None) -> LayoutGuidance:
+        """This guidance with the region term's field ``region`` (one row per sample)."""
+        return replace(self, region=region)
+
+    def region_step(self, centres: Tensor, lo: Tensor, hi: Tensor) -> Tensor:
+        """The move (B, N, 2) metres of each box centres + [lo, hi] of one region step: the
+        mean over its 8 boundary points of -``inside`` s+ grad s / |grad s| (s: the signed
+        distance to :attr:`region`, s+ = max(s, 0))."""
+        assert self.region is not None
+        B, N = centres.shape[:2]
+        pts = _box_points(centres, lo, hi).reshape(B, N * 8, 2)
+        dist, grad = self.region.sample(pts)  # (B, N*8), (B, N*8, 2)
+        normal = grad / grad.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        pull = -(dist.clamp_min(0.0)[..., None] * normal)  # (B, N*8, 2)
+        return self.inside * pull.reshape(B, N, 8, 2).mean(dim=2)
 
     def boxes(self, geometry: Tensor) -> tuple[Tensor, Tensor]:
         """Offsets (B, N, 2) of each room's box corners from its centre, metres: lo, hi."""
@@ -232,12 +340,16 @@ class LayoutGuidance:
         step: int,
         num_steps: int,
         fixed: Tensor | None = None,
+        held: Tensor | None = None,
     ) -> Tensor:
         """The guided clean estimate (B, N, 2 + D): centres moved, codes unchanged.
 
         ``x0`` (B, N, 2 + D) in the model's frame (centres / :data:`CENTRE_SCALE`),
         ``occupancy`` (B, N), ``edge_belief`` (B, P) over the upper-triangle pairs; rooms
-        marked ``fixed`` (B, N) bool (the input rooms of a completion) push but never move."""
+        marked ``fixed`` (B, N) bool (the input rooms of a completion) push but never move
+        under the pair terms; the region term moves every room but those marked ``held``
+        (B, N) bool (the observed rooms of a completion: a partly seen room is pulled into the
+        region too)."""
         if not self.active(step, num_steps):
             return x0
         lo, hi = self.boxes(x0)
@@ -248,6 +360,11 @@ class LayoutGuidance:
         terms = ([True] if self.attract > 0 or self.gravity > 0 else []) + [False]
         w, _ = self.pair_weights(occ, fixed)  # (B, N, N): the same every step
         for _ in range(self.iterations):
+            if self.pulls_inside:
+                move = self.region_step(c, lo, hi)  # (B, N, 2)
+                if held is not None:
+                    move = move.masked_fill(held[..., None], 0.0)
+                c = c + move
             for cohesion in terms:
                 grad = self.gradient(c, lo, hi, occ, belief, w, cohesion)  # (B, N, 2)
                 if fixed is not None:

@@ -472,13 +472,13 @@ class RoomDiffusion(nn.Module):
                 occupancy = 1.0 - self._empty_probability(g, state.labels, t, out_lab)
                 belief = self._edge_probability(g, state.edges, t, out_edge)
                 x0_geom = x0_geom.clamp(-GEOMETRY_CLIP, GEOMETRY_CLIP)
-                fixed = None
+                fixed = held = None
                 if condition is not None:  # input rooms at their clean geometry, never moved
                     fixed = (condition.known_rooms | condition.partial_rooms).to(x0_geom.device)
-                    known = condition.known_rooms.to(x0_geom.device)[..., None]
-                    x0_geom = torch.where(known, condition.geometry0.to(x0_geom), x0_geom)
+                    held = condition.known_rooms.to(x0_geom.device)
+                    x0_geom = torch.where(held[..., None], condition.geometry0.to(x0_geom), x0_geom)
                     occupancy = torch.where(fixed, 1.0, occupancy)
-                x0_geom = guidance(x0_geom, occupancy, belief, i, n, fixed=fixed)
+                x0_geom = guidance(x0_geom, occupancy, belief, i, n, fixed=fixed, held=held)
             geom = g.p_sample_x0(
                 state.geometry, t, x0_geom, generator, clip_x0=GEOMETRY_CLIP, eta=geometry_eta,
                 eps_scale=geometry_eps_scale,

@@ -55,6 +55,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import shapely.affinity
 import torch
 from shapely.geometry.base import BaseGeometry
 
@@ -90,9 +91,17 @@ from .conditioning import (
 )
 from .decoding import SlotDecoder, ToPolygon, postprocess_to_polygon
 from .encoding import EMPTY_LABEL, ShapeCodecLike
-from .guidance import DEFAULT_GUIDANCE, LayoutGuidance
+from .guidance import DEFAULT_GUIDANCE, LayoutGuidance, RegionField
 from .model import RoomDiffusion, SampleOutput
 from .observation import Observation, observe_scene
+
+#: The footprint priors of a completion (:attr:`RoomPredictor.footprint_prior`).
+FOOTPRINT_PRIORS: tuple[str, ...] = ("guide", "bound", "off")
+#: The default prior: ``guide``. On the first 500 masked validation inputs it brings the
+#: completed partly seen rooms nearer the truth (partial-room IoU 0.594 -> 0.618) at no cost
+#: in realism (FID 6.13 -> 6.11); ``bound`` brings the footprint nearer still (footprint IoU
+#: 0.480 -> 0.538) at a large one (FID 10.25); docs/results.md.
+DEFAULT_FOOTPRINT_PRIOR = "guide"
 
 #: Clean-up ``default``: the ``completion`` preset for completion, ``generation`` for
 #: generation; any other preset name or list of steps is used for both.
@@ -177,6 +186,12 @@ class RoomPredictor:
         #: :attr:`reference`), ``seen`` on its seen outlines. :meth:`from_checkpoint` sets the
         #: frame the model was trained in (:func:`trained_frame`).
         self.frame = "seen"
+        #: The footprint prior of a completion (ours, :data:`FOOTPRINT_PRIORS`): ``guide``,
+        #: the guidance's region term pulls the new and partly seen rooms into the reference
+        #: footprint; ``bound``, the clean-up steps that read
+        #: :attr:`cleanup_steps.Layout.reference` also keep the new rooms inside it; ``off``
+        #: leaves the reference to the frame and the selection.
+        self.footprint_prior = DEFAULT_FOOTPRINT_PRIOR
         self.completion_candidates: int | None = None
         self.calibration = calibration
         self.completion_steps: tuple[cleanup_steps.Step, ...] = ()
@@ -388,6 +403,7 @@ class RoomPredictor:
         prepared = self._prepare(scene, footprint)
         obs = self._observe([scene], [prepared])
         reference = footprint if self._selects(k_cand) else None
+        region = self._region([prepared], [footprint])
         per_batch = max(1, batch_size // k_cand)
         results: list[SceneGraph] = []
         for start in range(0, num_samples, per_batch):
@@ -396,14 +412,14 @@ class RoomPredictor:
             t0 = time.perf_counter()
             out = self.model.sample(
                 rows, steps=steps, generator=gen, condition=self.condition_of(prepared, rows),
-                device=self.device, guidance=self.guidance,
+                device=self.device, guidance=self._guidance_within(region, rows),
                 observation=None if obs is None else obs.repeat(rows), cfg_scale=self.cfg_scale,
             )  # fmt: skip
             sample_s = time.perf_counter() - t0
             for i in range(b):
                 k, chosen = self._choose(scene, prepared, out, i, k_cand, reference)
                 results.append(self._completed(scene, prepared, out, k, steps, seed, start + i,
-                                               sample_s / b, chosen))  # fmt: skip
+                                               sample_s / b, chosen, footprint))  # fmt: skip
         return results
 
     def complete_many(
@@ -433,10 +449,11 @@ class RoomPredictor:
             preps = [self._prepare(sc, fp) for sc, fp in zip(chunk, footprints, strict=True)]
             cond = Condition.concat([self.condition_of(p, k_cand) for p in preps])
             obs = self._observe(chunk, preps)
+            region = self._region(preps, footprints)
             t0 = time.perf_counter()
             out = self.model.sample(
                 len(chunk) * k_cand, steps=steps, generator=gen, condition=cond,
-                device=self.device, guidance=self.guidance,
+                device=self.device, guidance=self._guidance_within(region, k_cand),
                 observation=None if obs is None else obs.repeat_each(k_cand),
                 cfg_scale=self.cfg_scale,
             )  # fmt: skip
@@ -444,7 +461,7 @@ class RoomPredictor:
             for i, (sc, prep, fp) in enumerate(zip(chunk, preps, footprints, strict=True)):
                 reference = fp if self._selects(k_cand) else None
                 k, chosen = self._choose(sc, prep, out, i, k_cand, reference)
-                results.append(self._completed(sc, prep, out, k, steps, seed, 0, per, chosen))
+                results.append(self._completed(sc, prep, out, k, steps, seed, 0, per, chosen, fp))
         return results
 
     # ------------------------------------------------------------------ internals
@@ -476,9 +493,50 @@ class RoomPredictor:
         if self.reference is None:
             return None
         frames = self.frame == "reference" and has_frontier(scene)
-        if not (frames or self._selects(k_cand)):
+        if not (frames or self._selects(k_cand) or self._pulls_inside or self._bounds):
             return None
         return self.reference.reference_footprint(scene)
+
+    def _prior(self) -> str:
+        if self.footprint_prior not in FOOTPRINT_PRIORS:
+            raise InputError(
+                f"unknown footprint prior {self.footprint_prior!r}; choose one of "
+                f"{FOOTPRINT_PRIORS}"
+            )
+        return self.footprint_prior
+
+    @property
+    def _pulls_inside(self) -> bool:
+        """Whether the guidance pulls rooms into the reference footprint: a region term
+        (``inside`` > 0) under the ``guide`` or ``bound`` prior."""
+        on = self.guidance is not None and self.guidance.inside > 0
+        return on and self._prior() != "off"
+
+    @property
+    def _bounds(self) -> bool:
+        """Whether the clean-up keeps new rooms inside the reference footprint (``bound``)."""
+        return self._prior() == "bound" and cleanup_steps.uses_reference(self.completion_steps)
+
+    def _region(
+        self, preps: Sequence[Prepared], footprints: Sequence[BaseGeometry | None]
+    ) -> RegionField | None:
+        """The reference footprints of prepared inputs (one row each), in their frames, as the
+        region the guidance pulls new rooms into; None when the guidance has no region term
+        or no input has a reference footprint."""
+        if not self._pulls_inside or all(fp is None for fp in footprints):
+            return None
+        regions = [
+            None if fp is None else shapely.affinity.translate(fp, -p.origin[0], -p.origin[1])
+            for p, fp in zip(preps, footprints, strict=True)
+        ]  # fmt: skip
+        return RegionField.from_regions(regions)
+
+    def _guidance_within(self, region: RegionField | None, k: int) -> LayoutGuidance | None:
+        """The guidance of a batch whose inputs (rows of ``region``) have ``k`` samples
+        each, in a row."""
+        if self.guidance is None or region is None:
+            return self.guidance
+        return self.guidance.within(region.repeat_each(k))
 
     def _choose(
         self,
@@ -541,9 +599,10 @@ class RoomPredictor:
 
     def _completed(
         self, scene, prepared, out: SampleOutput, k: int, steps: int, seed: int, index: int,
-        seconds: float, chosen: dict | None = None,
+        seconds: float, chosen: dict | None = None, reference: BaseGeometry | None = None,
     ) -> SceneGraph:  # fmt: skip
-        decoded = self.decoder().completion(scene, prepared, out, k, self.completion_steps)
+        bound = reference if self._bounds else None
+        decoded = self.decoder().completion(scene, prepared, out, k, self.completion_steps, bound)
         metadata = dict(scene.metadata)
         metadata["room_predictor"] = self._meta(steps, seed, index, decoded.dropped, seconds)
         metadata["room_predictor"]["frame"] = prepared.frame
