@@ -47,6 +47,12 @@ def main() -> None:
     parser.add_argument(
         "--threads", type=int, default=None, help="torch CPU threads (default: complete's, 1)"
     )
+    parser.add_argument(
+        "--footprint-prior",
+        default=None,
+        choices=["guide", "bound", "off"],
+        help="diffusion: complete --footprint-prior (default guide)",
+    )
     parser.add_argument("--checkpoints", type=Path, default=None)
     args = parser.parse_args()
     files = sorted(args.partial.glob("*.json"))[: args.n]
@@ -59,6 +65,7 @@ def main() -> None:
         steps=args.steps,
         candidates=args.candidates,
         selection=args.selection if args.method == "diffusion" else None,
+        footprint_prior=args.footprint_prior if args.method == "diffusion" else None,
         **({} if args.threads is None else {"threads": args.threads}),
     )
     t_load = time.perf_counter()

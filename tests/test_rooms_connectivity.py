@@ -113,15 +113,17 @@ def test_sample_output_edge_scores_are_symmetric_probabilities():
 
 
 def test_presets_are_ordered_step_lists_and_raw_keeps_only_the_observed_space_free():
-    # completion runs generation's steps after its closed-input step, with wall alignment
-    # before clipping and docking after it; the join rule differs
+    # completion runs generation's steps after its closed-input step, with wall alignment and
+    # the reference footprint's Confine before clipping and docking after it; the join rule
+    # differs
     pred = RoomPredictor(tiny_model("disc-label-disc-edge"), BoxCodec(4),
                          to_polygon=box_points_to_polygon, default_steps=8)  # fmt: skip
     names = [s.name for s in pred.generation_steps]
     assert names == ["belief-filter", "separate", "connect", "compact", "separate", "clip",
                      "snap-walls", "fill-notches", "join-graph"]  # fmt: skip
     clip = names.index("clip")
-    expected = ["closed-input", *names[:clip], "align", "clip", "dock", *names[clip + 1 :]]
+    expected = ["closed-input", *names[:clip], "align", "confine", "clip", "dock"]
+    expected += names[clip + 1 :]
     assert [s.name for s in pred.completion_steps] == expected
     pred.set_cleanup("raw")
     assert pred.completion_steps == pred.generation_steps == (Clip(each_other=False),)

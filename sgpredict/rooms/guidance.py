@@ -60,8 +60,9 @@ DEFAULT_GUIDANCE: dict[str, float] = {
 #: The settings of completion's guidance: half the gradient steps per reverse step (on the
 #: first 192 masked validation inputs, union steps of the last 10 reverse steps: FID 16.3 with
 #: 10 iterations, 15.2 with 5, 17.5 with 2 and 17.1 with 1), and the new and partly seen rooms
-#: pulled into the reference footprint where the predictor has one (``inside``; on the first
-#: 500 masked validation inputs partial-room IoU 0.594 -> 0.618, docs/results.md).
+#: pulled into the reference footprint where the predictor has one (``inside``: the
+#: ``guide`` footprint prior; on the 500 masked validation inputs partial-room IoU 0.594 ->
+#: 0.618, docs/results.md).
 COMPLETION_GUIDANCE: dict[str, float] = {**DEFAULT_GUIDANCE, "iterations": 5, "inside": 1.0}
 
 #: Decoder of shape codes: (R, D) codes in the room model's space -> (R, P, 2) room-centred

@@ -97,10 +97,10 @@ from .observation import Observation, observe_scene
 
 #: The footprint priors of a completion (:attr:`RoomPredictor.footprint_prior`).
 FOOTPRINT_PRIORS: tuple[str, ...] = ("guide", "bound", "off")
-#: The default prior: ``guide``. On the first 500 masked validation inputs it brings the
-#: completed partly seen rooms nearer the truth (partial-room IoU 0.594 -> 0.618) at no cost
-#: in realism (FID 6.13 -> 6.11); ``bound`` brings the footprint nearer still (footprint IoU
-#: 0.480 -> 0.538) at a large one (FID 10.25); docs/results.md.
+#: The default prior: ``guide``. On the 500 masked validation inputs, against ``off``, it
+#: brings the completed partly seen rooms nearer the truth (partial-room IoU 0.594 -> 0.618,
+#: footprint IoU 0.473 -> 0.482) at no cost in realism (FID 6.13 -> 6.14); ``bound`` brings
+#: the footprint nearer still (0.538) at a large one (FID 10.25); docs/results.md.
 DEFAULT_FOOTPRINT_PRIOR = "guide"
 
 #: Clean-up ``default``: the ``completion`` preset for completion, ``generation`` for
