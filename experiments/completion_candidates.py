@@ -153,6 +153,8 @@ def main() -> None:
     ap.add_argument("--checkpoints", type=Path, default=None, help="default: the bundled ones")
     ap.add_argument("--frame", choices=["reference", "seen"], default=None,
                     help="default: the room model's own (Completer.frame)")  # fmt: skip
+    ap.add_argument("--footprint-prior", choices=["guide", "bound", "off"], default=None,
+                    help="default: guide (Completer.footprint_prior)")  # fmt: skip
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--reuse", action="store_true", help="keep candidates already written")
     args = ap.parse_args()
@@ -163,7 +165,7 @@ def main() -> None:
     cand_dir.mkdir(parents=True, exist_ok=True)
     completer = Completer(
         method="diffusion", with_objects=False, candidates=1, steps=args.steps,
-        checkpoints=args.checkpoints, frame=args.frame,
+        checkpoints=args.checkpoints, frame=args.frame, footprint_prior=args.footprint_prior,
     )  # fmt: skip
     per_batch = max(1, 64 // K)
     t0 = time.perf_counter()
