@@ -177,6 +177,11 @@ def test_confine_moves_new_rooms_into_the_reference_footprint_or_cuts_them_to_it
     assert moved.area == pytest.approx(3.5 * 3.5, abs=0.5)
     assert moved.bounds == pytest.approx((-0.5, 4.0, 3.0, 7.5), abs=0.11)
     assert overlap(lay.polygons) == pytest.approx(0.0, abs=0.05)
+    # the margin is the one given: with none, the cut stops at the reference itself
+    lay = layout([observed, across], fixed=[True, False])
+    lay.reference = shapely.box(0, 0, 6, 7)
+    Confine(margin=0.0)(lay)
+    assert to_shapely(lay.polygons[1]).bounds == pytest.approx((3, 4, 6, 7))
     # no free space left inside the reference: the room is dropped
     lay = layout([observed, beyond], fixed=[True, False])
     lay.reference = shapely.box(0, 0, 4, 4)

@@ -439,7 +439,7 @@ def confine(layout: Layout, settings: Confine) -> None:
         if covered > inside[i]:
             layout.polygons[i] = layout.polygons[i] + shift[None, :]
             geoms[i] = to_shapely(layout.polygons[i]).buffer(0)
-    outside = _outside_reference(layout, layout.polygons)
+    outside = _outside_reference(layout, layout.polygons, settings.margin)
     keep = [i for i, fixed in enumerate(layout.fixed) if fixed]
     for i in sorted(new):
         poly = clip_polygon(layout.polygons[i], outside, settings.min_fraction)
@@ -667,12 +667,14 @@ def snap(layout: Layout, settings: SnapWalls) -> None:
     _set_new(layout, moved)
 
 
-def _outside_reference(layout: Layout, polygons: Sequence[np.ndarray]) -> Any:
-    """What lies outside the layout's reference footprint grown by :data:`CONFINE_MARGIN`,
-    within the bounding box of it and ``polygons`` (None without a reference)."""
+def _outside_reference(
+    layout: Layout, polygons: Sequence[np.ndarray], margin: float = CONFINE_MARGIN
+) -> Any:
+    """What lies outside the layout's reference footprint grown by ``margin`` m, within the
+    bounding box of it and ``polygons`` (None without a reference)."""
     if layout.reference is None or layout.reference.is_empty:
         return None
-    allowed = layout.reference.buffer(CONFINE_MARGIN, join_style="mitre")
+    allowed = layout.reference.buffer(margin, join_style="mitre")
     geoms = [to_shapely(np.asarray(p, dtype=np.float64)).buffer(0) for p in polygons]
     return shapely.box(*shapely.union_all([allowed, *geoms]).bounds).difference(allowed)
 

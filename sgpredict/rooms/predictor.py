@@ -17,7 +17,11 @@ autoencoder. It
 * keeps one of K candidates (:mod:`sgpredict.rooms.candidates`): in generation the most
   compact cleaned-up layout, in completion the sample whose footprint agrees best with a
   reference footprint (:attr:`RoomPredictor.reference`; the pipeline gives the nearest
-  training layout), else the sample of median room count.
+  training layout), else the sample of median room count,
+* in completion, bounds the new rooms by that reference footprint
+  (:attr:`RoomPredictor.footprint_prior`, :data:`FOOTPRINT_PRIORS`): the guidance pulls the
+  new and partly seen rooms into it (``guide``), and the clean-up can keep the new rooms
+  inside it (``bound``).
 
 Completion conditioning (:data:`sgpredict.rooms.conditioning.CONDITIONINGS`): ``zero-shot``
 is the paper's replacement of the known parts at every reverse step; ``observation`` (a
@@ -498,6 +502,7 @@ class RoomPredictor:
         return self.reference.reference_footprint(scene)
 
     def _prior(self) -> str:
+        """:attr:`footprint_prior`, checked (an :class:`InputError` for an unknown one)."""
         if self.footprint_prior not in FOOTPRINT_PRIORS:
             raise InputError(
                 f"unknown footprint prior {self.footprint_prior!r}; choose one of "
