@@ -374,7 +374,9 @@ def test_the_bounding_footprint_prior_keeps_new_rooms_inside_the_retrieved_footp
         return [1.0 - p.intersection(allowed).area / p.area for p in new]
 
     bounded = Completer(steps=5, with_objects=False, footprint_prior="bound")
-    assert max(outside(bounded.complete(partial, num_samples=8, seed=3))) < 0.05
+    done = bounded.complete(partial, num_samples=8, seed=3)
+    assert max(outside(done)) < 0.05
+    assert {d.metadata["room_predictor"]["footprint_prior"] for d in done} == {"bound"}
     unbounded = Completer(steps=5, with_objects=False, footprint_prior="off")
     assert max(outside(unbounded.complete(partial, num_samples=8, seed=3))) > 0.2
     loose = Completer(steps=5, with_objects=False, footprint_prior="bound", guidance=False)

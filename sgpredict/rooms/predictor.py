@@ -611,6 +611,7 @@ class RoomPredictor:
         metadata = dict(scene.metadata)
         metadata["room_predictor"] = self._meta(steps, seed, index, decoded.dropped, seconds)
         metadata["room_predictor"]["frame"] = prepared.frame
+        metadata["room_predictor"]["footprint_prior"] = self._prior()
         if chosen is not None:
             metadata["room_predictor"]["candidates"] = chosen
         return SceneGraph(
