@@ -187,6 +187,11 @@ class Layout:
         """Positions of the new rooms in :attr:`polygons`."""
         return [i for i, keep in enumerate(self.fixed) if not keep]
 
+    def drop(self, i: int, reason: str) -> None:
+        """Record the room at position ``i`` as dropped for ``reason`` (the caller leaves it
+        out of the :meth:`keep` order)."""
+        self.dropped.append({"slot": self.slots[i], "label": self.labels[i], "reason": reason})
+
     def keep(self, order: list[int]) -> None:
         """Keep the rooms at positions ``order`` (in that order)."""
         self.polygons = [self.polygons[i] for i in order]
@@ -250,9 +255,7 @@ def closed_input(layout: Layout, settings: ClosedInput) -> None:
             room = to_shapely(layout.polygons[i]).buffer(0)
             area = float(room.area)
             if area <= 0 or float(room.intersection(free).area) < settings.min_inside * area:
-                layout.dropped.append(
-                    {"slot": layout.slots[i], "label": layout.labels[i], "reason": "closed input"}
-                )
+                layout.drop(i, "closed input")
                 continue
         keep.append(i)
     layout.keep(keep)
@@ -444,9 +447,7 @@ def confine(layout: Layout, settings: Confine) -> None:
     for i in sorted(new):
         poly = clip_polygon(layout.polygons[i], outside, settings.min_fraction)
         if poly is None:
-            layout.dropped.append(
-                {"slot": layout.slots[i], "label": layout.labels[i], "reason": "outside reference"}
-            )
+            layout.drop(i, "outside reference")
             continue
         layout.polygons[i] = poly
         keep.append(i)
@@ -485,13 +486,7 @@ def clip(layout: Layout, settings: Clip) -> None:
     for i in new:
         poly = clip_polygon(layout.polygons[i], space, settings.min_fraction)
         if poly is None:
-            layout.dropped.append(
-                {
-                    "slot": layout.slots[i],
-                    "label": layout.labels[i],
-                    "reason": "inside observed space",
-                }
-            )
+            layout.drop(i, "inside observed space")
             continue
         layout.polygons[i] = poly
         keep.append(i)
