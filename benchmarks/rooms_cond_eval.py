@@ -134,7 +134,11 @@ def prepare(scene: SceneGraph, model: RoomDiffusion, codec, to_polygon):
         known_edges=known_edges[None], edges0=edges0[None],
         rho=UnionOperator(codec, [observed], to_polygon) if observed else None,
     )  # fmt: skip
-    obs = observe_scene(scene, geometry0[: len(rooms)], N, origin) if model.observation else None
+    obs = (
+        observe_scene(scene, geometry0[: len(rooms)], N, origin, with_reference=model.reference)
+        if model.observation
+        else None
+    )
     return cond, obs, origin
 
 

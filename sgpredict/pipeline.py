@@ -504,3 +504,19 @@ def sample_paths(output: str, count: int) -> list[str]:
     path = Path(output)
     suffix = path.suffix or ".json"
     return [str(path.with_name(f"{path.stem}_{i:03d}{suffix}")) for i in range(count)]
+
+
+def training_retrieval(train_file: str | Path, max_rooms: int, candidates: int):
+    """The retrieval a reference room model trains with: a
+    :class:`~sgpredict.baselines.retrieval.RetrievalCompleter` over the usable scenes of
+    ``train_file`` in order (entry i = scene i, so a scene can be left out of its own
+    retrievals), aligning ``candidates`` training scenes per input as completion does."""
+    from .baselines.retrieval import RetrievalCompleter, RetrievalIndex
+    from .io.json import load_scenes
+    from .rooms.data import usable_scenes
+
+    scenes = usable_scenes([sc for _, sc in load_scenes(Path(train_file))], max_rooms)
+    index = RetrievalIndex(scenes)
+    if len(index) != len(scenes):
+        raise InputError(f"{train_file}: a training scene has no labelled room to retrieve")
+    return RetrievalCompleter(index, candidates)

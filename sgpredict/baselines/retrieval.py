@@ -150,12 +150,19 @@ class RetrievalReference:
     def loaded(self) -> bool:
         return self._completer is not None
 
-    def reference_footprint(self, scene: SceneGraph) -> BaseGeometry | None:
-        """:meth:`RetrievalCompleter.reference_footprint` with the index at :attr:`path`."""
+    def _loaded(self) -> RetrievalCompleter:
         if self._completer is None:
             index = RetrievalIndex.load(self.path)
             self._completer = RetrievalCompleter(index, self.max_candidates)
-        return self._completer.reference_footprint(scene)
+        return self._completer
+
+    def reference_footprint(self, scene: SceneGraph) -> BaseGeometry | None:
+        """:meth:`RetrievalCompleter.reference_footprint` with the index at :attr:`path`."""
+        return self._loaded().reference_footprint(scene)
+
+    def reference_layout(self, scene: SceneGraph) -> ReferenceLayout | None:
+        """:meth:`RetrievalCompleter.reference_layout` with the index at :attr:`path`."""
+        return self._loaded().reference_layout(scene)
 
 
 def _entry(
@@ -190,6 +197,18 @@ def _rotate(points: np.ndarray, k: int) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
+@dataclass(frozen=True)
+class ReferenceLayout:
+    """The best-aligned training layout of a partial scene (metres, the scene's frame): its
+    ``rooms`` as (label, polygon (V, 2)), ``matches`` (id of an input room -> index of the
+    retrieved room it was matched to) and the ``footprint`` of those rooms together with the
+    input's (what :meth:`RetrievalCompleter.reference_footprint` returns)."""
+
+    rooms: tuple[tuple[str, np.ndarray], ...]
+    matches: dict[str, int]
+    footprint: BaseGeometry
+
+
 @dataclass
 class _Hypothesis:
     score: float
@@ -211,7 +230,7 @@ class RetrievalCompleter:
         self.max_candidates = max_candidates
 
     # -- retrieval -------------------------------------------------------------------------
-    def _candidates(self, labels: list[str | None]) -> np.ndarray:
+    def _candidates(self, labels: list[str | None], exclude: int | None = None) -> np.ndarray:
         want = np.zeros(len(ROOM_LABELS))
         for label in labels:
             if label is not None:
@@ -219,6 +238,8 @@ class RetrievalCompleter:
         covered = np.minimum(self.index.label_counts, want).sum(axis=1)  # (S,)
         closeness = -np.abs(self.index.room_counts - max(len(labels), 1)) * 1e-3
         order = np.lexsort((np.arange(len(covered)), -(covered + closeness)))
+        if exclude is not None:
+            order = order[order != int(exclude)]
         return order[: self.max_candidates]
 
     @staticmethod
@@ -253,8 +274,11 @@ class RetrievalCompleter:
         score = sum(quality[i, j] for i, j in matches.items()) / len(cond)
         return float(score), matches
 
-    def rank(self, scene: SceneGraph, top: int = 1) -> list[_Hypothesis]:
-        """The ``top`` best alignment hypotheses, one per distinct training scene."""
+    def rank(
+        self, scene: SceneGraph, top: int = 1, exclude: int | None = None
+    ) -> list[_Hypothesis]:
+        """The ``top`` best alignment hypotheses, one per distinct training scene (never entry
+        ``exclude``: leave-one-out retrieval for a scene of the index itself)."""
         cond_rooms = [r for r in scene.rooms if r.status in ("observed", "partial")]
         if not cond_rooms:
             raise InputError("retrieval needs at least one observed or partial room")
@@ -266,7 +290,7 @@ class RetrievalCompleter:
         a_centroid = np.array(a_geom.centroid.coords[0])
         a_lo, a_hi = np.array(a_geom.bounds[:2]), np.array(a_geom.bounds[2:])
         best_per_entry: dict[int, _Hypothesis] = {}
-        for entry_id in self._candidates([r.label for r in cond_rooms]):
+        for entry_id in self._candidates([r.label for r in cond_rooms], exclude):
             entry = self.index.entries[int(entry_id)]
             for k in range(4):
                 polys = [_rotate(poly, k) for _, _, poly in entry.rooms]
@@ -302,22 +326,37 @@ class RetrievalCompleter:
         ranked = sorted(best_per_entry.values(), key=lambda h: (-h.score, h.entry))
         return ranked[:top]
 
+    def reference_layout(
+        self, scene: SceneGraph, exclude: int | None = None
+    ) -> ReferenceLayout | None:
+        """The best-aligned training layout of ``scene`` (:class:`ReferenceLayout`); None when
+        the scene has no observed or partial room or no training scene aligns. ``exclude``:
+        see :meth:`rank`."""
+        cond_rooms = [r for r in scene.rooms if r.status in ("observed", "partial")]
+        if not cond_rooms:
+            return None
+        hyps = self.rank(scene, top=1, exclude=exclude)
+        if not hyps:
+            return None
+        hyp = hyps[0]
+        entry = self.index.entries[hyp.entry]
+        polys = [_rotate(poly, hyp.rotation) + hyp.offset for _, _, poly in entry.rooms]
+        inputs = [np.asarray(r.polygon, dtype=np.float64) for r in scene.rooms]
+        footprint = shapely.make_valid(shapely.union_all([Polygon(p) for p in polys + inputs]))
+        return ReferenceLayout(
+            rooms=tuple((label, p) for (_, label, _), p in zip(entry.rooms, polys, strict=True)),
+            matches={cond_rooms[i].id: j for i, j in hyp.matches.items()},
+            footprint=footprint,
+        )
+
     def reference_footprint(self, scene: SceneGraph) -> BaseGeometry | None:
         """The footprint of the best-aligned training scene together with the rooms of
         ``scene`` (metres, the scene's frame): the building a completion of ``scene`` should
         cover, for choosing among sampled completions
         (:class:`sgpredict.rooms.candidates.FootprintReference`). None when the scene has
         no observed or partial room or no training scene aligns."""
-        if not any(r.status in ("observed", "partial") for r in scene.rooms):
-            return None
-        hyps = self.rank(scene, top=1)
-        if not hyps:
-            return None
-        hyp = hyps[0]
-        entry = self.index.entries[hyp.entry]
-        polys = [_rotate(poly, hyp.rotation) + hyp.offset for _, _, poly in entry.rooms]
-        polys += [np.asarray(r.polygon, dtype=np.float64) for r in scene.rooms]
-        return shapely.make_valid(shapely.union_all([Polygon(p) for p in polys]))
+        layout = self.reference_layout(scene)
+        return None if layout is None else layout.footprint
 
     # -- composition -----------------------------------------------------------------------
     def _compose(self, scene: SceneGraph, hyp: _Hypothesis) -> SceneGraph:

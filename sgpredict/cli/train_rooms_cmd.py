@@ -67,7 +67,14 @@ def train_rooms_cmd(
             raise InputError(f"{init}: checkpoint not found")
         extra.append(f"init={json.dumps(str(init))}")
     cfg = load_train_config(config, RoomsTrainConfig, overrides, device, extra)
-    summary = train_rooms(data, out, cfg, shape_ae=shape_ae, resume=resume)
+    source = None
+    if cfg.model.reference:  # reference inputs: leave-one-out retrieval over the training split
+        from ..pipeline import training_retrieval
+
+        source = training_retrieval(
+            data / "train.jsonl", cfg.model.max_rooms, cfg.masking.reference_candidates
+        )
+    summary = train_rooms(data, out, cfg, shape_ae=shape_ae, resume=resume, reference_source=source)
     report_run(
         summary,
         json_out,

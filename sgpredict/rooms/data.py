@@ -18,6 +18,7 @@ import hashlib
 import io
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -46,6 +47,7 @@ from .observation import (
     PARTIAL,
     UNSEEN,
     Observation,
+    SlotReference,
     edge_states,
     node_features,
     object_bags,
@@ -273,6 +275,14 @@ class MaskingOptions:
     frame: str = "seen"
     #: ``estimate``: per-axis standard deviation (metres) of the estimate's error
     frame_error: float = 2.0
+    #: probability that a "patch" or "walk" example is drawn from the pooled masks with a
+    #: retrieved layout and told it (reference inputs; the frame is then completion's
+    #: reference frame, centred on the retrieved footprint). 0: never.
+    reference: float = 0.0
+    #: a retrieved room not matched to an input room shares its slot with the hidden room
+    #: of the truth nearest to it when their centres lie within this distance (metres;
+    #: one-to-one, nearest first), else takes a slot of its own
+    reference_match: float = 4.0
 
     def __post_init__(self) -> None:
         if self.frame not in FRAMES:
@@ -285,9 +295,89 @@ class MaskingOptions:
         return p / p.sum()
 
 
-def _scene_pool(scene: SceneGraph, seed: int, index: int, patches: int, walks: int) -> dict:
+class ReferenceSource(Protocol):
+    """Where a pool's retrieved layouts come from (a
+    :class:`sgpredict.baselines.retrieval.RetrievalCompleter` over the training scenes)."""
+
+    def reference_layout(self, scene: SceneGraph, exclude: int | None = None): ...
+
+
+@dataclass(frozen=True)
+class PoolReference:
+    """Retrieved layouts for pooled masks: the first ``patches`` patch masks and ``walks``
+    walks of each scene with a frontier get the layout ``source`` retrieves for them; with
+    ``leave_one_out`` scene i of the pool is entry i of the source's index and is never
+    retrieved for itself."""
+
+    source: ReferenceSource
+    patches: int = 2
+    walks: int = 3
+    leave_one_out: bool = True
+    key: str = ""
+
+
+def masked_for_retrieval(scene: SceneGraph, status: list[str], seen: list) -> SceneGraph:
+    """The partial scene a mask leaves, as retrieval reads it: its observed rooms whole, its
+    partial rooms as their seen part (labels kept), the connections between them."""
+    rooms = []
+    for room, st, piece in zip(scene.rooms, status, seen, strict=True):
+        if st == "observed":
+            rooms.append(room.model_copy(update={"status": "observed"}))
+        elif st == "partial" and piece is not None and not piece.is_empty:
+            poly = [(float(x), float(y)) for x, y in piece.exterior.coords[:-1]]
+            rooms.append(room.model_copy(update={"status": "partial", "polygon": poly}))
+    kept = {r.id for r in rooms}
+    links = [c for c in scene.connections if c.source in kept and c.target in kept]
+    return SceneGraph(rooms=rooms, connections=links)
+
+
+def _pool_references(
+    scene: SceneGraph, index: int, masks: list, patches: int, ref: PoolReference, max_rooms: int
+) -> dict:
+    """Retrieved layouts of the pooled ``masks`` of ``scene`` (the first ``patches`` are
+    patches): per mask the retrieved rooms' boxes (M, R, 4), category (M, R; -1: none),
+    the scene room each was matched to (M, R; -1: none) and the frame centre (M, 2) of
+    completion's reference frame; ``ref_rooms`` (M,) is 0 for a mask without one."""
+    M, R = len(masks), max_rooms
+    boxes = np.zeros((M, R, 4), dtype=np.float32)
+    labels = np.full((M, R), -1, dtype=np.int64)
+    match = np.full((M, R), -1, dtype=np.int64)
+    origin = np.zeros((M, 2), dtype=np.float32)
+    count = np.zeros(M, dtype=np.int64)
+    chosen = list(range(min(ref.patches, patches)))
+    chosen += list(range(patches, min(patches + ref.walks, M)))
+    ids = {r.id: i for i, r in enumerate(scene.rooms)}
+    for m in chosen:
+        part = masked_for_retrieval(scene, masks[m].status, masks[m].seen)
+        if not any(r.status == "partial" for r in part.rooms):
+            continue  # no frontier: completion uses the seen frame and no reference
+        layout = ref.source.reference_layout(part, index if ref.leave_one_out else None)
+        if layout is None:
+            continue
+        x0, y0, x1, y1 = layout.footprint.bounds
+        origin[m] = (0.5 * (x0 + x1), 0.5 * (y0 + y1))
+        matched = {j: ids[rid] for rid, j in layout.matches.items()}
+        for j, (label, polygon) in enumerate(layout.rooms[:R]):
+            boxes[m, j] = polygon_box(polygon)
+            labels[m, j] = label_index(label)
+            match[m, j] = matched.get(j, -1)
+        count[m] = min(len(layout.rooms), R)
+    return {"ref_rooms": count, "ref_boxes": boxes, "ref_labels": labels, "ref_match": match,
+            "ref_origin": origin}  # fmt: skip
+
+
+def _scene_pool(
+    scene: SceneGraph,
+    seed: int,
+    index: int,
+    patches: int,
+    walks: int,
+    reference: PoolReference | None = None,
+    max_rooms: int = MAX_ROOMS,
+) -> dict:
     """Pooled masks of one scene: per mask room status (M, n), seen boxes (M, n, 4) and seen
-    object counts (M, n, 31); the rooms' own boxes (n, 4) and object counts (n, 31)."""
+    object counts (M, n, 31); the rooms' own boxes (n, 4) and object counts (n, 31); with
+    ``reference``, the retrieved layouts of some masks (:func:`_pool_references`)."""
     from ..data.masking import patch_room_mask, walk_room_mask
 
     rng = np.random.default_rng([int(seed), int(index), 41])
@@ -309,7 +399,7 @@ def _scene_pool(scene: SceneGraph, seed: int, index: int, patches: int, walks: i
                 boxes[m, i] = np.asarray(mask.seen[i].bounds, dtype=np.float32)
         seen = [p for p, ok in zip(pairs, mask.objects_seen, strict=True) if ok]
         bags[m] = np.minimum(object_bags(ids, seen), 255).astype(np.uint8)
-    return {
+    out = {
         "status": status,
         "boxes": boxes,
         "bags": bags,
@@ -317,35 +407,48 @@ def _scene_pool(scene: SceneGraph, seed: int, index: int, patches: int, walks: i
         "room_bags": object_bags(ids, pairs),
         "patches": np.array(patches),
     }
+    if reference is not None:
+        out.update(_pool_references(scene, index, masks, patches, reference, max_rooms))
+    return out
 
 
 _POOL_SCENES: list[SceneGraph] = []
+_POOL_REFERENCE: list[PoolReference | None] = [None]
 
 
-def _pool_worker(args: tuple[int, int, int, int]) -> dict:
-    i, seed, patches, walks = args
-    return _scene_pool(_POOL_SCENES[i], seed, i, patches, walks)
+def _pool_worker(args: tuple[int, int, int, int, int]) -> dict:
+    i, seed, patches, walks, max_rooms = args
+    return _scene_pool(_POOL_SCENES[i], seed, i, patches, walks, _POOL_REFERENCE[0], max_rooms)
 
 
 def observation_pool(
-    scenes: list[SceneGraph], seed: int = 0, patches: int = 6, walks: int = 10, workers: int = 1
+    scenes: list[SceneGraph],
+    seed: int = 0,
+    patches: int = 6,
+    walks: int = 10,
+    workers: int = 1,
+    reference: PoolReference | None = None,
+    max_rooms: int = MAX_ROOMS,
 ) -> list[dict]:
     """Pooled masks of every scene (see :func:`_scene_pool`), ``patches`` rectangular-patch
     masks and ``walks`` robot walks each; scene i's draws depend on (seed, i) only, so the
     pool is the same however many ``workers`` processes build it."""
     global _POOL_SCENES
-    jobs = [(i, seed, patches, walks) for i in range(len(scenes))]
+    jobs = [(i, seed, patches, walks, max_rooms) for i in range(len(scenes))]
     if workers <= 1 or len(scenes) < 64:
-        pools = [_scene_pool(sc, seed, i, patches, walks) for i, sc in enumerate(scenes)]
+        pools = [_scene_pool(sc, seed, i, patches, walks, reference, max_rooms)
+                 for i, sc in enumerate(scenes)]  # fmt: skip
     else:
         import multiprocessing as mp
 
         _POOL_SCENES = scenes
+        _POOL_REFERENCE[0] = reference
         try:  # numpy arrays travel between processes (torch tensors would need shared fds)
             with mp.get_context("fork").Pool(workers) as pool:
-                pools = pool.map(_pool_worker, jobs, chunksize=32)
+                pools = pool.map(_pool_worker, jobs, chunksize=8)
         finally:
             _POOL_SCENES = []
+            _POOL_REFERENCE[0] = None
     return [{k: torch.from_numpy(np.asarray(v)) for k, v in p.items()} for p in pools]
 
 
@@ -358,14 +461,20 @@ def attach_pool(
     walks: int = 10,
     workers: int = 1,
     max_rooms: int = MAX_ROOMS,
+    reference: PoolReference | None = None,
 ) -> dict:
     """Give every encoded scene of ``data_file`` its pooled masks (``extra["pool"]``), from
-    the cache in ``cache_dir`` when it holds them. Returns info."""
+    the cache in ``cache_dir`` when it holds them; with ``reference`` also retrieved
+    layouts (:func:`_pool_references`). Returns info."""
     path = Path(data_file)
     cache = None
     if cache_dir is not None:
+        ref_key = "" if reference is None else (
+            f":ref{reference.patches},{reference.walks},{reference.leave_one_out},{reference.key}"
+        )  # fmt: skip
         key = hashlib.sha256(
-            f"{sha256_file(path)}:{seed}:{patches}:{walks}:{max_rooms}:{POOL_VERSION}".encode()
+            f"{sha256_file(path)}:{seed}:{patches}:{walks}:{max_rooms}:{POOL_VERSION}"
+            f"{ref_key}".encode()
         ).hexdigest()[:16]
         cache = Path(cache_dir) / f"observation_pool_{path.stem}_{key}.pt"
     pools = None
@@ -381,7 +490,7 @@ def attach_pool(
             [r.id for r in sc.rooms] != e.room_ids for sc, e in zip(scenes, encoded, strict=True)
         ):
             raise InputError(f"{path}: the scenes do not match their encoded rooms")
-        pools = observation_pool(scenes, seed, patches, walks, workers)
+        pools = observation_pool(scenes, seed, patches, walks, workers, reference, max_rooms)
         if cache is not None:
             buffer = io.BytesIO()
             torch.save(pools, buffer)
@@ -414,13 +523,27 @@ def draw_observation(
     if pattern == "drop":
         return None
     room_boxes = pool["room_boxes"].numpy().astype(np.float64)
+    reference = None
     if pattern in ("patch", "walk"):
         P = int(pool["patches"])
         M = pool["status"].shape[0]
         lo, hi = (0, P) if pattern == "patch" else (P, M)
         if hi <= lo:  # no pooled mask of this kind: a patch or a walk, whichever exists
             lo, hi = 0, M
-        m = int(rng.integers(lo, hi))
+        with_ref = []
+        if opts.reference > 0 and "ref_rooms" in pool and rng.random() < opts.reference:
+            with_ref = [k for k in range(lo, hi) if int(pool["ref_rooms"][k]) > 0]
+        if with_ref:
+            m = int(with_ref[int(rng.integers(len(with_ref)))])
+            r = int(pool["ref_rooms"][m])
+            reference = {
+                "boxes": pool["ref_boxes"][m, :r].numpy().astype(np.float64),
+                "labels": pool["ref_labels"][m, :r].numpy().astype(np.int64),
+                "match": pool["ref_match"][m, :r].numpy().astype(np.int64),
+                "origin": pool["ref_origin"][m].numpy().astype(np.float64),
+            }
+        else:
+            m = int(rng.integers(lo, hi))
         status = pool["status"][m].numpy().astype(np.int64)
         flags = np.full(n, FREE, dtype=np.int64)
         flags[status == 1] = OBSERVED
@@ -456,6 +579,8 @@ def draw_observation(
     origin = observation_origin(boxes, flags)
     if origin is None:  # nothing seen (only UNSEEN rooms): the building's own frame
         origin = np.asarray(item.origin, dtype=np.float64)
+    elif reference is not None:  # completion's reference frame: the retrieved footprint's
+        origin = reference["origin"]
     elif opts.frame == "estimate" and pattern in ("patch", "walk"):
         # the building's centre as an estimate gives it: the truth plus a drawn error
         error = rng.normal(0.0, float(opts.frame_error), size=2)
@@ -469,16 +594,58 @@ def draw_observation(
         "objects_known": objects_known,
         "edges": edge_states(flags, item.edges),
         "origin": origin,
+        "reference": reference,
     }
 
 
+def reference_slot_assignment(
+    reference: dict, flags: np.ndarray, room_boxes: np.ndarray, slots: np.ndarray,
+    free_slots: np.ndarray, max_distance: float,
+) -> SlotReference:  # fmt: skip
+    """The slots of a training example's retrieved rooms (``reference`` of
+    :func:`draw_observation`): one matched to an input room in that room's slot
+    (``slots[r]``); the others each with the nearest hidden room of the truth (FREE in
+    ``flags``, centres within ``max_distance`` metres, one-to-one, nearest pair first), so
+    that the slot's target is the room the retrieval guessed; the rest in ``free_slots`` (no
+    room of the truth: their target is empty), in order, those beyond the last left out."""
+    match = reference["match"]
+    r_boxes = reference["boxes"]
+    r_centre = 0.5 * (r_boxes[:, :2] + r_boxes[:, 2:])  # (R, 2)
+    t_centre = 0.5 * (room_boxes[:, :2] + room_boxes[:, 2:])  # (n, 2)
+    slot_of = np.full(len(match), -1, dtype=np.int64)
+    slot_of[match >= 0] = slots[match[match >= 0]]
+    loose = np.flatnonzero(match < 0)
+    hidden = np.flatnonzero(np.asarray(flags) == FREE)
+    if len(loose) and len(hidden):
+        d = np.linalg.norm(r_centre[loose, None, :] - t_centre[None, hidden, :], axis=-1)
+        taken_r, taken_h = set(), set()
+        for f in np.argsort(d, axis=None, kind="stable"):
+            a, b = divmod(int(f), len(hidden))
+            if d[a, b] > max_distance:
+                break
+            if a in taken_r or b in taken_h:
+                continue
+            taken_r.add(a)
+            taken_h.add(b)
+            slot_of[loose[a]] = slots[hidden[b]]
+    spare = iter(free_slots.tolist())
+    for j in np.flatnonzero(slot_of < 0):
+        slot_of[j] = next(spare, -1)
+    keep = slot_of >= 0
+    return SlotReference(r_boxes[keep], reference["labels"][keep], slot_of[keep])
+
+
 def make_conditional_collate(
-    max_rooms: int = MAX_ROOMS, opts: MaskingOptions | None = None, augment: bool = True
+    max_rooms: int = MAX_ROOMS,
+    opts: MaskingOptions | None = None,
+    augment: bool = True,
+    with_reference: bool = False,
 ):
     """The loop's ``collate`` for the conditional denoiser: as :func:`make_collate` (random
     rotation and slot order), plus a random observation per scene (:func:`draw_observation`)
     whose frame the scene is moved to, and its tensors ``obs_nodes`` (B, N, F) and
-    ``obs_edges`` (B, P, 3)."""
+    ``obs_edges`` (B, P, 3); ``with_reference``: F with the reference channels, filled for
+    examples drawn with a retrieved layout (:func:`reference_slot_assignment`)."""
     opts = opts or MaskingOptions()
 
     def collate_fn(items: list[EncodedScene], rng: np.random.Generator) -> dict:
@@ -505,15 +672,23 @@ def make_conditional_collate(
             perms.append(perm)
             D = codes.shape[-1]
             if obs is None:
-                nodes = np.zeros((max_rooms, node_features(D)), dtype=np.float32)
+                nodes = np.zeros((max_rooms, node_features(D, with_reference)), np.float32)
                 edges = np.zeros((max_rooms * (max_rooms - 1) // 2, 3), dtype=np.float32)
             else:
                 inverse = np.argsort(perm)  # room r (old slot r) -> its new slot
+                ref = None
+                if with_reference and obs["reference"] is not None:
+                    ref = reference_slot_assignment(
+                        obs["reference"], obs["flags"],
+                        it.extra["pool"]["room_boxes"].numpy().astype(np.float64),
+                        inverse[: it.num_rooms], inverse[it.num_rooms :], opts.reference_match,
+                    )  # fmt: skip
                 nodes, edges = slot_features(
                     obs["flags"], obs["labels"], obs["boxes"],
                     np.concatenate([centres, codes], axis=1), obs["bags"],
                     obs["objects_known"], obs["edges"], obs["origin"], rotation=k,
-                    max_rooms=max_rooms, slots=inverse[: it.num_rooms],
+                    max_rooms=max_rooms, slots=inverse[: it.num_rooms], reference=ref,
+                    with_reference=with_reference,
                 )  # fmt: skip
             obs_nodes.append(nodes)
             obs_edges.append(edges)

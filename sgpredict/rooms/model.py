@@ -54,7 +54,7 @@ from .encoding import (
     upper_triangle,
 )
 from .guidance import LayoutGuidance
-from .observation import EDGE_FEATURES, Observation, layout, node_features
+from .observation import EDGE_FEATURES, Observation, layout, layout_has_reference, node_features
 from .variants import Variant
 
 #: Number of edge classes of the discrete edge process: absent, present.
@@ -133,6 +133,7 @@ class RoomDiffusion(nn.Module):
         pairwise_geometry: bool = False,
         centre_loss_weight: float = 1.0,
         observation: bool = False,
+        reference: bool = False,
     ) -> None:
         super().__init__()
         self.variant = variant
@@ -178,15 +179,19 @@ class RoomDiffusion(nn.Module):
         edge_in = EDGE_CLASSES + 1 if variant.discrete_edges else 1
         edge_in += PAIRWISE_FEATURES if self.pairwise_geometry else 0
         edge_out = EDGE_CLASSES if variant.discrete_edges else 1
-        # Ours: the conditional denoiser sees the observation through its own inputs.
+        # Ours: the conditional denoiser sees the observation through its own inputs, and with
+        # ``reference`` also the retrieved layout of the input (observation.py).
         self.observation = bool(observation)
+        if reference and not self.observation:
+            raise ValueError("reference inputs need a conditional model (observation=True)")
+        self.reference = bool(reference)
         net_kwargs = {k: v for k, v in (net or {}).items() if k not in _COND_KEYS}
         cfg = GraphTransformerConfig(
             node_in=label_in + self.geometry_dim,
             edge_in=edge_in,
             node_out=K + self.geometry_dim,
             edge_out=edge_out,
-            cond_node_in=node_features(latent_dim) if self.observation else 0,
+            cond_node_in=node_features(latent_dim, self.reference) if self.observation else 0,
             cond_edge_in=EDGE_FEATURES if self.observation else 0,
             **net_kwargs,
         )
@@ -242,14 +247,14 @@ class RoomDiffusion(nn.Module):
         if not self.observation:
             return None, None
         if observation is None:
-            observation = Observation.null(batch, self.max_rooms, self.latent_dim)
+            observation = Observation.null(batch, self.max_rooms, self.latent_dim, self.reference)
         nodes = observation.nodes.to(device).float()  # (B, N, F)
         pairs = symmetric_from_upper(observation.edges.to(device).float(), self.max_rooms)
         return nodes, pairs  # (B, N, F), (B, N, N, 3)
 
     def observation_config(self) -> dict | None:
         """The observation layout stored with a conditional checkpoint (None: unconditional)."""
-        return layout(self.latent_dim) if self.observation else None
+        return layout(self.latent_dim, self.reference) if self.observation else None
 
     def denoise(
         self, state: GraphState, model_t: Tensor, observation: Observation | None = None
@@ -617,9 +622,10 @@ def room_model_from_config(cfg: dict) -> RoomDiffusion:
         pairwise_geometry=bool(cfg.get("pairwise_geometry", False)),
         centre_loss_weight=float(cfg.get("centre_loss_weight", 1.0)),
         observation=obs is not None,
+        reference=obs is not None and layout_has_reference(dict(obs)),
     )
     if obs is not None and dict(obs) != model.observation_config():
-        version = layout(model.latent_dim)["version"]
+        version = layout(model.latent_dim, model.reference)["version"]
         raise ValueError(
             "the stored observation layout is not the one this version builds "
             f"(version {dict(obs).get('version')!r}, this code {version})"

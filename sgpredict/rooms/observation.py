@@ -25,6 +25,19 @@ objects    33      normalised counts over the object vocabulary (31) of the room
                    objects, a flag "objects known" and log(1 + count) / log(16)
 =========  ======  ==========================================================================
 
+A model built with reference inputs (layout version 2, ours) also reads, per slot, the
+**retrieved layout** of the input: the training layout that best fits its observed rooms
+(:meth:`sgpredict.baselines.retrieval.RetrievalCompleter.reference_layout`), one retrieved
+room per slot:
+
+=========  ======  ==========================================================================
+reference  22      a flag (the slot holds a retrieved room), its bounding box's centre (2) and
+                   half-extent (2) in the frame as for the seen box, and its category
+                   one-hot (17). A retrieved room matched to an input room sits in that
+                   room's slot (for a partial room: the retrieval's guess of the whole room);
+                   the others in free slots. Zero where nothing was retrieved.
+=========  ======  ==========================================================================
+
 Per slot pair (upper triangle, P = N(N-1)/2): one-hot over unknown / known connected / known
 not connected. Known pairs follow the zero-shot conditioning's rule: a pair of two observed
 rooms is known either way; an observed connection with a partial or unseen room is known to
@@ -42,7 +55,9 @@ Frame: a completion is centred on the bounding-box centre of its seen outlines
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -65,30 +80,67 @@ UNKNOWN_TOKEN = NUM_ROOM_LABELS
 OBJECT_FEATURES = NUM_OBJECT_LABELS + 2
 #: log(1 + count) is divided by this (16 objects -> 1).
 LOG_COUNT_SCALE = float(np.log(17.0))
-#: Version of the feature layout (stored in checkpoints).
+#: Reference channels: flag, box centre and half-extent, category one-hot.
+REFERENCE_FEATURES = 1 + 4 + NUM_ROOM_LABELS
+#: Version of the feature layout (stored in checkpoints): 1 without, 2 with reference inputs.
 LAYOUT_VERSION = 1
+REFERENCE_LAYOUT_VERSION = 2
 
 
-def node_features(latent_dim: int) -> int:
-    """F, the number of per-slot observation channels for shape codes of size ``latent_dim``."""
-    return NUM_FLAGS + 4 + 2 + int(latent_dim) + LABEL_FEATURES + OBJECT_FEATURES
+def node_features(latent_dim: int, reference: bool = False) -> int:
+    """F, the number of per-slot observation channels for shape codes of size ``latent_dim``
+    (``reference``: with the retrieved-layout channels at the end)."""
+    base = NUM_FLAGS + 4 + 2 + int(latent_dim) + LABEL_FEATURES + OBJECT_FEATURES
+    return base + (REFERENCE_FEATURES if reference else 0)
 
 
-def layout(latent_dim: int) -> dict:
+def layout(latent_dim: int, reference: bool = False) -> dict:
     """The feature layout (stored with a conditional checkpoint): names and widths."""
+    nodes = [
+        ["flag", NUM_FLAGS],
+        ["seen_box", 4],
+        ["geometry", 2 + int(latent_dim)],
+        ["label", LABEL_FEATURES],
+        ["objects", OBJECT_FEATURES],
+    ]
+    if reference:
+        nodes.append(["reference", REFERENCE_FEATURES])
     return {
-        "version": LAYOUT_VERSION,
-        "node_features": node_features(latent_dim),
+        "version": REFERENCE_LAYOUT_VERSION if reference else LAYOUT_VERSION,
+        "node_features": node_features(latent_dim, reference),
         "edge_features": EDGE_FEATURES,
-        "node_layout": [
-            ["flag", NUM_FLAGS],
-            ["seen_box", 4],
-            ["geometry", 2 + int(latent_dim)],
-            ["label", LABEL_FEATURES],
-            ["objects", OBJECT_FEATURES],
-        ],
+        "node_layout": nodes,
         "edge_layout": ["unknown", "present", "absent"],
     }
+
+
+def layout_has_reference(stored: dict) -> bool:
+    """Whether a stored feature layout (:func:`layout`) has the reference channels."""
+    return any(name == "reference" for name, _ in stored.get("node_layout", []))
+
+
+class ReferenceLayout(Protocol):
+    """A retrieved layout of a partial scene (what
+    :meth:`sgpredict.baselines.retrieval.RetrievalCompleter.reference_layout` returns): its
+    ``rooms`` as (label, polygon (V, 2)) in the scene's coordinates and ``matches``, the id of
+    an input room -> the index of the retrieved room matched to it."""
+
+    @property
+    def rooms(self) -> Sequence[tuple[str, np.ndarray]]: ...
+
+    @property
+    def matches(self) -> Mapping[str, int]: ...
+
+
+@dataclass
+class SlotReference:
+    """Retrieved rooms of one scene for :func:`slot_features`: ``boxes`` (R, 4) bounding
+    boxes (metres, the scene's coordinates), ``labels`` (R,) category indices and ``slots``
+    (R,) the slot each sits in."""
+
+    boxes: np.ndarray
+    labels: np.ndarray
+    slots: np.ndarray
 
 
 @dataclass
@@ -132,11 +184,11 @@ class Observation:
         )
 
     @staticmethod
-    def null(batch: int, max_rooms: int, latent_dim: int) -> Observation:
+    def null(batch: int, max_rooms: int, latent_dim: int, reference: bool = False) -> Observation:
         """All-zero observations of ``batch`` scenes (generation)."""
         P = max_rooms * (max_rooms - 1) // 2
         return Observation(
-            torch.zeros(batch, max_rooms, node_features(latent_dim)),
+            torch.zeros(batch, max_rooms, node_features(latent_dim, reference)),
             torch.zeros(batch, P, EDGE_FEATURES),
         )
 
@@ -198,6 +250,8 @@ def slot_features(
     rotation: int = 0,
     max_rooms: int = 22,
     slots: np.ndarray | None = None,
+    reference: SlotReference | None = None,
+    with_reference: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Observation tensors of one scene: nodes (N, F) and edges (P, 3), float32.
 
@@ -210,14 +264,15 @@ def slot_features(
     (:func:`edge_states`). ``origin`` (2,) is the frame centre in the scene's coordinates and
     ``rotation`` the number of 90-degree turns applied after centring (training
     augmentation). Room r sits in slot ``slots[r]`` (default r); slots no room occupies are
-    FREE.
+    FREE. ``with_reference``: the layout with the reference channels (version 2), filled from
+    ``reference`` (zero without one).
     """
     f = np.asarray(flags, dtype=np.int64)
     n = len(f)
     N = int(max_rooms)
     G = np.asarray(geometry).shape[-1]
     D = G - 2
-    F = node_features(D)
+    F = node_features(D, with_reference or reference is not None)
     slot = np.arange(n) if slots is None else np.asarray(slots, dtype=np.int64)
     nodes = np.zeros((N, F), dtype=np.float32)
     # flags: every slot gets one (FREE where no room of the observation sits)
@@ -253,6 +308,16 @@ def slot_features(
         nodes[slot[known], col : col + NUM_OBJECT_LABELS] = counts / np.maximum(total, 1.0)
         nodes[slot[known], col + NUM_OBJECT_LABELS] = 1.0
         nodes[slot[known], col + NUM_OBJECT_LABELS + 1] = np.log1p(total[:, 0]) / LOG_COUNT_SCALE
+    col += OBJECT_FEATURES
+    if reference is not None and len(reference.slots):
+        rs = np.asarray(reference.slots, dtype=np.int64)
+        b = np.asarray(reference.boxes, dtype=np.float64)  # (R, 4)
+        lo = rotate90(b[:, :2] - origin[None, :], rotation)
+        hi = rotate90(b[:, 2:] - origin[None, :], rotation)
+        nodes[rs, col] = 1.0
+        nodes[rs, col + 1 : col + 3] = 0.5 * (lo + hi) / CENTRE_SCALE
+        nodes[rs, col + 3 : col + 5] = 0.5 * np.abs(hi - lo) / CENTRE_SCALE
+        nodes[rs, col + 5 + np.asarray(reference.labels, dtype=np.int64)] = 1.0
     # edges: (N, N) states -> upper triangle one-hot (P, 3)
     states = np.full((N, N), EDGE_UNKNOWN, dtype=np.int64)
     states[np.ix_(slot, slot)] = np.asarray(edges, dtype=np.int64)
@@ -280,6 +345,8 @@ def observe_scene(
     geometry: Tensor | np.ndarray,
     max_rooms: int,
     origin: np.ndarray | None = None,
+    reference: ReferenceLayout | None = None,
+    with_reference: bool = False,
 ) -> Observation:
     """The observation (B = 1) of a partial scene whose rooms sit in slots 0..n-1 in order.
 
@@ -288,7 +355,9 @@ def observe_scene(
     rows of partial rooms are ignored). ``origin``: the frame centre in the scene's coordinates
     (default :func:`scene_origin_of`). Rooms are OBSERVED unless their status is "partial";
     labels null in the input are given as unknown; objects are known in every room when the
-    scene has any object, unknown everywhere when it has none.
+    scene has any object, unknown everywhere when it has none. ``with_reference``: the layout
+    with the reference channels, filled from the retrieved ``reference`` layout
+    (:func:`reference_slots`; zero without one).
     """
     rooms = list(scene.rooms)
     n = len(rooms)
@@ -313,8 +382,36 @@ def observe_scene(
         flags, labels, boxes, geom.reshape(n, -1) if n else np.zeros((0, geom.shape[-1])),
         bags, objects_known, edge_states(flags, adj), np.asarray(origin, dtype=np.float64),
         rotation=0, max_rooms=max_rooms,
+        reference=None if reference is None else reference_slots(ids, reference, max_rooms),
+        with_reference=with_reference,
     )  # fmt: skip
     return Observation(torch.from_numpy(nodes)[None], torch.from_numpy(edges)[None])
+
+
+def reference_slots(
+    room_ids: list[str], reference: ReferenceLayout, max_rooms: int
+) -> SlotReference:
+    """The slots of a retrieved layout's rooms for a scene whose rooms (``room_ids``) sit in
+    slots 0..n-1: a retrieved room matched to an input room in that room's slot, the others
+    in the free slots n, n+1, ... in retrieval order (those beyond the last slot left out)."""
+    index = {rid: i for i, rid in enumerate(room_ids)}
+    slot_of = {j: index[rid] for rid, j in reference.matches.items() if rid in index}
+    free = iter(range(len(room_ids), max_rooms))
+    boxes, labels, slots = [], [], []
+    for j, (label, polygon) in enumerate(reference.rooms):
+        s = slot_of.get(j)
+        if s is None:
+            s = next(free, None)
+        if s is None:
+            continue
+        boxes.append(polygon_box(polygon))
+        labels.append(label_index(label))
+        slots.append(s)
+    return SlotReference(
+        boxes=np.array(boxes, dtype=np.float64).reshape(-1, 4),
+        labels=np.array(labels, dtype=np.int64),
+        slots=np.array(slots, dtype=np.int64),
+    )
 
 
 def upper_pairs(max_rooms: int) -> tuple[Tensor, Tensor]:

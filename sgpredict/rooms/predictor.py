@@ -116,9 +116,11 @@ def trained_frame(meta: dict) -> str:
     """The completion frame (:data:`~sgpredict.rooms.conditioning.FRAMES`) of a room model
     whose checkpoint metadata is ``meta``: ``reference`` for one trained with examples centred
     on an estimate of the building's centre (``[masking] frame = "estimate"``,
-    :mod:`sgpredict.rooms.data`), ``seen`` otherwise."""
+    :mod:`sgpredict.rooms.data`) or on their retrieved footprint (``[masking] reference`` >
+    0), ``seen`` otherwise."""
     masking = (meta.get("config") or {}).get("masking") or {}
-    return "reference" if masking.get("frame") == "estimate" else "seen"
+    told = float(masking.get("reference") or 0.0) > 0
+    return "reference" if masking.get("frame") == "estimate" or told else "seen"
 
 
 class RoomPredictor:
@@ -403,9 +405,9 @@ class RoomPredictor:
         self._check_size([scene])
         steps = self.sampling_steps(steps, completion=True)
         gen = torch.Generator().manual_seed(int(seed))
-        footprint = self._reference_footprint(scene, k_cand)
+        footprint, layout = self._reference_of(scene, k_cand)
         prepared = self._prepare(scene, footprint)
-        obs = self._observe([scene], [prepared])
+        obs = self._observe([scene], [prepared], [layout])
         reference = footprint if self._selects(k_cand) else None
         region = self._region([prepared], [footprint])
         per_batch = max(1, batch_size // k_cand)
@@ -449,10 +451,11 @@ class RoomPredictor:
         results: list[SceneGraph] = []
         for start in range(0, len(scenes), per_batch):
             chunk = scenes[start : start + per_batch]
-            footprints = [self._reference_footprint(sc, k_cand) for sc in chunk]
+            refs = [self._reference_of(sc, k_cand) for sc in chunk]
+            footprints = [fp for fp, _ in refs]
             preps = [self._prepare(sc, fp) for sc, fp in zip(chunk, footprints, strict=True)]
             cond = Condition.concat([self.condition_of(p, k_cand) for p in preps])
-            obs = self._observe(chunk, preps)
+            obs = self._observe(chunk, preps, [layout for _, layout in refs])
             region = self._region(preps, footprints)
             t0 = time.perf_counter()
             out = self.model.sample(
@@ -491,15 +494,30 @@ class RoomPredictor:
         """Whether the ``footprint`` rule chooses among ``k_cand`` candidates."""
         return k_cand > 1 and self.completion_rule == "footprint"
 
-    def _reference_footprint(self, scene: SceneGraph, k_cand: int) -> BaseGeometry | None:
-        """The reference footprint of ``scene``, where the frame or the ``footprint`` rule
-        uses it (None: neither does, or there is no reference for it)."""
+    @property
+    def _tells_reference(self) -> bool:
+        """Whether the network is told the retrieved layout: a model with reference inputs
+        under observation conditioning, with a reference at hand."""
+        return (
+            self.model.reference
+            and self.conditioning == "observation"
+            and hasattr(self.reference, "reference_layout")
+        )
+
+    def _reference_of(self, scene: SceneGraph, k_cand: int) -> tuple[BaseGeometry | None, Any]:
+        """(reference footprint, retrieved layout) of ``scene``: the footprint where the
+        frame, the ``footprint`` rule or the footprint prior uses it, the layout (whose
+        footprint it is) where the network is also told it, i.e. for an input with a frontier
+        (:func:`has_frontier`); None for what is not used or not found."""
         if self.reference is None:
-            return None
+            return None, None
         frames = self.frame == "reference" and has_frontier(scene)
+        if self._tells_reference and has_frontier(scene):
+            layout = self.reference.reference_layout(scene)
+            return (None if layout is None else layout.footprint), layout
         if not (frames or self._selects(k_cand) or self._pulls_inside or self._bounds):
-            return None
-        return self.reference.reference_footprint(scene)
+            return None, None
+        return self.reference.reference_footprint(scene), None
 
     def _prior(self) -> str:
         """:attr:`footprint_prior`, checked (an :class:`InputError` for an unknown one)."""
@@ -591,16 +609,26 @@ class RoomPredictor:
         )
 
     def _observe(
-        self, scenes: Sequence[SceneGraph], preps: Sequence[Prepared]
+        self,
+        scenes: Sequence[SceneGraph],
+        preps: Sequence[Prepared],
+        layouts: Sequence[Any] | None = None,
     ) -> Observation | None:
         """The observation of each scene (one row each), in the frame and with the geometry
-        of its conditioning; None under zero-shot conditioning."""
+        of its conditioning, with its retrieved layout (``layouts``) where the model reads
+        one and the scene is sampled in the reference frame (as in training); None under
+        zero-shot conditioning."""
         if self.conditioning != "observation":
             return None
-        return Observation.concat([
-            observe_scene(sc, p.geometry0[: len(sc.rooms)], self.max_rooms, p.origin)
-            for sc, p in zip(scenes, preps, strict=True)
-        ])  # fmt: skip
+        layouts = list(layouts) if layouts is not None else [None] * len(scenes)
+        rows = []
+        for sc, p, layout in zip(scenes, preps, layouts, strict=True):
+            told = layout if self.model.reference and p.frame == "reference" else None
+            rows.append(observe_scene(
+                sc, p.geometry0[: len(sc.rooms)], self.max_rooms, p.origin, reference=told,
+                with_reference=self.model.reference,
+            ))  # fmt: skip
+        return Observation.concat(rows)
 
     def _completed(
         self, scene, prepared, out: SampleOutput, k: int, steps: int, seed: int, index: int,

@@ -33,6 +33,8 @@ from ..train.loop import seed_everything, setup_distributed, train_loop
 from .checkpoint import DEFAULT_SAMPLING_STEPS, load_shape_codec, save_room_checkpoint
 from .data import (
     MaskingOptions,
+    PoolReference,
+    ReferenceSource,
     attach_pool,
     batch_from_dict,
     load_encoded,
@@ -42,6 +44,7 @@ from .data import (
 )
 from .encoding import MAX_ROOMS, code_statistics
 from .model import RoomDiffusion, room_model_from_config
+from .observation import node_features
 from .variants import DEFAULT_VARIANT, get_variant
 
 MODEL_FILE = "model.pt"
@@ -93,7 +96,17 @@ class RoomModelConfig(StrictModel):
     conditional: bool = Field(
         False, description="ours: the denoiser sees the observation (rooms.observation)"
     )
+    reference: bool = Field(
+        False,
+        description="ours: a conditional denoiser that also sees the retrieved layout of its "
+        "input (the reference channels of rooms.observation)",
+    )
     net: RoomNetConfig = Field(default_factory=RoomNetConfig)
+
+
+#: [masking] keys that shape the pool rather than the drawing of examples.
+_POOL_ONLY = ("pool_patches", "pool_walks", "pool_seed", "pool_workers",
+              "reference_patches", "reference_walks", "reference_candidates")  # fmt: skip
 
 
 class MaskingConfig(StrictModel):
@@ -121,10 +134,20 @@ class MaskingConfig(StrictModel):
     pool_walks: int = Field(10, ge=0, description="pooled walks per training scene")
     pool_seed: int = 0
     pool_workers: int = Field(1, ge=1, description="processes that build the pool")
+    reference: float = Field(
+        0.0, ge=0, le=1,
+        description="reference models: share of patch and walk examples told their retrieved "
+        "layout (leave-one-out retrieval over the training split, pooled)",
+    )  # fmt: skip
+    reference_match: float = Field(
+        4.0, ge=0, description="a loose retrieved room shares a slot with a hidden room this near"
+    )
+    reference_patches: int = Field(2, ge=0, description="pooled patch masks given a layout")
+    reference_walks: int = Field(3, ge=0, description="pooled walks given a layout")
+    reference_candidates: int = Field(20, ge=1, description="training scenes aligned per input")
 
     def options(self) -> MaskingOptions:
-        fields = self.model_dump(exclude={"pool_patches", "pool_walks", "pool_seed",
-                                          "pool_workers"})  # fmt: skip
+        fields = self.model_dump(exclude=set(_POOL_ONLY))
         fields["label_keep"] = tuple(fields["label_keep"])
         return MaskingOptions(**fields)
 
@@ -149,7 +172,10 @@ def _loss_fn(model: torch.nn.Module, batch: dict, generator: torch.Generator) ->
 
 def _load_init(model: RoomDiffusion, path: Path) -> dict[str, Any]:
     """Load the weights of a room checkpoint into ``model``: every weight of the checkpoint
-    must fit; the only ones it may lack are the observation inputs (kept at zero)."""
+    must fit; the only ones it may lack are the observation inputs (kept at zero). A
+    conditional checkpoint without reference inputs starts a model with them: the first layer
+    of its observation input gets zero weights for the reference channels, so the model
+    starts as the checkpoint's."""
     ckpt = load_checkpoint(path)
     try:
         source = room_model_from_config(ckpt.config)
@@ -157,8 +183,14 @@ def _load_init(model: RoomDiffusion, path: Path) -> dict[str, Any]:
         raise InputError(f"{path}: not a room-model checkpoint ({exc})") from exc
     if source.variant.name != model.variant.name or source.latent_dim != model.latent_dim:
         raise InputError(f"{path}: variant or code size differs from the configured model")
+    state = dict(ckpt.state_dict)
+    if model.reference and source.observation and not source.reference:
+        key = "net.cond_x.0.weight"  # (hidden, F without the reference channels)
+        old = state[key]
+        extra = node_features(model.latent_dim, True) - old.shape[1]
+        state[key] = torch.cat([old, old.new_zeros(old.shape[0], extra)], dim=1)
     try:
-        missing, unexpected = model.load_state_dict(ckpt.state_dict, strict=False)
+        missing, unexpected = model.load_state_dict(state, strict=False)
     except RuntimeError as exc:
         raise InputError(f"{path}: weights do not fit the configured model ({exc})") from exc
     bad = [k for k in missing if not k.startswith(("net.cond_x.", "net.cond_e."))]
@@ -175,11 +207,14 @@ def train_rooms(
     shape_ae: Any = None,
     resume: bool = False,
     show_progress: bool = True,
+    reference_source: ReferenceSource | None = None,
 ) -> dict[str, Any]:
     """Train a room model; returns a JSON-like summary (rank 0 writes ``out_dir/model.pt``).
 
     ``shape_ae``: the shape autoencoder checkpoint (default: the bundled one) or a codec
-    object (tests).
+    object (tests). ``reference_source`` (a model with ``reference = true``): retrieval over
+    the usable scenes of ``data_dir/train.jsonl`` in order (entry i = scene i, left out of
+    its own retrievals).
     """
     data = Path(data_dir)
     out = Path(out_dir)
@@ -210,12 +245,21 @@ def train_rooms(
         raise InputError(f"{data / 'train.jsonl'}: no usable training scenes")
     m = cfg.model
     pool_info: dict[str, Any] = {}
+    if m.reference and (not m.conditional or reference_source is None):
+        raise InputError("model.reference needs model.conditional and a retrieval source")
     if m.conditional:
         mk = cfg.masking
         for split, items in (("train", train_items), ("val", val_items)):
+            ref = None
+            if m.reference:
+                ref = PoolReference(
+                    reference_source, mk.reference_patches, mk.reference_walks,
+                    leave_one_out=split == "train", key=f"c{mk.reference_candidates}",
+                )  # fmt: skip
             pool_info[split] = attach_pool(
                 data / f"{split}.jsonl", items, out, seed=mk.pool_seed, patches=mk.pool_patches,
                 walks=mk.pool_walks, workers=mk.pool_workers, max_rooms=m.max_rooms,
+                reference=ref,
             )  # fmt: skip
     init_path = Path(cfg.init) if cfg.init else None
     init_cfg: dict[str, Any] = {}
@@ -247,11 +291,12 @@ def train_rooms(
         pairwise_geometry=m.pairwise_geometry,
         centre_loss_weight=m.centre_loss_weight,
         observation=m.conditional,
+        reference=m.reference,
     )
     init_info = _load_init(model, init_path) if init_path is not None else {}
     init_info.pop("config", None)
     collate_fn = (
-        make_conditional_collate(m.max_rooms, cfg.masking.options())
+        make_conditional_collate(m.max_rooms, cfg.masking.options(), with_reference=m.reference)
         if m.conditional
         else make_collate(m.max_rooms)
     )
