@@ -26,6 +26,7 @@ from sgpredict.rooms.encoding import CENTRE_SCALE, encode_scene
 from sgpredict.rooms.model import RoomDiffusion, room_model_from_config
 from sgpredict.rooms.observation import (
     FREE,
+    NUM_FLAGS,
     OBSERVED,
     PARTIAL,
     REFERENCE_FEATURES,
@@ -198,7 +199,7 @@ def test_training_examples_are_told_their_pooled_layout_in_its_frame(tmp_path):
     assert without["obs_nodes"].shape == (2, N, F0)
 
 
-def test_a_reference_model_starts_from_a_conditional_checkpoint_unchanged(tmp_path):
+def test_a_reference_model_starts_from_a_conditional_checkpoint_reading_seen_rooms(tmp_path):
     base = _model(False)
     with torch.no_grad():
         for p in base.net.cond_x.parameters():
@@ -210,10 +211,24 @@ def test_a_reference_model_starts_from_a_conditional_checkpoint_unchanged(tmp_pa
     base.eval()
     model.eval()
     old = Observation(torch.rand(2, N, F0), torch.rand(2, N * (N - 1) // 2, 3))
-    new = Observation(torch.cat([old.nodes, torch.rand(2, N, REFERENCE_FEATURES)], -1), old.edges)
-    a = base.sample(2, steps=4, generator=torch.Generator().manual_seed(0), observation=old)
-    b = model.sample(2, steps=4, generator=torch.Generator().manual_seed(0), observation=new)
+    zeros = torch.zeros(2, N, REFERENCE_FEATURES)
+    untold = Observation(torch.cat([old.nodes, zeros], -1), old.edges)
+
+    def run(m, obs):
+        return m.sample(2, steps=4, generator=torch.Generator().manual_seed(0), observation=obs)
+
+    a, b = run(base, old), run(model, untold)
+    # without a retrieved layout the model is the checkpoint's
     assert torch.allclose(a.geometry, b.geometry) and torch.equal(a.labels, b.labels)
+    # a retrieved room reads as a seen room's box and label do
+    W = model.net.cond_x[0].weight
+    box = slice(NUM_FLAGS, NUM_FLAGS + 4)
+    label0 = NUM_FLAGS + 4 + 2 + D
+    assert torch.equal(W[:, F0 + 1 : F0 + 5], W[:, box]) and not W[:, F0].any()
+    assert torch.equal(W[:, F0 + 5 :], W[:, label0 : label0 + 17])
+    told = untold.nodes.clone()
+    told[:, 3, F0 : F0 + 5] = torch.tensor([1.0, 0.5, 0.5, 0.3, 0.3])
+    assert not torch.allclose(run(model, Observation(told, old.edges)).geometry, a.geometry)
 
 
 TINY = [

@@ -10,6 +10,12 @@ the shape autoencoder's SHA-256, so repeated runs skip the encoding.
 (one draw per scene) and a random slot permutation; the batch is a dict of tensors (so the
 generic loop can move it to a device), turned back into a
 :class:`~sgpredict.rooms.encoding.SlotBatch` by :func:`batch_from_dict`.
+
+The conditional denoiser's examples (:func:`make_conditional_collate`) are drawn from masks
+pooled once per scene (:func:`attach_pool`, cached). For a model with reference inputs some
+pooled masks also get the layout a :class:`ReferenceSource` retrieves for the partial scene
+they leave (:class:`PoolReference`; over the training split, each scene left out of its own
+retrievals), and an example drawn with one is told it (:func:`reference_slot_assignment`).
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ from .observation import (
     PARTIAL,
     UNSEEN,
     Observation,
+    ReferenceLayout,
     SlotReference,
     edge_states,
     node_features,
@@ -299,7 +306,9 @@ class ReferenceSource(Protocol):
     """Where a pool's retrieved layouts come from (a
     :class:`sgpredict.baselines.retrieval.RetrievalCompleter` over the training scenes)."""
 
-    def reference_layout(self, scene: SceneGraph, exclude: int | None = None): ...
+    def reference_layout(
+        self, scene: SceneGraph, exclude: int | None = None
+    ) -> ReferenceLayout | None: ...
 
 
 @dataclass(frozen=True)

@@ -57,7 +57,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import torch
@@ -66,6 +66,9 @@ from torch import Tensor
 from ..schema import SceneGraph
 from ..vocab import NUM_OBJECT_LABELS, NUM_ROOM_LABELS, OBJECT_INDEX
 from .encoding import CENTRE_SCALE, UNKNOWN_LABEL, label_index, rotate90, upper_triangle
+
+if TYPE_CHECKING:
+    from shapely.geometry.base import BaseGeometry
 
 #: Slot flags.
 FREE, OBSERVED, PARTIAL, UNSEEN = 0, 1, 2, 3
@@ -114,6 +117,19 @@ def layout(latent_dim: int, reference: bool = False) -> dict:
     }
 
 
+def reference_warm_start(weight: Tensor, latent_dim: int) -> Tensor:
+    """First-layer weights (H, REFERENCE_FEATURES) for the reference channels of a model
+    fine-tuned from one without them, whose first observation layer is ``weight`` (H, F): a
+    retrieved room's box and category read as a seen room's box and given label are (the
+    ``seen_box`` and ``label`` columns copied), its flag starts at zero. The network then
+    starts out placing a room where the retrieved layout has one and learns from there how far
+    to trust it (with zero columns it would have to discover the channels from nothing)."""
+    box = slice(NUM_FLAGS, NUM_FLAGS + 4)
+    label0 = NUM_FLAGS + 4 + 2 + int(latent_dim)
+    flag = torch.zeros_like(weight[:, :1])
+    return torch.cat([flag, weight[:, box], weight[:, label0 : label0 + NUM_ROOM_LABELS]], dim=1)
+
+
 def layout_has_reference(stored: dict) -> bool:
     """Whether a stored feature layout (:func:`layout`) has the reference channels."""
     return any(name == "reference" for name, _ in stored.get("node_layout", []))
@@ -122,14 +138,18 @@ def layout_has_reference(stored: dict) -> bool:
 class ReferenceLayout(Protocol):
     """A retrieved layout of a partial scene (what
     :meth:`sgpredict.baselines.retrieval.RetrievalCompleter.reference_layout` returns): its
-    ``rooms`` as (label, polygon (V, 2)) in the scene's coordinates and ``matches``, the id of
-    an input room -> the index of the retrieved room matched to it."""
+    ``rooms`` as (label, polygon (V, 2)) in the scene's coordinates, ``matches`` (the id of
+    an input room -> the index of the retrieved room matched to it) and the ``footprint`` of
+    those rooms with the input's (a shapely geometry)."""
 
     @property
     def rooms(self) -> Sequence[tuple[str, np.ndarray]]: ...
 
     @property
     def matches(self) -> Mapping[str, int]: ...
+
+    @property
+    def footprint(self) -> BaseGeometry: ...
 
 
 @dataclass

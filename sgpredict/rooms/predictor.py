@@ -26,14 +26,16 @@ autoencoder. It
 Completion conditioning (:data:`sgpredict.rooms.conditioning.CONDITIONINGS`): ``zero-shot``
 is the paper's replacement of the known parts at every reverse step; ``observation`` (a
 conditional model, ``RoomDiffusion(observation=True)``) also tells the network what is known
-(:func:`sgpredict.rooms.observation.observe_scene`), with classifier-free guidance scale
-``cfg_scale``, and keeps the replacement, except for a partly seen room's centre, which it
-leaves to the network (zero-shot pins it to the seen part's centre, as the paper does); rho
-runs in the last :data:`~sgpredict.rooms.conditioning.OBSERVATION_RHO_STEPS` steps of the
-1,000-step chain instead of the paper's 10. The default is ``observation`` for a conditional
-checkpoint and ``zero-shot`` for an unconditional one; asking an unconditional model for
-``observation`` is an :class:`~sgpredict.errors.InputError`. Generation is the same either
-way (no observation: the all-zero "nothing known" one).
+(:func:`sgpredict.rooms.observation.observe_scene`; a model with reference inputs also the
+retrieved layout of an input with a frontier, from :attr:`RoomPredictor.reference`'s
+``reference_layout``), with classifier-free guidance scale ``cfg_scale``, and keeps the
+replacement, except for a partly seen room's centre, which it leaves to the network
+(zero-shot pins it to the seen part's centre, as the paper does); rho runs in the last
+:data:`~sgpredict.rooms.conditioning.OBSERVATION_RHO_STEPS` steps of the 1,000-step chain
+instead of the paper's 10. The default is ``observation`` for a conditional checkpoint and
+``zero-shot`` for an unconditional one; asking an unconditional model for ``observation`` is
+an :class:`~sgpredict.errors.InputError`. Generation is the same either way (no observation:
+the all-zero "nothing known" one).
 
 Guarantees of :meth:`RoomPredictor.complete`:
 
@@ -97,7 +99,7 @@ from .decoding import SlotDecoder, ToPolygon, postprocess_to_polygon
 from .encoding import EMPTY_LABEL, ShapeCodecLike
 from .guidance import DEFAULT_GUIDANCE, LayoutGuidance, RegionField
 from .model import RoomDiffusion, SampleOutput
-from .observation import Observation, observe_scene
+from .observation import Observation, ReferenceLayout, observe_scene
 
 #: The footprint priors of a completion (:attr:`RoomPredictor.footprint_prior`).
 FOOTPRINT_PRIORS: tuple[str, ...] = ("guide", "bound", "off")
@@ -504,7 +506,9 @@ class RoomPredictor:
             and hasattr(self.reference, "reference_layout")
         )
 
-    def _reference_of(self, scene: SceneGraph, k_cand: int) -> tuple[BaseGeometry | None, Any]:
+    def _reference_of(
+        self, scene: SceneGraph, k_cand: int
+    ) -> tuple[BaseGeometry | None, ReferenceLayout | None]:
         """(reference footprint, retrieved layout) of ``scene``: the footprint where the
         frame, the ``footprint`` rule or the footprint prior uses it, the layout (whose
         footprint it is) where the network is also told it, i.e. for an input with a frontier
@@ -612,7 +616,7 @@ class RoomPredictor:
         self,
         scenes: Sequence[SceneGraph],
         preps: Sequence[Prepared],
-        layouts: Sequence[Any] | None = None,
+        layouts: Sequence[ReferenceLayout | None] | None = None,
     ) -> Observation | None:
         """The observation of each scene (one row each), in the frame and with the geometry
         of its conditioning, with its retrieved layout (``layouts``) where the model reads

@@ -11,7 +11,9 @@ The conditional denoiser (``model.conditional = true``, ours) trains on scenes m
 fly (``[masking]``, :func:`sgpredict.rooms.data.make_conditional_collate`), usually
 fine-tuned from an unconditional checkpoint (``init``): its weights are loaded and the new
 observation inputs, zero-initialised, start as a no-op, and the fine-tune keeps that
-checkpoint's code standardisation. ``snapshot_every`` > 0 also writes
+checkpoint's code standardisation. With ``model.reference = true`` the denoiser is also told
+the retrieved layout of its input (``[masking] reference``; the retrieval comes from the
+caller, ``reference_source``). ``snapshot_every`` > 0 also writes
 ``out_dir/model_stepNNNNNN.pt`` (averaged weights) at every multiple of that many steps, for
 a learning curve; the run stays resumable across them.
 """
@@ -44,7 +46,7 @@ from .data import (
 )
 from .encoding import MAX_ROOMS, code_statistics
 from .model import RoomDiffusion, room_model_from_config
-from .observation import node_features
+from .observation import node_features, reference_warm_start
 from .variants import DEFAULT_VARIANT, get_variant
 
 MODEL_FILE = "model.pt"
@@ -174,8 +176,9 @@ def _load_init(model: RoomDiffusion, path: Path) -> dict[str, Any]:
     """Load the weights of a room checkpoint into ``model``: every weight of the checkpoint
     must fit; the only ones it may lack are the observation inputs (kept at zero). A
     conditional checkpoint without reference inputs starts a model with them: the first layer
-    of its observation input gets zero weights for the reference channels, so the model
-    starts as the checkpoint's."""
+    of its observation input gets weights for the reference channels from its seen-room
+    channels (:func:`~sgpredict.rooms.observation.reference_warm_start`); without a retrieved
+    layout the model is the checkpoint's."""
     ckpt = load_checkpoint(path)
     try:
         source = room_model_from_config(ckpt.config)
@@ -187,8 +190,9 @@ def _load_init(model: RoomDiffusion, path: Path) -> dict[str, Any]:
     if model.reference and source.observation and not source.reference:
         key = "net.cond_x.0.weight"  # (hidden, F without the reference channels)
         old = state[key]
-        extra = node_features(model.latent_dim, True) - old.shape[1]
-        state[key] = torch.cat([old, old.new_zeros(old.shape[0], extra)], dim=1)
+        if old.shape[1] != node_features(model.latent_dim):
+            raise InputError(f"{path}: its observation input does not fit this layout")
+        state[key] = torch.cat([old, reference_warm_start(old, model.latent_dim)], dim=1)
     try:
         missing, unexpected = model.load_state_dict(state, strict=False)
     except RuntimeError as exc:
