@@ -267,6 +267,17 @@ def test_dock_and_wall_snapping_keep_new_rooms_inside_the_reference_footprint():
         lay.reference = reference
         cleanup.SnapWalls()(lay)
         assert to_shapely(lay.polygons[1]).bounds[2] == pytest.approx(right)
+    # the margin is the step's own: 0.2 m stops the wall at 4.2
+    lay = layout([neighbour, room], fixed=[True, False])
+    lay.reference = shapely.box(0, 0, 4, 4)
+    cleanup.SnapWalls(margin=0.2)(lay)
+    assert to_shapely(lay.polygons[1]).bounds[2] == pytest.approx(4.2)
+    # and Dock's: with a margin that takes in the free side below, the room docks there
+    lay = layout([observed, far, blocker], fixed=[True, False, False], edges=edges)
+    lay.reference = shapely.box(0, 0, 9, 4)
+    Dock(margin=4.0)(lay)
+    assert not np.array_equal(lay.polygons[1], far)
+    assert to_shapely(lay.polygons[1]).distance(to_shapely(observed)) < 0.05
 
 
 def test_dock_meets_a_room_that_is_no_box_by_the_shortest_move():

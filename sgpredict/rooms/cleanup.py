@@ -507,15 +507,16 @@ class Dock:
     the room takes the one touching (within ``tolerance`` m) the most of its connected rooms,
     then the partner the network believes in most, then the nearest; it moves only when it
     then touches more of them than before. With a reference footprint (:class:`Confine`) a
-    move may not take more of the room out of it (grown by Confine's margin) than
-    :data:`DOCK_AREA_SLACK`. A connection is a door in a shared wall; the rooms the clean-up
-    could not pull together otherwise stand metres from a neighbour."""
+    move may not take more of the room out of it (grown by ``margin`` m, Confine's by
+    default) than :data:`DOCK_AREA_SLACK`. A connection is a door in a shared wall; the rooms
+    the clean-up could not pull together otherwise stand metres from a neighbour."""
 
     door_width: float = DOOR_WIDTH
     step: float = 0.1
     tolerance: float = 0.05
     reach: float = 0.3
     within_reference: bool = True
+    margin: float = CONFINE_MARGIN
     name: ClassVar[str] = "dock"
 
     def __call__(self, layout: Layout) -> None:
@@ -561,7 +562,7 @@ def dock(layout: Layout, settings: Dock) -> None:
     tol = settings.tolerance
     allowed = None  # with a reference footprint: no move takes a room out of it
     if settings.within_reference and layout.reference is not None and not layout.reference.is_empty:
-        allowed = layout.reference.buffer(CONFINE_MARGIN, join_style="mitre")
+        allowed = layout.reference.buffer(settings.margin, join_style="mitre")
     for i in layout.new_rooms():
         near = [j for j in partners[i] if geoms[i].distance(geoms[j]) <= tol]
         if len(near) == len(partners[i]):
@@ -627,7 +628,7 @@ class SnapWalls:
     """Move walls of new rooms facing another room across a gap of up to ``max_gap`` m out to
     meet it, and line outer walls up with a nearby facade (the settings are those of
     :func:`sgpredict.geometry.compact.snap_walls`); with a reference footprint no further out
-    of it than :class:`Confine`'s margin."""
+    of it than ``margin`` m (:class:`Confine`'s by default)."""
 
     max_gap: float = SNAP_GAP
     min_cover: float = SNAP_COVER
@@ -635,6 +636,7 @@ class SnapWalls:
     passes: int = SNAP_PASSES
     max_hole: float = SNAP_MAX_HOLE
     within_reference: bool = True
+    margin: float = CONFINE_MARGIN
     name: ClassVar[str] = "snap-walls"
 
     def __call__(self, layout: Layout) -> None:
@@ -653,7 +655,7 @@ def snap(layout: Layout, settings: SnapWalls) -> None:
         passes=settings.passes,
         max_hole=settings.max_hole,
     )
-    outside = _outside_reference(layout, [*layout.polygons, *moved])
+    outside = _outside_reference(layout, [*layout.polygons, *moved], settings.margin)
     if settings.within_reference and outside is not None:  # no wall out past the margin
         for i in layout.new_rooms():
             before = to_shapely(np.asarray(layout.polygons[i], dtype=np.float64)).buffer(0)
