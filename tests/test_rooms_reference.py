@@ -280,3 +280,15 @@ def test_a_reference_model_trains_and_completion_tells_it_the_layout(tmp_path):
     pred.set_conditioning("zero-shot")
     pred.complete(scene, seed=0)
     assert told[-1] is None
+
+
+def test_reference_inputs_need_a_conditional_model():
+    import pytest
+
+    from sgpredict.errors import InputError
+
+    with pytest.raises(InputError, match="reference = true needs conditional = true"):
+        load_config(None, RoomsTrainConfig, ["model.reference=true"])
+    with pytest.raises(ValueError, match="conditional model"):
+        RoomDiffusion(get_variant("disc-label-disc-edge"), latent_dim=D, max_rooms=N,
+                      num_steps=20, net=TINY_NET, reference=True)  # fmt: skip

@@ -26,7 +26,7 @@ from typing import Any, Literal
 
 import numpy as np
 import torch
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from ..checkpoints import bundled_checkpoint, load_checkpoint, sha256_file
 from ..errors import InputError
@@ -104,6 +104,12 @@ class RoomModelConfig(StrictModel):
         "input (the reference channels of rooms.observation)",
     )
     net: RoomNetConfig = Field(default_factory=RoomNetConfig)
+
+    @model_validator(mode="after")
+    def _reference_needs_observation(self) -> RoomModelConfig:
+        if self.reference and not self.conditional:
+            raise ValueError("reference = true needs conditional = true")
+        return self
 
 
 #: [masking] keys that shape the pool rather than the drawing of examples.
