@@ -7,11 +7,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pytest
 import shapely
 import torch
 
 from sgpredict.baselines.retrieval import RetrievalCompleter, RetrievalIndex
 from sgpredict.checkpoints import load_checkpoint
+from sgpredict.errors import InputError
 from sgpredict.io.json import dumps_scene
 from sgpredict.rooms.checkpoint import save_room_checkpoint
 from sgpredict.rooms.data import (
@@ -283,10 +285,6 @@ def test_a_reference_model_trains_and_completion_tells_it_the_layout(tmp_path):
 
 
 def test_reference_inputs_need_a_conditional_model():
-    import pytest
-
-    from sgpredict.errors import InputError
-
     with pytest.raises(InputError, match="reference = true needs conditional = true"):
         load_config(None, RoomsTrainConfig, ["model.reference=true"])
     with pytest.raises(ValueError, match="conditional model"):
