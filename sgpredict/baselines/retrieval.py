@@ -150,7 +150,7 @@ class RetrievalReference:
     def loaded(self) -> bool:
         return self._completer is not None
 
-    def _loaded(self) -> RetrievalCompleter:
+    def _retrieval(self) -> RetrievalCompleter:
         if self._completer is None:
             index = RetrievalIndex.load(self.path)
             self._completer = RetrievalCompleter(index, self.max_candidates)
@@ -158,11 +158,11 @@ class RetrievalReference:
 
     def reference_footprint(self, scene: SceneGraph) -> BaseGeometry | None:
         """:meth:`RetrievalCompleter.reference_footprint` with the index at :attr:`path`."""
-        return self._loaded().reference_footprint(scene)
+        return self._retrieval().reference_footprint(scene)
 
     def reference_layout(self, scene: SceneGraph) -> ReferenceLayout | None:
         """:meth:`RetrievalCompleter.reference_layout` with the index at :attr:`path`."""
-        return self._loaded().reference_layout(scene)
+        return self._retrieval().reference_layout(scene)
 
 
 def _entry(

@@ -258,6 +258,18 @@ def edge_states(flags: np.ndarray, adjacency: np.ndarray) -> np.ndarray:
     return out
 
 
+def _frame_boxes(
+    boxes: np.ndarray, origin: np.ndarray, rotation: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Centres and half-extents (m, 2) each, / CENTRE_SCALE, of boxes (m, 4) in the scene's
+    coordinates, in the frame centred on ``origin`` and turned ``rotation`` times 90 degrees
+    (the two corners rotated, then re-sorted)."""
+    b = np.asarray(boxes, dtype=np.float64)
+    lo = rotate90(b[:, :2] - origin[None, :], rotation)
+    hi = rotate90(b[:, 2:] - origin[None, :], rotation)
+    return 0.5 * (lo + hi) / CENTRE_SCALE, 0.5 * np.abs(hi - lo) / CENTRE_SCALE
+
+
 def slot_features(
     flags: np.ndarray,
     labels: np.ndarray,
@@ -303,11 +315,7 @@ def slot_features(
     # seen boxes: rotate the two corners about the origin, re-sort, centre and half-extent
     seen = (f == OBSERVED) | (f == PARTIAL)
     if seen.any():
-        b = np.asarray(boxes, dtype=np.float64)[seen]  # (m, 4)
-        lo = rotate90(b[:, :2] - origin[None, :], rotation)
-        hi = rotate90(b[:, 2:] - origin[None, :], rotation)
-        c = 0.5 * (lo + hi) / CENTRE_SCALE  # (m, 2)
-        h = 0.5 * np.abs(hi - lo) / CENTRE_SCALE  # (m, 2)
+        c, h = _frame_boxes(np.asarray(boxes)[seen], origin, rotation)  # (m, 2) each
         nodes[slot[seen], col : col + 2] = c
         nodes[slot[seen], col + 2 : col + 4] = h
     col += 4
@@ -331,12 +339,10 @@ def slot_features(
     col += OBJECT_FEATURES
     if reference is not None and len(reference.slots):
         rs = np.asarray(reference.slots, dtype=np.int64)
-        b = np.asarray(reference.boxes, dtype=np.float64)  # (R, 4)
-        lo = rotate90(b[:, :2] - origin[None, :], rotation)
-        hi = rotate90(b[:, 2:] - origin[None, :], rotation)
+        c, h = _frame_boxes(reference.boxes, origin, rotation)  # (R, 2) each
         nodes[rs, col] = 1.0
-        nodes[rs, col + 1 : col + 3] = 0.5 * (lo + hi) / CENTRE_SCALE
-        nodes[rs, col + 3 : col + 5] = 0.5 * np.abs(hi - lo) / CENTRE_SCALE
+        nodes[rs, col + 1 : col + 3] = c
+        nodes[rs, col + 3 : col + 5] = h
         nodes[rs, col + 5 + np.asarray(reference.labels, dtype=np.int64)] = 1.0
     # edges: (N, N) states -> upper triangle one-hot (P, 3)
     states = np.full((N, N), EDGE_UNKNOWN, dtype=np.int64)
